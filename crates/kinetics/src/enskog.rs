@@ -1,0 +1,169 @@
+//! Gas properties: density, diameter, mass, packing fraction and the Enskog
+//! contact value χ.
+
+use crate::error::{check, check_dim, ParameterError};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Close-packing fraction: hexagonal disks π/(2√3) in d = 2, FCC spheres π/(3√2) in d = 3.
+pub fn close_packing(d: usize) -> f64 {
+    if d == 2 {
+        PI / (2.0 * 3f64.sqrt())
+    } else {
+        PI / (3.0 * 2f64.sqrt())
+    }
+}
+
+/// Volume of a particle of diameter σ: πσ²/4 (d = 2), πσ³/6 (d = 3).
+pub fn particle_volume(d: usize, diameter: f64) -> f64 {
+    if d == 2 {
+        PI * diameter * diameter / 4.0
+    } else {
+        PI * diameter.powi(3) / 6.0
+    }
+}
+
+/// Enskog contact value of the pair correlation (CONVENTIONS.md):
+/// d = 2 Henderson χ = (1 − 7η/16)/(1 − η)²; d = 3 Carnahan–Starling
+/// χ = (1 − η/2)/(1 − η)³. χ(0) = 1 is the dilute Boltzmann limit.
+pub fn chi(d: usize, eta: f64) -> f64 {
+    if d == 2 {
+        (1.0 - 7.0 * eta / 16.0) / ((1.0 - eta) * (1.0 - eta))
+    } else {
+        (1.0 - eta / 2.0) / (1.0 - eta).powi(3)
+    }
+}
+
+/// Validated properties of a homogeneous gas of identical smooth hard
+/// disks/spheres: the inputs of every collision rate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GasProperties {
+    dim: usize,
+    density: f64,
+    diameter: f64,
+    mass: f64,
+    packing_fraction: f64,
+    chi: f64,
+}
+
+impl GasProperties {
+    /// A dilute gas (χ = 1) of number density `density`, diameter `diameter`, mass `mass`.
+    ///
+    /// The packing fraction is still computed and reported, but χ is set to 1
+    /// (the Boltzmann limit).
+    pub fn dilute(
+        dim: usize,
+        density: f64,
+        diameter: f64,
+        mass: f64,
+    ) -> Result<Self, ParameterError> {
+        let dim = check_dim(dim)?;
+        let density = check("density", density, |x| x > 0.0, "finite and > 0")?;
+        let diameter = check("diameter", diameter, |x| x > 0.0, "finite and > 0")?;
+        let mass = check("mass", mass, |x| x > 0.0, "finite and > 0")?;
+        Ok(Self {
+            dim,
+            density,
+            diameter,
+            mass,
+            packing_fraction: density * particle_volume(dim, diameter),
+            chi: 1.0,
+        })
+    }
+
+    /// A dense (Enskog) gas at packing fraction `eta`: the density follows from
+    /// η and σ, and χ from Henderson (d = 2) or Carnahan–Starling (d = 3).
+    /// `eta = 0` is not allowed here (use [`GasProperties::dilute`]).
+    pub fn enskog(dim: usize, eta: f64, diameter: f64, mass: f64) -> Result<Self, ParameterError> {
+        let dim = check_dim(dim)?;
+        let cp = close_packing(dim);
+        let eta = check(
+            "packing-fraction",
+            eta,
+            |x| x > 0.0 && x < cp,
+            &format!("in [0, {cp:.4}) (close packing in d = {dim})"),
+        )?;
+        let diameter = check("diameter", diameter, |x| x > 0.0, "finite and > 0")?;
+        let mass = check("mass", mass, |x| x > 0.0, "finite and > 0")?;
+        Ok(Self {
+            dim,
+            density: eta / particle_volume(dim, diameter),
+            diameter,
+            mass,
+            packing_fraction: eta,
+            chi: chi(dim, eta),
+        })
+    }
+
+    /// Chooses [`GasProperties::dilute`] for `eta == 0` and
+    /// [`GasProperties::enskog`] otherwise (the CLI's convention).
+    pub fn from_inputs(
+        dim: usize,
+        density: f64,
+        eta: f64,
+        diameter: f64,
+        mass: f64,
+    ) -> Result<Self, ParameterError> {
+        if eta == 0.0 {
+            Self::dilute(dim, density, diameter, mass)
+        } else {
+            Self::enskog(dim, eta, diameter, mass)
+        }
+    }
+
+    /// Spatial dimension d.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+    /// Number density n.
+    pub fn density(&self) -> f64 {
+        self.density
+    }
+    /// Particle diameter σ.
+    pub fn diameter(&self) -> f64 {
+        self.diameter
+    }
+    /// Particle mass m.
+    pub fn mass(&self) -> f64 {
+        self.mass
+    }
+    /// Packing fraction η = n·(particle volume).
+    pub fn packing_fraction(&self) -> f64 {
+        self.packing_fraction
+    }
+    /// Enskog contact value χ (1 for a dilute gas).
+    pub fn chi(&self) -> f64 {
+        self.chi
+    }
+    /// The collision-rate prefactor nχσ^{d−1}.
+    pub fn rate_prefactor(&self) -> f64 {
+        self.density * self.chi * self.diameter.powi(self.dim as i32 - 1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn chi_limits() {
+        assert_eq!(chi(2, 0.0), 1.0);
+        assert_eq!(chi(3, 0.0), 1.0);
+        // Henderson at η = 0.3: (1 − 2.1/16)/0.49
+        assert_relative_eq!(chi(2, 0.3), (1.0 - 0.13125) / 0.49, max_relative = 1e-15);
+        // Carnahan–Starling at η = 0.3: 0.85/0.343
+        assert_relative_eq!(chi(3, 0.3), 0.85 / 0.343, max_relative = 1e-15);
+    }
+
+    #[test]
+    fn validation() {
+        assert!(GasProperties::enskog(2, 0.95, 1.0, 1.0).is_err());
+        assert!(GasProperties::enskog(3, 0.75, 1.0, 1.0).is_err());
+        assert!(GasProperties::enskog(4, 0.1, 1.0, 1.0).is_err());
+        assert!(GasProperties::dilute(2, f64::NAN, 1.0, 1.0).is_err());
+        let g = GasProperties::enskog(2, 0.3, 2.0, 1.0).unwrap();
+        assert_relative_eq!(g.packing_fraction(), 0.3, max_relative = 1e-14);
+        assert_relative_eq!(g.density() * PI * 4.0 / 4.0, 0.3, max_relative = 1e-14);
+    }
+}

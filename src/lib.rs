@@ -1,0 +1,2 @@
+//! Facade crate of the granular workspace.
+pub use granular_kinetics as kinetics;
