@@ -1,1 +1,4 @@
-fn main() {}
+//! The `granular` binary: see `granular --help` and the README.
+fn main() -> std::process::ExitCode {
+    granular_cli::main_entry()
+}

@@ -1,1 +1,73 @@
-//! placeholder
+//! # granular-cli
+//!
+//! The `granular` command-line interface. This crate is the only place in the
+//! workspace that prints. Each subcommand lives in its own module with a
+//! `clap::Args` struct and a `run` function returning `anyhow::Result<()>`.
+//!
+//! Exit codes: 0 success; 2 bad input (usage errors, any library
+//! `ParameterError`, or a [`UsageError`]); 1 any other failure.
+
+pub mod output;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// An invalid command-line input: reported with exit code 2.
+///
+/// Commands return it (inside `anyhow::Error`) for bad input that clap cannot
+/// see, e.g. inconsistent flag combinations or an unwritable output path.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
+/// Returns a [`UsageError`] as an `anyhow::Error`.
+pub fn usage(msg: impl Into<String>) -> anyhow::Error {
+    anyhow::Error::new(UsageError(msg.into()))
+}
+
+/// Top-level command line.
+#[derive(Debug, Parser)]
+#[command(
+    name = "granular",
+    version,
+    about = "Kinetic theory of granular gases: exact DSMC, event-driven MD, similarity analysis"
+)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {}
+
+/// True if the error is the user's input (exit code 2).
+fn is_usage_error(err: &anyhow::Error) -> bool {
+    err.chain()
+        .any(|e| e.is::<UsageError>() || e.is::<granular_kinetics::ParameterError>())
+}
+
+/// Runs the command line from `std::env::args` and maps errors to exit codes.
+pub fn main_entry() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(if is_usage_error(&err) { 2 } else { 1 })
+        }
+    }
+}
+
+/// Dispatches a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {}
+}

@@ -1,0 +1,61 @@
+//! Output files: atomic writes and up-front checks of output paths.
+
+use crate::usage;
+use std::io::Write;
+use std::path::Path;
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same
+/// directory is written, flushed to disk and renamed over `path`. A crash
+/// never leaves a truncated file, and an existing file is replaced only by a
+/// complete one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".granular-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    tmp.write_all(bytes)
+        .and_then(|_| tmp.as_file().sync_all())
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    tmp.persist(path)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {}", path.display(), e.error))?;
+    Ok(())
+}
+
+/// Checks before a long run that `path` can be written: its directory exists
+/// and is writable. `flag` names the option for the error message.
+pub fn check_writable(flag: &str, path: &Path) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if path.is_dir() {
+        return Err(usage(format!(
+            "--{flag} {}: is a directory",
+            path.display()
+        )));
+    }
+    if !dir.is_dir() {
+        return Err(usage(format!(
+            "--{flag} {}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        )));
+    }
+    tempfile::Builder::new()
+        .prefix(".granular-check-")
+        .tempfile_in(dir)
+        .map(drop)
+        .map_err(|e| usage(format!("--{flag} {}: not writable ({e})", path.display())))
+}
+
+/// Serialises `value` as pretty JSON and writes it atomically.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> {
+    let mut s = serde_json::to_string_pretty(value)?;
+    s.push('\n');
+    write_atomic(path, s.as_bytes())
+}
