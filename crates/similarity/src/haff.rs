@@ -1,0 +1,605 @@
+//! Haff's law fits: A and T0 from a temperature trace T(t).
+//!
+//! Haff's law T(t) = T0 [1 + (t/2) A √T0]^{−2} (CONVENTIONS.md) is exactly
+//! linear in T^{−1/2}:
+//!
+//! T^{−1/2}(t) = T0^{−1/2} + (A/2) t,
+//!
+//! so the fit is a weighted straight line y = b0 + b1 t through
+//! y_i = T_i^{−1/2}, with A = 2 b1, T0 = b0^{−2}. Errors on T propagate as
+//! σ_y = σ_T T^{−3/2}/2.
+//!
+//! # What the standard errors mean
+//! - [`Weighting::Errors`] (the trace carries σ_T): the nominal least-squares
+//!   covariance (XᵀWX)⁻¹, i.e. *independent* points with the given errors;
+//!   χ²/dof ≈ 1 checks that assumption.
+//! - [`Weighting::ConstantRelative`] (the default without σ_T; DSMC/MD
+//!   temperature noise is ≈ a constant fraction of T) and
+//!   [`Weighting::Uniform`]: relative weights, the covariance scaled by the
+//!   residual χ²/dof — again exact for independent scatter only.
+//! - Consecutive samples of one run are correlated (in a free-cooling DSMC
+//!   run ln T is a random walk about Haff's law), so the least-squares error
+//!   of a single trace is too small. Two honest options:
+//!   [`fit_haff_replicas`] fits independent replicas separately and reports
+//!   the scatter of their A/√R (recommended; valid for any noise), and
+//!   [`HaffErrors::BlockBootstrap`] resamples blocks of residuals of one trace
+//!   (valid for stationary noise with a correlation time shorter than the
+//!   block; it does *not* capture random-walk noise).
+//!
+//! # Transient
+//! [`FitStart::Auto`] (default) cuts the trace into segments, fits the local
+//! slope (A/2) in each, takes the slope of the later half as reference, and
+//! starts the fit at the earliest segment after which *every* local slope
+//! agrees with the reference within max(rel_tol·|ref|, 3σ). At most the first
+//! half is discarded. To skip a known number of mean free times instead,
+//! convert it to a time with the engine's collision counter and pass
+//! [`FitStart::At`].
+
+use crate::error::{insufficient, invalid, Result};
+use crate::stats::{weighted_line, LineFit};
+use crate::Estimate;
+use rand::RngExt;
+use rand_xoshiro::rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+/// A validated temperature trace: strictly increasing finite times, positive
+/// finite temperatures and optional positive errors σ_T.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HaffTrace {
+    time: Vec<f64>,
+    temperature: Vec<f64>,
+    sigma: Option<Vec<f64>>,
+}
+
+impl HaffTrace {
+    /// A trace from times and temperatures of equal length (≥ 3 points).
+    pub fn new(time: Vec<f64>, temperature: Vec<f64>) -> Result<Self> {
+        if time.len() != temperature.len() {
+            return Err(invalid(format!(
+                "trace: {} times but {} temperatures",
+                time.len(),
+                temperature.len()
+            )));
+        }
+        if time.len() < 3 {
+            return Err(insufficient(format!(
+                "a Haff fit needs at least 3 points, got {}",
+                time.len()
+            )));
+        }
+        for (i, (&t, &tt)) in time.iter().zip(&temperature).enumerate() {
+            if !t.is_finite() {
+                return Err(invalid(format!("trace: time[{i}] = {t} is not finite")));
+            }
+            if !(tt.is_finite() && tt > 0.0) {
+                return Err(invalid(format!(
+                    "trace: temperature[{i}] = {tt} must be finite and > 0"
+                )));
+            }
+            if i > 0 && t <= time[i - 1] {
+                return Err(invalid(format!(
+                    "trace: times must increase strictly (time[{i}] = {t} ≤ time[{}] = {})",
+                    i - 1,
+                    time[i - 1]
+                )));
+            }
+        }
+        Ok(Self {
+            time,
+            temperature,
+            sigma: None,
+        })
+    }
+
+    /// A trace from (t, T) pairs.
+    pub fn from_pairs(pairs: &[(f64, f64)]) -> Result<Self> {
+        Self::new(
+            pairs.iter().map(|p| p.0).collect(),
+            pairs.iter().map(|p| p.1).collect(),
+        )
+    }
+
+    /// Attaches one-σ errors of the temperatures (all finite and > 0).
+    pub fn with_errors(mut self, sigma: Vec<f64>) -> Result<Self> {
+        if sigma.len() != self.time.len() {
+            return Err(invalid(format!(
+                "trace: {} errors for {} points",
+                sigma.len(),
+                self.time.len()
+            )));
+        }
+        if let Some((i, s)) = sigma
+            .iter()
+            .enumerate()
+            .find(|(_, s)| !(s.is_finite() && **s > 0.0))
+        {
+            return Err(invalid(format!(
+                "trace: error[{i}] = {s} must be finite and > 0"
+            )));
+        }
+        self.sigma = Some(sigma);
+        Ok(self)
+    }
+
+    /// Times.
+    pub fn time(&self) -> &[f64] {
+        &self.time
+    }
+
+    /// Temperatures.
+    pub fn temperature(&self) -> &[f64] {
+        &self.temperature
+    }
+
+    /// Errors of the temperatures, if given.
+    pub fn sigma(&self) -> Option<&[f64]> {
+        self.sigma.as_deref()
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.time.len()
+    }
+
+    /// Always false (a trace has ≥ 3 points); for API symmetry.
+    pub fn is_empty(&self) -> bool {
+        self.time.is_empty()
+    }
+}
+
+/// How the points of T^{−1/2} are weighted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Weighting {
+    /// [`Weighting::Errors`] if the trace carries errors, else
+    /// [`Weighting::ConstantRelative`].
+    #[default]
+    Auto,
+    /// w = 1/σ_y², σ_y = σ_T T^{−3/2}/2; nominal covariance.
+    Errors,
+    /// σ_T ∝ T (so σ_y ∝ y); covariance scaled by χ²/dof.
+    ConstantRelative,
+    /// Equal weights in T^{−1/2}; covariance scaled by χ²/dof.
+    Uniform,
+}
+
+/// Where the fit window starts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FitStart {
+    /// Start at this time (e.g. after k mean free times, converted by the caller).
+    At(f64),
+    /// Automatic transient removal by stabilisation of the local slope (see
+    /// the module docs).
+    Auto {
+        /// Number of segments (≥ 4) the window is cut into.
+        segments: usize,
+        /// Relative tolerance on the local slope (e.g. 0.02).
+        rel_tol: f64,
+    },
+}
+
+impl Default for FitStart {
+    fn default() -> Self {
+        FitStart::Auto {
+            segments: 8,
+            rel_tol: 0.02,
+        }
+    }
+}
+
+/// How the standard errors of a single-trace fit are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum HaffErrors {
+    /// Least-squares covariance (see [`Weighting`]); assumes independent points.
+    #[default]
+    LeastSquares,
+    /// Moving-block bootstrap of the standardised residuals about the fitted
+    /// line, refitted `resamples` times; the standard errors are the scatter
+    /// of the refitted A and T0. `block_len: None` picks
+    /// max(⌈n^{1/3}⌉, ⌈4 τ_int⌉) from the lag-1 autocorrelation ρ of the
+    /// residuals, τ_int = (1+ρ)/(2(1−ρ)), capped at n/4.
+    BlockBootstrap {
+        /// Block length in points (None: automatic).
+        block_len: Option<usize>,
+        /// Number of bootstrap resamples (≥ 20).
+        resamples: usize,
+        /// Seed of the resampling stream.
+        seed: u64,
+    },
+}
+
+/// Options of a Haff fit. `Default` gives automatic start, no upper limit,
+/// automatic weighting and least-squares errors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct HaffOptions {
+    /// Start of the window.
+    pub start: FitStart,
+    /// End of the window (None: the last point).
+    pub t_max: Option<f64>,
+    /// Weighting of the points.
+    pub weighting: Weighting,
+    /// Error method.
+    pub errors: HaffErrors,
+}
+
+/// What the standard errors of a [`HaffFit`] mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HaffErrorKind {
+    /// Nominal least squares with the given σ_T (independent points).
+    NominalLeastSquares,
+    /// Least squares scaled by the residual χ²/dof (independent points).
+    ResidualScaled,
+    /// Moving-block bootstrap of residuals (stationary correlated noise).
+    BlockBootstrap,
+    /// Scatter of independent replicas/√R (any noise).
+    ReplicaScatter,
+}
+
+/// Result of a Haff fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HaffFit {
+    /// Haff constant A of dT/dt = −A T^{3/2} (units of 1/(√T·time)).
+    pub a: Estimate,
+    /// T0, the temperature of the fitted law at t = 0.
+    pub t0: Estimate,
+    /// Cov(A, T0).
+    pub cov_a_t0: f64,
+    /// χ²/dof of the straight-line fit (≈ 1 for honest independent errors;
+    /// ≡ 1 by construction for residual-scaled weightings).
+    pub chi2_per_dof: f64,
+    /// Degrees of freedom (points − 2).
+    pub dof: usize,
+    /// Start of the window used.
+    pub t_min: f64,
+    /// End of the window used.
+    pub t_max: f64,
+    /// Points in the window.
+    pub points: usize,
+    /// The weighting actually used.
+    pub weighting: Weighting,
+    /// What the standard errors mean.
+    pub error_kind: HaffErrorKind,
+    /// Block length of the bootstrap (if used).
+    pub block_len: Option<usize>,
+}
+
+impl HaffFit {
+    /// The fitted temperature at time t.
+    pub fn temperature_at(&self, t: f64) -> f64 {
+        granular_kinetics::theory::haff_temperature(t, self.t0.value, self.a.value)
+    }
+}
+
+fn resolve_weighting(w: Weighting, trace: &HaffTrace) -> Result<Weighting> {
+    match (w, trace.sigma.is_some()) {
+        (Weighting::Auto, true) => Ok(Weighting::Errors),
+        (Weighting::Auto, false) => Ok(Weighting::ConstantRelative),
+        (Weighting::Errors, false) => Err(invalid(
+            "weighting by errors requested but the trace has no errors",
+        )),
+        (w, _) => Ok(w),
+    }
+}
+
+/// (x, y, w) of the points with t in [t_min, t_max].
+fn linearise(
+    trace: &HaffTrace,
+    w: Weighting,
+    t_min: f64,
+    t_max: f64,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut x = Vec::new();
+    let mut y = Vec::new();
+    let mut wt = Vec::new();
+    for i in 0..trace.len() {
+        let t = trace.time[i];
+        if t < t_min || t > t_max {
+            continue;
+        }
+        let tt = trace.temperature[i];
+        let yi = 1.0 / tt.sqrt();
+        let sy = match w {
+            Weighting::Errors => 0.5 * trace.sigma.as_ref().map_or(1.0, |s| s[i]) * yi / tt,
+            Weighting::ConstantRelative => yi,
+            _ => 1.0,
+        };
+        x.push(t);
+        y.push(yi);
+        wt.push(1.0 / (sy * sy));
+    }
+    (x, y, wt)
+}
+
+fn line_fit(x: &[f64], y: &[f64], w: &[f64], weighting: Weighting) -> Result<LineFit> {
+    let f = weighted_line(x, y, w)?;
+    Ok(match weighting {
+        Weighting::Errors => f,
+        _ if f.dof() > 0 => {
+            let s = f.chi2_per_dof();
+            f.scaled(s)
+        }
+        _ => f,
+    })
+}
+
+/// Local Haff constants: the window [first point, t_max] cut into `segments`
+/// groups of equal numbers of points, each fitted separately. Returns
+/// (segment start time, segment midpoint time, local A with least-squares error).
+pub fn local_haff_a(
+    trace: &HaffTrace,
+    segments: usize,
+    weighting: Weighting,
+    t_max: Option<f64>,
+) -> Result<Vec<(f64, f64, Estimate)>> {
+    let weighting = resolve_weighting(weighting, trace)?;
+    let t_max = t_max.unwrap_or(f64::INFINITY);
+    let (x, y, w) = linearise(trace, weighting, f64::NEG_INFINITY, t_max);
+    if segments < 1 || x.len() < 3 * segments {
+        return Err(insufficient(format!(
+            "{} points cannot fill {segments} segments of ≥ 3 points",
+            x.len()
+        )));
+    }
+    let len = x.len() / segments;
+    let mut out = Vec::with_capacity(segments);
+    for k in 0..segments {
+        let lo = k * len;
+        let hi = if k + 1 == segments { x.len() } else { lo + len };
+        let f = line_fit(&x[lo..hi], &y[lo..hi], &w[lo..hi], weighting)?;
+        let s = f.slope_estimate();
+        out.push((
+            x[lo],
+            0.5 * (x[lo] + x[hi - 1]),
+            Estimate::new(2.0 * s.value, 2.0 * s.stderr),
+        ));
+    }
+    Ok(out)
+}
+
+fn auto_start(
+    trace: &HaffTrace,
+    segments: usize,
+    rel_tol: f64,
+    weighting: Weighting,
+    t_max: f64,
+) -> Result<f64> {
+    if segments < 4 {
+        return Err(invalid(format!(
+            "automatic start needs ≥ 4 segments, got {segments}"
+        )));
+    }
+    if !(rel_tol.is_finite() && rel_tol >= 0.0) {
+        return Err(invalid(format!(
+            "automatic start: rel_tol = {rel_tol} must be ≥ 0"
+        )));
+    }
+    let local = local_haff_a(trace, segments, weighting, Some(t_max))?;
+    let half = segments / 2;
+    let (x, y, w) = linearise(trace, weighting, local[half].0, t_max);
+    let r = line_fit(&x, &y, &w, weighting)?;
+    let a_ref = 2.0 * r.slope;
+    let s_ref = 2.0 * r.var_slope.sqrt();
+    let ok = |e: &Estimate| {
+        (e.value - a_ref).abs() <= (rel_tol * a_ref.abs()).max(3.0 * e.stderr.hypot(s_ref))
+    };
+    let mut k0 = half;
+    for k in (0..half).rev() {
+        if ok(&local[k].2) {
+            k0 = k;
+        } else {
+            break;
+        }
+    }
+    // every later segment must agree, too; otherwise keep the later half only
+    if local[k0..].iter().all(|l| ok(&l.2)) {
+        Ok(local[k0].0)
+    } else {
+        Ok(local[half].0)
+    }
+}
+
+/// Fits Haff's law to one trace. See the module docs for the meaning of the
+/// errors; for correlated samples prefer [`fit_haff_replicas`].
+pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
+    let weighting = resolve_weighting(opts.weighting, trace)?;
+    let t_max = match opts.t_max {
+        Some(t) if t.is_finite() => t,
+        Some(t) => return Err(invalid(format!("t_max = {t} is not finite"))),
+        None => *trace.time.last().expect("non-empty"),
+    };
+    let t_min = match opts.start {
+        FitStart::At(t) if t.is_finite() => t,
+        FitStart::At(t) => return Err(invalid(format!("t_min = {t} is not finite"))),
+        FitStart::Auto { segments, rel_tol } => {
+            auto_start(trace, segments, rel_tol, weighting, t_max)?
+        }
+    };
+    if t_min >= t_max {
+        return Err(invalid(format!(
+            "empty fit window: t_min = {t_min} ≥ t_max = {t_max}"
+        )));
+    }
+    let (x, y, w) = linearise(trace, weighting, t_min, t_max);
+    if x.len() < 3 {
+        return Err(insufficient(format!(
+            "fit window [{t_min}, {t_max}] holds {} points, need ≥ 3",
+            x.len()
+        )));
+    }
+    let f = line_fit(&x, &y, &w, weighting)?;
+    let raw = weighted_line(&x, &y, &w)?;
+    let (b0, b1) = (f.intercept, f.slope);
+    if b0 <= 0.0 {
+        return Err(invalid(format!(
+            "fitted T0^(-1/2) = {b0} ≤ 0: the trace does not follow Haff's law in [{t_min}, {t_max}]"
+        )));
+    }
+    let dt0_db0 = -2.0 / (b0 * b0 * b0);
+    let (mut var_a, mut var_t0, mut cov) = (
+        4.0 * f.var_slope,
+        dt0_db0 * dt0_db0 * f.var_intercept,
+        2.0 * dt0_db0 * f.cov,
+    );
+    let mut error_kind = if weighting == Weighting::Errors {
+        HaffErrorKind::NominalLeastSquares
+    } else {
+        HaffErrorKind::ResidualScaled
+    };
+    let mut block_used = None;
+    if let HaffErrors::BlockBootstrap {
+        block_len,
+        resamples,
+        seed,
+    } = opts.errors
+    {
+        if resamples < 20 {
+            return Err(invalid(format!(
+                "block bootstrap needs ≥ 20 resamples, got {resamples}"
+            )));
+        }
+        let n = x.len();
+        let e: Vec<f64> = (0..n)
+            .map(|i| (y[i] - raw.predict(x[i])) * w[i].sqrt())
+            .collect();
+        let l = match block_len {
+            Some(0) => return Err(invalid("block bootstrap: block_len must be ≥ 1")),
+            Some(l) if l > n => {
+                return Err(invalid(format!(
+                    "block bootstrap: block_len {l} exceeds the {n} points in the window"
+                )))
+            }
+            Some(l) => l,
+            None => auto_block_len(&e),
+        };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut ys = vec![0.0; n];
+        let mut samples = Vec::with_capacity(resamples);
+        for _ in 0..resamples {
+            let mut i = 0;
+            while i < n {
+                let s = rng.random_range(0..=n - l);
+                for j in 0..l.min(n - i) {
+                    ys[i] = raw.predict(x[i]) + e[s + j] / w[i].sqrt();
+                    i += 1;
+                }
+            }
+            let g = weighted_line(&x, &ys, &w)?;
+            if g.intercept > 0.0 {
+                samples.push((2.0 * g.slope, 1.0 / (g.intercept * g.intercept)));
+            }
+        }
+        let m = samples.len() as f64;
+        let ma = samples.iter().map(|s| s.0).sum::<f64>() / m;
+        let mt = samples.iter().map(|s| s.1).sum::<f64>() / m;
+        var_a = samples.iter().map(|s| (s.0 - ma).powi(2)).sum::<f64>() / (m - 1.0);
+        var_t0 = samples.iter().map(|s| (s.1 - mt).powi(2)).sum::<f64>() / (m - 1.0);
+        cov = samples.iter().map(|s| (s.0 - ma) * (s.1 - mt)).sum::<f64>() / (m - 1.0);
+        error_kind = HaffErrorKind::BlockBootstrap;
+        block_used = Some(l);
+    }
+    Ok(HaffFit {
+        a: Estimate::new(2.0 * b1, var_a.sqrt()),
+        t0: Estimate::new(1.0 / (b0 * b0), var_t0.sqrt()),
+        cov_a_t0: cov,
+        chi2_per_dof: raw.chi2_per_dof()
+            / if weighting == Weighting::Errors {
+                1.0
+            } else {
+                raw.chi2_per_dof()
+            },
+        dof: f.dof(),
+        t_min: x[0].max(t_min),
+        t_max: *x.last().expect("≥ 3 points"),
+        points: x.len(),
+        weighting,
+        error_kind,
+        block_len: block_used,
+    })
+}
+
+fn auto_block_len(e: &[f64]) -> usize {
+    let n = e.len();
+    let m = e.iter().sum::<f64>() / n as f64;
+    let c0: f64 = e.iter().map(|x| (x - m) * (x - m)).sum();
+    let c1: f64 = e.windows(2).map(|p| (p[0] - m) * (p[1] - m)).sum();
+    let rho = if c0 > 0.0 {
+        (c1 / c0).clamp(0.0, 0.99)
+    } else {
+        0.0
+    };
+    let tau = (1.0 + rho) / (2.0 * (1.0 - rho));
+    let l = ((n as f64).cbrt().ceil() as usize).max((4.0 * tau).ceil() as usize);
+    l.clamp(1, (n / 4).max(1))
+}
+
+/// Combined fit of independent replicas (e.g. runs with different seeds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HaffReplicaFit {
+    /// Mean A over replicas; stderr = scatter/√R (honest for any noise).
+    pub a: Estimate,
+    /// Mean T0 over replicas; stderr = scatter/√R.
+    pub t0: Estimate,
+    /// Covariance of the means of A and T0 (sample covariance/R).
+    pub cov_a_t0: f64,
+    /// Window start used for every replica (the latest automatic start).
+    pub t_min: f64,
+    /// Scatter of the replica A over their rms single-trace error: ≈ 1 when
+    /// the single-trace errors are honest, ≫ 1 when samples are correlated.
+    pub scatter_over_nominal: f64,
+    /// The individual fits.
+    pub replicas: Vec<HaffFit>,
+}
+
+/// Fits every replica over a common window (with [`FitStart::Auto`] the
+/// latest of the automatic starts) and combines them: the means of A and T0
+/// with the standard error of the mean from the scatter between replicas.
+/// Needs at least two replicas.
+pub fn fit_haff_replicas(traces: &[HaffTrace], opts: &HaffOptions) -> Result<HaffReplicaFit> {
+    if traces.len() < 2 {
+        return Err(insufficient(format!(
+            "a replica error needs ≥ 2 replicas, got {}",
+            traces.len()
+        )));
+    }
+    let t_min = match opts.start {
+        FitStart::At(t) => t,
+        FitStart::Auto { .. } => {
+            let mut t = f64::NEG_INFINITY;
+            for tr in traces {
+                t = t.max(fit_haff(tr, opts)?.t_min);
+            }
+            t
+        }
+    };
+    let o = HaffOptions {
+        start: FitStart::At(t_min),
+        ..*opts
+    };
+    let fits: Vec<HaffFit> = traces
+        .iter()
+        .map(|tr| fit_haff(tr, &o))
+        .collect::<Result<_>>()?;
+    let r = fits.len() as f64;
+    let ma = fits.iter().map(|f| f.a.value).sum::<f64>() / r;
+    let mt = fits.iter().map(|f| f.t0.value).sum::<f64>() / r;
+    let va = fits.iter().map(|f| (f.a.value - ma).powi(2)).sum::<f64>() / (r - 1.0);
+    let vt = fits.iter().map(|f| (f.t0.value - mt).powi(2)).sum::<f64>() / (r - 1.0);
+    let c = fits
+        .iter()
+        .map(|f| (f.a.value - ma) * (f.t0.value - mt))
+        .sum::<f64>()
+        / (r - 1.0);
+    let nominal = (fits.iter().map(|f| f.a.stderr.powi(2)).sum::<f64>() / r).sqrt();
+    Ok(HaffReplicaFit {
+        a: Estimate::new(ma, (va / r).sqrt()),
+        t0: Estimate::new(mt, (vt / r).sqrt()),
+        cov_a_t0: c / r,
+        t_min,
+        scatter_over_nominal: va.sqrt() / nominal,
+        replicas: fits,
+    })
+}

@@ -1,0 +1,239 @@
+//! Small statistical building blocks: weighted straight-line least squares
+//! (closed form), batch means and the delete-one-block jackknife.
+//!
+//! These are public because the CLI and the validation crate use them for
+//! their own derived quantities; the fits of the other modules are built on
+//! them.
+
+use crate::error::{insufficient, invalid, Result};
+use crate::Estimate;
+use serde::{Deserialize, Serialize};
+
+/// Result of a weighted straight-line fit y = b0 + b1 x.
+///
+/// With weights w_i = 1/σ_i² (absolute errors) the covariance is
+/// (XᵀWX)⁻¹; with relative weights the caller multiplies it by
+/// χ²/dof (see [`LineFit::scaled`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LineFit {
+    /// Intercept b0.
+    pub intercept: f64,
+    /// Slope b1.
+    pub slope: f64,
+    /// Var(b0).
+    pub var_intercept: f64,
+    /// Var(b1).
+    pub var_slope: f64,
+    /// Cov(b0, b1).
+    pub cov: f64,
+    /// χ² = Σ w_i (y_i − b0 − b1 x_i)².
+    pub chi2: f64,
+    /// Number of points.
+    pub n: usize,
+}
+
+impl LineFit {
+    /// Degrees of freedom n − 2.
+    pub fn dof(&self) -> usize {
+        self.n.saturating_sub(2)
+    }
+
+    /// χ²/dof (NaN for dof = 0).
+    pub fn chi2_per_dof(&self) -> f64 {
+        if self.dof() == 0 {
+            f64::NAN
+        } else {
+            self.chi2 / self.dof() as f64
+        }
+    }
+
+    /// The same fit with the covariance multiplied by `factor` (use
+    /// χ²/dof when the weights are only relative).
+    pub fn scaled(mut self, factor: f64) -> Self {
+        self.var_intercept *= factor;
+        self.var_slope *= factor;
+        self.cov *= factor;
+        self
+    }
+
+    /// Intercept with its standard error.
+    pub fn intercept_estimate(&self) -> Estimate {
+        Estimate::new(self.intercept, self.var_intercept.sqrt())
+    }
+
+    /// Slope with its standard error.
+    pub fn slope_estimate(&self) -> Estimate {
+        Estimate::new(self.slope, self.var_slope.sqrt())
+    }
+
+    /// Predicted y at x.
+    pub fn predict(&self, x: f64) -> f64 {
+        self.intercept + self.slope * x
+    }
+}
+
+/// Weighted least-squares straight line through (x_i, y_i) with weights
+/// w_i ≥ 0 (w_i = 1/σ_i²), in closed form about the weighted mean of x
+/// (numerically stable). Needs at least two distinct x with positive weight.
+pub fn weighted_line(x: &[f64], y: &[f64], w: &[f64]) -> Result<LineFit> {
+    if x.len() != y.len() || x.len() != w.len() {
+        return Err(invalid(format!(
+            "line fit: lengths differ (x {}, y {}, w {})",
+            x.len(),
+            y.len(),
+            w.len()
+        )));
+    }
+    let mut s = 0.0;
+    let mut sx = 0.0;
+    let mut sy = 0.0;
+    let mut n = 0usize;
+    for i in 0..x.len() {
+        if !(x[i].is_finite() && y[i].is_finite() && w[i].is_finite() && w[i] >= 0.0) {
+            return Err(invalid(format!(
+                "line fit: non-finite point or negative weight at index {i}"
+            )));
+        }
+        if w[i] > 0.0 {
+            s += w[i];
+            sx += w[i] * x[i];
+            sy += w[i] * y[i];
+            n += 1;
+        }
+    }
+    if n < 2 {
+        return Err(insufficient(format!(
+            "line fit needs at least 2 weighted points, got {n}"
+        )));
+    }
+    let xm = sx / s;
+    let ym = sy / s;
+    let mut sxx = 0.0;
+    let mut sxy = 0.0;
+    for i in 0..x.len() {
+        let dx = x[i] - xm;
+        sxx += w[i] * dx * dx;
+        sxy += w[i] * dx * (y[i] - ym);
+    }
+    if sxx <= 0.0 {
+        return Err(insufficient("line fit: all x values coincide"));
+    }
+    let slope = sxy / sxx;
+    let intercept = ym - slope * xm;
+    let mut chi2 = 0.0;
+    for i in 0..x.len() {
+        let r = y[i] - intercept - slope * x[i];
+        chi2 += w[i] * r * r;
+    }
+    Ok(LineFit {
+        intercept,
+        slope,
+        var_intercept: 1.0 / s + xm * xm / sxx,
+        var_slope: 1.0 / sxx,
+        cov: -xm / sxx,
+        chi2,
+        n,
+    })
+}
+
+/// Mean and standard error of the mean of independent values
+/// (sample standard deviation/√n). Needs n ≥ 2.
+pub fn mean_stderr(values: &[f64]) -> Result<Estimate> {
+    let n = values.len();
+    if n < 2 {
+        return Err(insufficient(format!(
+            "a standard error needs at least 2 independent values, got {n}"
+        )));
+    }
+    let m = values.iter().sum::<f64>() / n as f64;
+    let v = values.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64;
+    Ok(Estimate::new(m, (v / n as f64).sqrt()))
+}
+
+/// Batch means: the series is cut into `blocks` contiguous blocks of equal
+/// length (a remainder at the end is dropped), and the standard error is the
+/// scatter of the block means/√blocks. Honest for correlated series as long
+/// as a block is much longer than the correlation time.
+pub fn batch_means(series: &[f64], blocks: usize) -> Result<Estimate> {
+    if blocks < 2 {
+        return Err(invalid("batch means need at least 2 blocks"));
+    }
+    let len = series.len() / blocks;
+    if len == 0 {
+        return Err(insufficient(format!(
+            "{} values cannot fill {blocks} blocks",
+            series.len()
+        )));
+    }
+    let means: Vec<f64> = (0..blocks)
+        .map(|b| series[b * len..(b + 1) * len].iter().sum::<f64>() / len as f64)
+        .collect();
+    mean_stderr(&means)
+}
+
+/// Delete-one-block jackknife of a smooth function of block sums.
+///
+/// `blocks[k]` holds the additive statistics (sums) of block k; `f` maps a
+/// total of such sums to the estimate. Returns f(total) with the jackknife
+/// standard error √((B−1)/B Σ_k (f_{(k)} − f̄)²), f_{(k)} = f(total − block k).
+/// Correct to first order for ratios of moments such as a2, a3.
+pub fn jackknife<F>(blocks: &[Vec<f64>], f: F) -> Result<Estimate>
+where
+    F: Fn(&[f64]) -> f64,
+{
+    let b = blocks.len();
+    if b < 2 {
+        return Err(insufficient(format!(
+            "jackknife needs at least 2 blocks, got {b}"
+        )));
+    }
+    let k = blocks[0].len();
+    if blocks.iter().any(|x| x.len() != k) {
+        return Err(invalid("jackknife: blocks of different shapes"));
+    }
+    let mut total = vec![0.0; k];
+    for blk in blocks {
+        for (t, x) in total.iter_mut().zip(blk) {
+            *t += x;
+        }
+    }
+    let full = f(&total);
+    let mut loo = Vec::with_capacity(b);
+    let mut tmp = vec![0.0; k];
+    for blk in blocks {
+        for j in 0..k {
+            tmp[j] = total[j] - blk[j];
+        }
+        loo.push(f(&tmp));
+    }
+    let mean = loo.iter().sum::<f64>() / b as f64;
+    let var = loo.iter().map(|x| (x - mean).powi(2)).sum::<f64>() * (b - 1) as f64 / b as f64;
+    Ok(Estimate::new(full, var.sqrt()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_line() {
+        let x = [0.0, 1.0, 2.0, 3.0];
+        let y: Vec<f64> = x.iter().map(|x| 2.0 - 0.5 * x).collect();
+        let f = weighted_line(&x, &y, &[1.0; 4]).unwrap();
+        assert!((f.intercept - 2.0).abs() < 1e-14 && (f.slope + 0.5).abs() < 1e-14);
+        assert!(f.chi2 < 1e-25);
+        // Var(slope) = 1/Σ(x − x̄)² = 1/5 with unit weights.
+        assert!((f.var_slope - 0.2).abs() < 1e-14);
+        assert!(weighted_line(&[1.0, 1.0], &[0.0, 1.0], &[1.0, 1.0]).is_err());
+    }
+
+    #[test]
+    fn jackknife_of_mean_is_standard_error() {
+        let vals = [1.0, 2.0, 4.0, 7.0, 11.0];
+        let blocks: Vec<Vec<f64>> = vals.iter().map(|v| vec![*v, 1.0]).collect();
+        let j = jackknife(&blocks, |s| s[0] / s[1]).unwrap();
+        let m = mean_stderr(&vals).unwrap();
+        assert!((j.value - m.value).abs() < 1e-14);
+        assert!((j.stderr - m.stderr).abs() < 1e-12);
+    }
+}
