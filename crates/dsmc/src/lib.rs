@@ -1,1 +1,85 @@
-//! placeholder
+//! # granular-dsmc
+//!
+//! Exact direct simulation Monte Carlo (DSMC) of the spatially homogeneous
+//! inelastic Boltzmann–Enskog equation ∂f/∂t = χ J[f, f] (+ drive), d = 2 and
+//! d = 3 through one code path (`const D: usize`).
+//!
+//! ## The algorithm, and why it is exact
+//!
+//! N particles represent the gas. Each unordered pair {i, j} collides as a
+//! Poisson process of rate λ q(g_ij), g_ij = v_i − v_j, with
+//! λ = nχσ^{d−1}β1/(N − 1) and q(g) = |g| for hard spheres (β1 = ∫(ĝ·σ̂)Θ dσ̂,
+//! so that the mean frequency per particle is ω = nχσ^{d−1}β1⟨|g|⟩, the
+//! Enskog value; CONVENTIONS.md). This N-particle master equation is simulated
+//! *without time step* by uniformisation (thinning) with a state-dependent
+//! majorant Q ≥ q that is a true upper bound for every pair at every instant:
+//!
+//! - **Speed classes.** Stored velocities are partitioned into classes of
+//!   √2-spaced energy with upper speed bound b_k (the top class' bound is the
+//!   running maximum of its members). For every pair,
+//!   |g_ij| ≤ |v_i| + |v_j| ≤ b_{k(i)} + b_{k(j)} =: Q_ij, exactly.
+//! - **Candidates.** A candidate is drawn with probability ∝ Q_ij by choosing
+//!   i with probability ∝ b_{k(i)} (class by a Fenwick tree over class weights
+//!   n_k b_k, then uniformly within the class) and j uniformly among the other
+//!   N − 1; the unordered pair then has probability
+//!   (b_{k(i)} + b_{k(j)})/((N − 1)Σ_k n_k b_k). Candidates form a Poisson
+//!   process of total rate Λ = λ(N − 1)Σ_k n_k b_k, which only changes when a
+//!   collision changes the state.
+//! - **Acceptance.** A candidate collides with probability |g_ij|/Q_ij ≤ 1, so
+//!   the accepted collisions of pair {i, j} form a Poisson process of rate
+//!   exactly λ|g_ij|. No pair, however fast, is ever under-sampled: the
+//!   high-energy tail collides at its true rate (contrast Bird's running
+//!   g_max estimate, which fast particles can exceed).
+//! - **Time.** With [`Clock::Poisson`] each candidate advances time by an
+//!   exponential variate of rate Λ: this is the continuous-time process
+//!   itself. With [`Clock::Mean`] (default) it advances by 1/Λ, the
+//!   conditional mean given the jump chain; the chain of states is the same
+//!   exact chain, only the time stamps are smoothed.
+//! - **The line of centres** σ̂ of an accepted hard-sphere pair has density
+//!   ∝ (ĝ·σ̂)Θ(ĝ·σ̂) (the hard-sphere scattering law), sampled exactly.
+//!
+//! Each collision is one sequential update; there is no batch of pairs per
+//! time step and hence no O(Δt) bias (CONVENTIONS.md, Pitfalls). The
+//! acceptance ratio ⟨|g|⟩/⟨2b⟩ is ≈ 0.6–0.7 for a Maxwellian and stays high
+//! when a few particles populate the far tail, because a fast particle only
+//! raises the majorant of its own pairs.
+//!
+//! Storage is the velocity array alone: particles carry no identity in the
+//! homogeneous problem, so a particle changing class is moved along the
+//! segment boundaries by swaps. Velocities are stored in units of 2^e
+//! (physical v = w·2^e) and rescaled by exact powers of two to stay O(1);
+//! rescaling all velocities is an exact symmetry of the hard-sphere HCS.
+//!
+//! ## Drives
+//! [`Drive::Free`] (free cooling, physical time), [`Drive::Scaled`] (the
+//! scaled HCS: velocities are reported rescaled to the initial temperature,
+//! while ln T and the reduced time s = ∫√T dt keep the cooling), and
+//! [`Drive::WhiteNoise`] (Gaussian kicks every `kick_interval` mean free times,
+//! exact Brownian increments, a Lie splitting with error O(kick_interval)).
+//!
+//! ## Example: a free-cooling run
+//! ```
+//! use granular_dsmc::{Axis, Clock, Config, Drive, Init, Kernel, Simulation, Trace};
+//! use granular_kinetics::GasProperties;
+//! let gas = GasProperties::dilute(3, 1.0, 1.0, 1.0)?;
+//! let cfg = Config::new(gas, 0.9, Kernel::HardSphere, Drive::Free,
+//!                       Init::Maxwell { temperature: 1.0 }, 1000, Clock::Mean, 42)?;
+//! let mut sim = Simulation::<3>::new(&cfg, 0)?;
+//! let mut trace = Trace::default();
+//! sim.run(Axis::CollisionsPerParticle, &[0.0, 5.0, 10.0], &mut trace);
+//! assert!(trace.samples[2].temperature < trace.samples[0].temperature);
+//! # Ok::<(), granular_kinetics::ParameterError>(())
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod classes;
+pub mod config;
+pub mod engine;
+pub mod observe;
+pub mod replicas;
+
+pub use config::{Clock, Config, Drive, Init, Kernel};
+pub use engine::{replica_rng, Axis, Clocks, EngineState, Simulation};
+pub use observe::{Moments, Observer, Sample, Snapshot, Trace};
+pub use replicas::run_replicas;

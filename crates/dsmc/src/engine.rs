@@ -1,0 +1,667 @@
+//! The DSMC engine: an exact sequential jump chain with a true majorant.
+
+use crate::classes::{class_of, uniform_index, SpeedClasses};
+use crate::config::{Clock, Config, Drive, Init, Kernel};
+use crate::observe::{Moments, Observer, Sample, Snapshot};
+use granular_kinetics::sampling::{hard_sphere_normal, maxwellian, uniform_cube, unit_vector};
+use granular_kinetics::vector::{norm2, sub};
+use granular_kinetics::{collide, theory, ConstantRestitution, ParameterError, Restitution};
+use rand::{Rng, RngExt};
+use rand_distr::StandardNormal;
+use rand_xoshiro::rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+/// The axis along which sample points and stopping points are given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Axis {
+    /// Time (see [`Sample::time`]).
+    Time,
+    /// Collisions per particle τ.
+    CollisionsPerParticle,
+}
+
+/// The random stream of replica `replica` of a run with master seed `seed`:
+/// Xoshiro256++ seeded by SplitMix64 from `seed`, then advanced by
+/// `replica` jumps of 2¹²⁸ steps, so streams never overlap.
+pub fn replica_rng(seed: u64, replica: usize) -> Xoshiro256PlusPlus {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    for _ in 0..replica {
+        rng.jump();
+    }
+    rng
+}
+
+/// Serializable engine state (for checkpoints): restoring it continues the
+/// run bit for bit.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EngineState<const D: usize> {
+    /// Stored velocities (partitioned by speed class).
+    #[serde(with = "serde_vec_array")]
+    pub velocities: Vec<[f64; D]>,
+    /// Physical velocity = stored · 2^exp2.
+    pub exp2: i32,
+    /// Top speed-class bound (dynamic).
+    pub top_bound: f64,
+    /// The random stream.
+    pub rng: Xoshiro256PlusPlus,
+    /// Counters and clocks.
+    pub clocks: Clocks,
+}
+
+/// Counters and clocks of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Clocks {
+    /// Physical time (see [`Sample::time`]).
+    pub time: f64,
+    /// Reduced time s = ∫√T dt.
+    pub reduced_time: f64,
+    /// Accepted collisions.
+    pub collisions: u64,
+    /// Candidate pairs.
+    pub candidates: u64,
+    /// Energy dissipated per particle (see [`Sample::energy_dissipated`]).
+    pub energy_dissipated: f64,
+    /// Energy injected per particle.
+    pub energy_injected: f64,
+    /// Time of the next white-noise kick round.
+    pub next_kick: f64,
+    /// Time of the last white-noise kick round.
+    pub last_kick: f64,
+}
+
+mod serde_vec_array {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    pub fn serialize<S: Serializer, const D: usize>(
+        v: &[[f64; D]],
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        let flat: Vec<f64> = v.iter().flat_map(|x| x.iter().copied()).collect();
+        flat.serialize(s)
+    }
+    pub fn deserialize<'de, De: Deserializer<'de>, const D: usize>(
+        d: De,
+    ) -> Result<Vec<[f64; D]>, De::Error> {
+        let flat = Vec::<f64>::deserialize(d)?;
+        if flat.len() % D != 0 {
+            return Err(serde::de::Error::custom(
+                "velocity array length not a multiple of d",
+            ));
+        }
+        Ok(flat
+            .chunks_exact(D)
+            .map(|c| {
+                let mut a = [0.0; D];
+                a.copy_from_slice(c);
+                a
+            })
+            .collect())
+    }
+}
+
+/// One DSMC replica in `D` dimensions with restitution model `R`.
+///
+/// See the crate documentation for the algorithm and why it is exact.
+#[derive(Debug, Clone)]
+pub struct Simulation<const D: usize, R: Restitution = ConstantRestitution> {
+    cfg: Config,
+    restitution: R,
+    w: Vec<[f64; D]>,
+    exp2: i32,
+    classes: Option<SpeedClasses>,
+    rng: Xoshiro256PlusPlus,
+    sum_w2: f64,
+    clocks: Clocks,
+    /// The temperature held by the scaled drive (the initial temperature).
+    t_hold: f64,
+}
+
+impl<const D: usize> Simulation<D, ConstantRestitution> {
+    /// A new replica with the configuration's constant restitution.
+    pub fn new(cfg: &Config, replica: usize) -> Result<Self, ParameterError> {
+        Self::with_restitution(cfg, cfg.restitution, replica)
+    }
+}
+
+impl<const D: usize, R: Restitution> Simulation<D, R> {
+    /// A new replica with an explicit restitution model (the configuration's
+    /// `restitution` is then only metadata).
+    pub fn with_restitution(
+        cfg: &Config,
+        restitution: R,
+        replica: usize,
+    ) -> Result<Self, ParameterError> {
+        if cfg.dim() != D {
+            return Err(ParameterError::Inconsistent(format!(
+                "configuration has dim = {} but the engine was built for d = {D}",
+                cfg.dim()
+            )));
+        }
+        let mut rng = replica_rng(cfg.seed, replica);
+        let n = cfg.particles;
+        let m = cfg.gas.mass();
+        let mut w: Vec<[f64; D]> = (0..n)
+            .map(|_| match cfg.init {
+                Init::Maxwell { temperature } => maxwellian(temperature, m, &mut rng),
+                Init::Uniform { v0 } => uniform_cube(v0, &mut rng),
+            })
+            .collect();
+        // zero total momentum
+        let mut mean = [0.0; D];
+        for v in &w {
+            for k in 0..D {
+                mean[k] += v[k];
+            }
+        }
+        for x in mean.iter_mut() {
+            *x /= n as f64;
+        }
+        for v in w.iter_mut() {
+            for k in 0..D {
+                v[k] -= mean[k];
+            }
+        }
+        // choose the power-of-two scale so that ⟨w²⟩/d ≈ 1
+        let s2: f64 = w.iter().map(norm2).sum::<f64>() / (n * D) as f64;
+        if !(s2 > 0.0 && s2.is_finite()) {
+            return Err(ParameterError::Inconsistent(
+                "initial velocities have zero or non-finite temperature".into(),
+            ));
+        }
+        let exp2 = (0.5 * s2.log2()).round() as i32;
+        let f = 2f64.powi(-exp2);
+        for v in w.iter_mut() {
+            for x in v.iter_mut() {
+                *x *= f;
+            }
+        }
+        let classes = match cfg.kernel {
+            Kernel::HardSphere => Some(SpeedClasses::build(&mut w)),
+            Kernel::Maxwell { .. } => None,
+        };
+        let sum_w2 = w.iter().map(norm2).sum();
+        let mut sim = Self {
+            cfg: *cfg,
+            restitution,
+            w,
+            exp2,
+            classes,
+            rng,
+            sum_w2,
+            clocks: Clocks::default(),
+            t_hold: 0.0,
+        };
+        sim.t_hold = sim.physical_temperature();
+        sim.clocks.next_kick = sim.kick_interval_time();
+        Ok(sim)
+    }
+
+    /// Restores a replica from a checkpointed state.
+    pub fn from_state(
+        cfg: &Config,
+        restitution: R,
+        state: EngineState<D>,
+        t_hold: f64,
+    ) -> Result<Self, ParameterError> {
+        if state.velocities.len() != cfg.particles {
+            return Err(ParameterError::Inconsistent(
+                "checkpoint particle count differs from its configuration".into(),
+            ));
+        }
+        let mut w = state.velocities;
+        let classes = match cfg.kernel {
+            Kernel::HardSphere => {
+                let mut c = SpeedClasses::build(&mut w);
+                c.set_top_bound(state.top_bound);
+                Some(c)
+            }
+            Kernel::Maxwell { .. } => None,
+        };
+        let sum_w2 = w.iter().map(norm2).sum();
+        Ok(Self {
+            cfg: *cfg,
+            restitution,
+            w,
+            exp2: state.exp2,
+            classes,
+            rng: state.rng,
+            sum_w2,
+            clocks: state.clocks,
+            t_hold,
+        })
+    }
+
+    /// The serializable state (see [`EngineState`]). Take it only at sample
+    /// points, where the engine has refreshed its derived sums, for bit-exact
+    /// resumption.
+    pub fn state(&self) -> EngineState<D> {
+        EngineState {
+            velocities: self.w.clone(),
+            exp2: self.exp2,
+            top_bound: self.classes.as_ref().map_or(0.0, |c| c.top_bound()),
+            rng: self.rng.clone(),
+            clocks: self.clocks,
+        }
+    }
+
+    /// The temperature held by the scaled drive.
+    pub fn held_temperature(&self) -> f64 {
+        self.t_hold
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// Counters and clocks.
+    pub fn clocks(&self) -> &Clocks {
+        &self.clocks
+    }
+
+    /// Bytes of heap memory held per particle (the velocity array only: the
+    /// speed classes use O(1) memory).
+    pub fn bytes_per_particle(&self) -> f64 {
+        (self.w.capacity() * std::mem::size_of::<[f64; D]>()) as f64 / self.w.len() as f64
+    }
+
+    /// Physical energy per stored w² unit: 4^exp2 (exact).
+    #[inline(always)]
+    fn energy_unit(&self) -> f64 {
+        f64::from_bits(((1023 + 2 * self.exp2 as i64) as u64) << 52)
+    }
+
+    /// T of the unscaled gas, from the tracked Σ|w|² (O(1)).
+    #[inline]
+    fn physical_temperature(&self) -> f64 {
+        self.cfg.gas.mass() * self.sum_w2 / (self.w.len() * D) as f64 * self.energy_unit()
+    }
+
+    /// Mean free time at the current temperature (1/ω0), for the kick schedule.
+    fn kick_interval_time(&self) -> f64 {
+        match self.cfg.drive {
+            Drive::WhiteNoise { kick_interval, .. } => {
+                let omega = match self.cfg.kernel {
+                    Kernel::HardSphere => {
+                        theory::omega0(&self.cfg.gas, self.physical_temperature())
+                    }
+                    Kernel::Maxwell { frequency } => frequency,
+                };
+                self.clocks.time + kick_interval / omega
+            }
+            _ => f64::INFINITY,
+        }
+    }
+
+    /// Collisions per particle so far.
+    pub fn collisions_per_particle(&self) -> f64 {
+        2.0 * self.clocks.collisions as f64 / self.w.len() as f64
+    }
+
+    /// Runs, observing at each of `points` (ascending, along `axis`), and
+    /// stops at the last one. A point at or before the current position is
+    /// observed immediately (at the current state).
+    pub fn run<O: Observer<D>>(&mut self, axis: Axis, points: &[f64], observer: &mut O) {
+        for &p in points {
+            self.advance(axis, p);
+            let time = match axis {
+                Axis::Time => p.max(self.clocks.time),
+                Axis::CollisionsPerParticle => self.clocks.time,
+            };
+            let (sample, view) = self.sample(time);
+            observer.observe(&sample, &view.snapshot(&self.w));
+        }
+    }
+
+    /// Advances the run to position `until` on `axis` without observing.
+    ///
+    /// On the time axis the state reached is the state at time `until` (the
+    /// state is constant between candidates; the next candidate lies beyond).
+    pub fn advance(&mut self, axis: Axis, until: f64) {
+        let n = self.w.len() as f64;
+        loop {
+            let (t_limit, c_limit) = match axis {
+                Axis::Time => {
+                    if self.clocks.time >= until {
+                        return;
+                    }
+                    (until.min(self.clocks.next_kick), u64::MAX)
+                }
+                Axis::CollisionsPerParticle => {
+                    let c = (until * n / 2.0).ceil().max(0.0) as u64;
+                    if self.clocks.collisions >= c {
+                        return;
+                    }
+                    (self.clocks.next_kick, c)
+                }
+            };
+            let hit_time = match self.cfg.kernel {
+                Kernel::HardSphere => self.hard_sphere_chain(t_limit, c_limit),
+                Kernel::Maxwell { frequency } => self.maxwell_chain(frequency, t_limit, c_limit),
+            };
+            if hit_time {
+                if self.clocks.next_kick <= t_limit {
+                    // the state changes at the kick: pending candidates are void
+                    self.clocks.time = self.clocks.next_kick;
+                    self.kick();
+                } else {
+                    // reached `until` (time axis). The mean clock keeps the
+                    // time of the last candidate, so the pending candidate is
+                    // recomputed identically next time; the Poisson clock is
+                    // memoryless and restarts at `until`.
+                    if self.cfg.clock == Clock::Poisson {
+                        self.clocks.time = until;
+                    }
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Computes a sample at the current state (O(N)), refreshing all
+    /// derived sums so that a checkpoint taken here resumes bit for bit.
+    fn sample(&mut self, time: f64) -> (Sample, SnapshotView<D>) {
+        self.resync();
+        let n = self.w.len() as f64;
+        let mut mean = [0.0; D];
+        for v in &self.w {
+            for k in 0..D {
+                mean[k] += v[k];
+            }
+        }
+        for x in mean.iter_mut() {
+            *x /= n;
+        }
+        let (mut s2, mut s4, mut s6) = (0.0, 0.0, 0.0);
+        for v in &self.w {
+            let mut c2 = 0.0;
+            for k in 0..D {
+                let x = v[k] - mean[k];
+                c2 += x * x;
+            }
+            s2 += c2;
+            s4 += c2 * c2;
+            s6 += c2 * c2 * c2;
+        }
+        let (m2w, m4w, m6w) = (s2 / n, s4 / n, s6 / n);
+        let m = self.cfg.gas.mass();
+        let t_unscaled = m * m2w * 4f64.powi(self.exp2) / D as f64;
+        let (temperature, vscale) = match self.cfg.drive {
+            Drive::Scaled => (
+                self.t_hold,
+                (self.t_hold / t_unscaled).sqrt() * 2f64.powi(self.exp2),
+            ),
+            _ => (t_unscaled, 2f64.powi(self.exp2)),
+        };
+        let s2v = vscale * vscale;
+        let moments = Moments {
+            v2: m2w * s2v,
+            v4: m4w * s2v * s2v,
+            v6: m6w * s2v * s2v * s2v,
+        };
+        let sample = Sample {
+            time,
+            collisions_per_particle: self.collisions_per_particle(),
+            collisions: self.clocks.collisions,
+            candidates: self.clocks.candidates,
+            temperature,
+            ln_temperature: t_unscaled.ln(),
+            reduced_time: self.clocks.reduced_time,
+            moments,
+            a2: moments.a2(D),
+            a3: moments.a3(D),
+            energy_dissipated: self.clocks.energy_dissipated,
+            energy_injected: self.clocks.energy_injected,
+        };
+        let view = SnapshotView {
+            scale: vscale,
+            mean,
+            mean_sq: m2w,
+        };
+        (sample, view)
+    }
+
+    /// Keeps ⟨w²⟩/d in [1/4, 4]: exact power-of-two rescaling.
+    #[inline]
+    fn maybe_rescale(&mut self) {
+        let t = self.sum_w2 / (self.w.len() * D) as f64;
+        if (0.25..=4.0).contains(&t) {
+            return;
+        }
+        let e = if t < 0.25 { 1 } else { -1 };
+        let f = 2f64.powi(e);
+        for v in self.w.iter_mut() {
+            for x in v.iter_mut() {
+                *x *= f;
+            }
+        }
+        self.exp2 -= e;
+        self.resum();
+    }
+
+    /// Recomputes Σ|w|² exactly and the class weights from the counts
+    /// (removes rounding drift; deterministic).
+    fn resync(&mut self) {
+        self.sum_w2 = self.w.iter().map(norm2).sum();
+        if let Some(c) = self.classes.as_mut() {
+            c.refresh();
+        }
+    }
+
+    /// Recomputes Σ|w|² and the class structure from the velocities.
+    fn resum(&mut self) {
+        self.sum_w2 = self.w.iter().map(norm2).sum();
+        if let Some(c) = self.classes.as_mut() {
+            let top = c.top_bound();
+            *c = SpeedClasses::build(&mut self.w);
+            c.set_top_bound(top.max(c.top_bound()));
+        }
+    }
+
+    /// Scale factor from w-rates to the reported time: the scaled drive
+    /// reports the time of a gas held at T_s.
+    #[inline]
+    fn time_factor(&self) -> f64 {
+        match (self.cfg.drive, self.cfg.kernel) {
+            (Drive::Scaled, Kernel::HardSphere) => {
+                (self.physical_temperature() / self.t_hold).sqrt()
+            }
+            _ => 1.0,
+        }
+    }
+
+    #[inline]
+    fn waiting_time(&mut self, rate: f64) -> f64 {
+        match self.cfg.clock {
+            Clock::Mean => 1.0 / rate,
+            Clock::Poisson => {
+                let u: f64 = self.rng.random();
+                -(1.0 - u).ln() / rate
+            }
+        }
+    }
+
+    /// Energy bookkeeping for one collision with loss `de_w` (stored units, per mass).
+    #[inline]
+    fn account(&mut self, de_w: f64) {
+        let n = self.w.len() as f64;
+        let m = self.cfg.gas.mass();
+        let de = match self.cfg.drive {
+            Drive::Scaled => de_w * (n * D as f64) / self.sum_w2 * self.t_hold,
+            _ => m * de_w * self.energy_unit(),
+        };
+        self.clocks.energy_dissipated += de / n;
+        self.sum_w2 -= 2.0 * de_w;
+    }
+
+    /// The hard-sphere chain until the next candidate would lie beyond
+    /// `t_limit` (returns true) or `c_limit` collisions (returns false).
+    fn hard_sphere_chain(&mut self, t_limit: f64, c_limit: u64) -> bool {
+        let n = self.w.len();
+        let pref = self.cfg.gas.rate_prefactor() * theory::beta1(D);
+        let sqrt_m_over_nd = (self.cfg.gas.mass() / (n * D) as f64).sqrt();
+        let mut classes = self.classes.take().expect("hard-sphere classes");
+        let poisson = self.cfg.clock == Clock::Poisson;
+        // Per-candidate increments, constant between accepted collisions:
+        // dt (reported time) and ds = √T dt (scale invariant: √T_w dt_w).
+        let mut rate_w = pref * classes.total_weight();
+        let mut dt_unit = self.time_factor() / (rate_w * 2f64.powi(self.exp2));
+        let mut ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
+        let mut hit_time = false;
+        while self.clocks.collisions < c_limit {
+            let e = if poisson {
+                let u: f64 = self.rng.random();
+                -(1.0 - u).ln()
+            } else {
+                1.0
+            };
+            let dt = e * dt_unit;
+            if self.clocks.time + dt > t_limit {
+                // the state is constant until the next candidate: stop here
+                hit_time = true;
+                break;
+            }
+            self.clocks.time += dt;
+            self.clocks.reduced_time += e * ds_unit;
+            self.clocks.candidates += 1;
+            let u1: f64 = self.rng.random();
+            let r2 = self.rng.next_u64();
+            let r3 = self.rng.next_u64();
+            let u4: f64 = self.rng.random();
+            let mut j = uniform_index(r3, n - 1);
+            let (i, ki) = classes.sample(u1, r2);
+            if j >= i {
+                j += 1;
+            }
+            let g = sub(&self.w[i], &self.w[j]);
+            let kj = class_of(norm2(&self.w[j]));
+            let g2 = norm2(&g);
+            let b = (classes.bound(ki) + classes.bound(kj)) * u4;
+            if b * b >= g2 {
+                continue;
+            }
+            // accepted: the pair collides at exactly its true rate ∝ |g|
+            let inv = 1.0 / g2.sqrt();
+            let gh = g.map(|x| x * inv);
+            let nrm = hard_sphere_normal(&gh, &mut self.rng);
+            let (a, bslice) = if i < j {
+                let (lo, hi) = self.w.split_at_mut(j);
+                (&mut lo[i], &mut hi[0])
+            } else {
+                let (lo, hi) = self.w.split_at_mut(i);
+                (&mut hi[0], &mut lo[j])
+            };
+            let out = collide(a, bslice, &nrm, &self.restitution);
+            self.clocks.collisions += 1;
+            self.account(out.energy_loss_per_mass);
+            let mut jj = j;
+            let _ = classes.update(&mut self.w, i, ki, &mut jj);
+            let mut dummy = usize::MAX;
+            classes.update(&mut self.w, jj, kj, &mut dummy);
+            let t = self.sum_w2 / (n * D) as f64;
+            if !(0.25..=4.0).contains(&t) {
+                self.classes = Some(classes);
+                self.maybe_rescale();
+                classes = self.classes.take().expect("classes");
+            }
+            rate_w = pref * classes.total_weight();
+            dt_unit = self.time_factor() / (rate_w * 2f64.powi(self.exp2));
+            ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
+        }
+        self.classes = Some(classes);
+        hit_time
+    }
+
+    /// The Maxwell-model chain: every pair at the same rate, σ̂ uniform.
+    fn maxwell_chain(&mut self, omega: f64, t_limit: f64, c_limit: u64) -> bool {
+        let n = self.w.len();
+        let rate = n as f64 * omega / 2.0;
+        while self.clocks.collisions < c_limit {
+            let dt = self.waiting_time(rate);
+            if self.clocks.time + dt > t_limit {
+                return true;
+            }
+            self.clocks.time += dt;
+            self.clocks.reduced_time += dt * self.physical_temperature().sqrt();
+            self.clocks.candidates += 1;
+            let i = uniform_index(self.rng.next_u64(), n);
+            let mut j = uniform_index(self.rng.next_u64(), n - 1);
+            if j >= i {
+                j += 1;
+            }
+            let nrm: [f64; D] = unit_vector(&mut self.rng);
+            let (a, b) = if i < j {
+                let (lo, hi) = self.w.split_at_mut(j);
+                (&mut lo[i], &mut hi[0])
+            } else {
+                let (lo, hi) = self.w.split_at_mut(i);
+                (&mut hi[0], &mut lo[j])
+            };
+            let out = collide(a, b, &nrm, &self.restitution);
+            self.clocks.collisions += 1;
+            self.account(out.energy_loss_per_mass);
+            self.maybe_rescale();
+        }
+        false
+    }
+
+    /// One round of white-noise kicks on every particle (exact Brownian
+    /// increments over the elapsed interval), with the mean kick removed so
+    /// that total momentum stays zero; the variance is enlarged by N/(N−1)
+    /// so that each particle still receives ξ0²Δt per component.
+    fn kick(&mut self) {
+        let Drive::WhiteNoise { xi0_sq, .. } = self.cfg.drive else {
+            self.clocks.next_kick = f64::INFINITY;
+            return;
+        };
+        let n = self.w.len();
+        let dt = self.clocks.time - self.clocks.last_kick;
+        self.clocks.last_kick = self.clocks.time;
+        let sd = (xi0_sq * dt * n as f64 / (n as f64 - 1.0)).sqrt() / 2f64.powi(self.exp2);
+        let mut mean = [0.0; D];
+        // two passes without an extra array: draw and apply, then subtract the mean
+        let before = self.sum_w2;
+        for v in self.w.iter_mut() {
+            for k in 0..D {
+                let z: f64 = self.rng.sample(StandardNormal);
+                let dv = sd * z;
+                v[k] += dv;
+                mean[k] += dv;
+            }
+        }
+        for x in mean.iter_mut() {
+            *x /= n as f64;
+        }
+        for v in self.w.iter_mut() {
+            for k in 0..D {
+                v[k] -= mean[k];
+            }
+        }
+        self.resum();
+        let m = self.cfg.gas.mass();
+        self.clocks.energy_injected +=
+            0.5 * m * (self.sum_w2 - before) * 4f64.powi(self.exp2) / n as f64;
+        self.maybe_rescale();
+        self.clocks.next_kick = self.kick_interval_time();
+    }
+}
+
+/// The scale data of a snapshot, separate from the borrow of the velocities.
+#[derive(Debug, Clone, Copy)]
+struct SnapshotView<const D: usize> {
+    scale: f64,
+    mean: [f64; D],
+    mean_sq: f64,
+}
+
+impl<const D: usize> SnapshotView<D> {
+    fn snapshot<'a>(&self, w: &'a [[f64; D]]) -> Snapshot<'a, D> {
+        Snapshot {
+            stored: w,
+            scale: self.scale,
+            mean: self.mean,
+            mean_sq: self.mean_sq,
+        }
+    }
+}

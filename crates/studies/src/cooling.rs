@@ -1,0 +1,416 @@
+//! Free cooling: T(t), a2(t) and Haff's constant A from independent replicas.
+
+use crate::StudyError;
+use granular_dsmc::{
+    run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Sample, Simulation, Trace,
+};
+use granular_kinetics::{theory, GasProperties, ParameterError};
+use granular_similarity::haff::{FitStart, HaffFit, HaffOptions, HaffTrace};
+use granular_similarity::stats::weighted_line;
+use granular_similarity::{fit_haff, fit_haff_replicas, Estimate};
+use serde::{Deserialize, Serialize};
+
+/// The collision model of a study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Model {
+    /// Inelastic hard spheres (Haff's law).
+    HardSphere,
+    /// Inelastic Maxwell model at the Maxwellian hard-sphere frequency ω0(T0)
+    /// (exponential cooling, exact).
+    Maxwell,
+}
+
+/// Where a run stops.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stop {
+    /// At this time; samples are equally spaced in time.
+    Time(f64),
+    /// After this many collisions per particle; samples equally spaced in τ.
+    CollisionsPerParticle(f64),
+}
+
+/// A free-cooling study: every input, validated by [`CoolingStudy::validate`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CoolingStudy {
+    /// Gas properties.
+    pub gas: GasProperties,
+    /// Restitution coefficient r.
+    pub restitution: f64,
+    /// Collision model.
+    pub model: Model,
+    /// Initial state.
+    pub init: Init,
+    /// Particles per replica.
+    pub particles: usize,
+    /// Independent replicas (≥ 2 for replica-scatter errors).
+    pub replicas: usize,
+    /// Worker threads (results do not depend on it).
+    pub threads: usize,
+    /// Where to stop.
+    pub stop: Stop,
+    /// Number of sample intervals (samples + 1 points including t = 0).
+    pub samples: usize,
+    /// Start of the fit window in time (None: automatic).
+    pub fit_start: Option<f64>,
+    /// End of the fit window in time (None: the end of the run).
+    pub fit_end: Option<f64>,
+    /// Clock of the engine.
+    pub clock: Clock,
+    /// Master seed.
+    pub seed: u64,
+}
+
+impl CoolingStudy {
+    /// Defaults for dimension `dim`, restitution `r` and `model`: dilute gas with
+    /// n = σ = m = 1, Maxwellian start at T0 = 1, 10⁵ particles × 4 replicas,
+    /// 50 collisions per particle, 100 samples, automatic fit window, seed 1.
+    pub fn new(dim: usize, r: f64, model: Model) -> Result<Self, StudyError> {
+        let s = Self {
+            gas: GasProperties::dilute(dim, 1.0, 1.0, 1.0)?,
+            restitution: r,
+            model,
+            init: Init::Maxwell { temperature: 1.0 },
+            particles: 100_000,
+            replicas: 4,
+            threads: 1,
+            stop: Stop::CollisionsPerParticle(50.0),
+            samples: 100,
+            fit_start: None,
+            fit_end: None,
+            clock: Clock::Mean,
+            seed: 1,
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// The engine configuration of this study.
+    pub fn config(&self) -> Result<Config, ParameterError> {
+        let kernel = match self.model {
+            Model::HardSphere => Kernel::HardSphere,
+            Model::Maxwell => Kernel::Maxwell {
+                frequency: theory::omega0(&self.gas, self.init.temperature(self.gas.mass())),
+            },
+        };
+        Config::new(
+            self.gas,
+            self.restitution,
+            kernel,
+            Drive::Free,
+            self.init,
+            self.particles,
+            self.clock,
+            self.seed,
+        )
+    }
+
+    /// Checks every input; errors name the parameter and the allowed range.
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        self.config()?;
+        if self.replicas == 0 || self.replicas > 4096 {
+            return Err(ParameterError::out_of_range(
+                "replicas",
+                self.replicas,
+                "in [1, 4096]",
+            ));
+        }
+        if self.threads == 0 || self.threads > 1024 {
+            return Err(ParameterError::out_of_range(
+                "threads",
+                self.threads,
+                "in [1, 1024]",
+            ));
+        }
+        if !(2..=1_000_000).contains(&self.samples) {
+            return Err(ParameterError::out_of_range(
+                "samples",
+                self.samples,
+                "in [2, 1000000]",
+            ));
+        }
+        match self.stop {
+            Stop::Time(t) => {
+                granular_kinetics::error::check("t-end", t, |x| x > 0.0, "finite and > 0")?;
+            }
+            Stop::CollisionsPerParticle(c) => {
+                granular_kinetics::error::check(
+                    "collisions",
+                    c,
+                    |x| x > 0.0 && x <= 1e9,
+                    "in (0, 1e9] collisions per particle",
+                )?;
+            }
+        }
+        for (name, v) in [("fit-start", self.fit_start), ("fit-end", self.fit_end)] {
+            if let Some(v) = v {
+                granular_kinetics::error::check(name, v, |x| x >= 0.0, "finite and >= 0")?;
+            }
+        }
+        if let (Some(a), Some(b)) = (self.fit_start, self.fit_end) {
+            if b <= a {
+                return Err(ParameterError::Inconsistent(format!(
+                    "fit-end ({b}) must be greater than fit-start ({a})"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs the study.
+    pub fn run(&self) -> Result<CoolingResult, StudyError> {
+        self.validate()?;
+        let traces = match self.gas.dim() {
+            2 => self.run_dim::<2>()?,
+            _ => self.run_dim::<3>()?,
+        };
+        analyse(self, traces)
+    }
+
+    fn run_dim<const D: usize>(&self) -> Result<Vec<Trace>, StudyError> {
+        let cfg = self.config()?;
+        let (axis, end) = match self.stop {
+            Stop::Time(t) => (Axis::Time, t),
+            Stop::CollisionsPerParticle(c) => (Axis::CollisionsPerParticle, c),
+        };
+        let points: Vec<f64> = (0..=self.samples)
+            .map(|k| end * k as f64 / self.samples as f64)
+            .collect();
+        Ok(run_replicas::<D, _, _>(
+            &cfg,
+            self.replicas,
+            self.threads,
+            |_, mut sim: Simulation<D>| {
+                let mut trace = Trace::default();
+                sim.run(axis, &points, &mut trace);
+                trace
+            },
+        )?)
+    }
+}
+
+/// One point of the replica-averaged trace.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TracePoint {
+    /// Time (mean over replicas).
+    pub t: f64,
+    /// Collisions per particle (mean over replicas).
+    pub collisions_per_particle: f64,
+    /// Temperature (mean over replicas).
+    pub temperature: f64,
+    /// Standard error of the mean temperature (replica scatter; 0 for one replica).
+    pub temperature_stderr: f64,
+    /// Sonine a2 (mean over replicas).
+    pub a2: f64,
+    /// Standard error of a2 (replica scatter).
+    pub a2_stderr: f64,
+}
+
+/// Theory values for comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CoolingTheory {
+    /// Hard spheres: Haff's A with the (1 + 3a2/16) correction using the
+    /// *measured* a2 of the fit window (CONVENTIONS.md). Maxwell model: NaN.
+    pub haff_a: f64,
+    /// Hard spheres: A with the van Noije–Ernst a2.
+    pub haff_a_vne: f64,
+    /// a2 of the HCS: van Noije–Ernst for hard spheres; exact for the Maxwell model.
+    pub a2: f64,
+    /// Maxwell model: the exact cooling rate (1 − r²)ω/(2d) of ln T; hard
+    /// spheres: NaN.
+    pub cooling_rate: f64,
+}
+
+/// Fit of the cooling law.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CoolingFit {
+    /// Haff's A (hard spheres) with its standard error.
+    pub a: Estimate,
+    /// T0 of Haff's law (hard spheres) or of T0·exp(−γt) (Maxwell model).
+    pub t0: Estimate,
+    /// Maxwell model: the fitted rate γ of ln T = ln T0 − γ t (NaN for hard spheres).
+    pub cooling_rate: Estimate,
+    /// Window of the fit.
+    pub t_min: f64,
+    /// End of the window.
+    pub t_max: f64,
+    /// What the standard errors are: "replica-scatter" (≥ 2 replicas) or the
+    /// single-trace least-squares error (1 replica; too small for correlated samples).
+    pub error_kind: String,
+    /// The measured a2 averaged over the fit window, with its replica error.
+    pub a2_window: Estimate,
+}
+
+/// Result of a cooling study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CoolingResult {
+    /// Replica-averaged trace.
+    pub trace: Vec<TracePoint>,
+    /// The fit.
+    pub fit: CoolingFit,
+    /// Theory values.
+    pub theory: CoolingTheory,
+    /// Accepted collisions, all replicas.
+    pub collisions: u64,
+    /// Candidate pairs, all replicas.
+    pub candidates: u64,
+}
+
+fn mean_err(x: &[f64]) -> Estimate {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    if x.len() < 2 {
+        return Estimate::new(m, 0.0);
+    }
+    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0);
+    Estimate::new(m, (v / n).sqrt())
+}
+
+fn haff_trace(samples: &[Sample]) -> Result<HaffTrace, StudyError> {
+    Ok(HaffTrace::new(
+        samples.iter().map(|s| s.time).collect(),
+        samples.iter().map(|s| s.temperature).collect(),
+    )?)
+}
+
+fn analyse(study: &CoolingStudy, traces: Vec<Trace>) -> Result<CoolingResult, StudyError> {
+    let d = study.gas.dim();
+    let r = study.restitution;
+    let npts = traces[0].samples.len();
+    let trace: Vec<TracePoint> = (0..npts)
+        .map(|k| {
+            let col = |f: fn(&Sample) -> f64| -> Vec<f64> {
+                traces.iter().map(|t| f(&t.samples[k])).collect()
+            };
+            let t = mean_err(&col(|s| s.time));
+            let tau = mean_err(&col(|s| s.collisions_per_particle));
+            let temp = mean_err(&col(|s| s.temperature));
+            let a2 = mean_err(&col(|s| s.a2));
+            TracePoint {
+                t: t.value,
+                collisions_per_particle: tau.value,
+                temperature: temp.value,
+                temperature_stderr: temp.stderr,
+                a2: a2.value,
+                a2_stderr: a2.stderr,
+            }
+        })
+        .collect();
+    let opts = HaffOptions {
+        start: match study.fit_start {
+            Some(t) => FitStart::At(t),
+            None => FitStart::default(),
+        },
+        t_max: study.fit_end,
+        ..HaffOptions::default()
+    };
+    let collisions = traces.iter().map(|t| t.samples[npts - 1].collisions).sum();
+    let candidates = traces.iter().map(|t| t.samples[npts - 1].candidates).sum();
+    let a2_in = |t_min: f64, t_max: f64| -> Estimate {
+        let per: Vec<f64> = traces
+            .iter()
+            .map(|tr| {
+                let v: Vec<f64> = tr
+                    .samples
+                    .iter()
+                    .filter(|s| s.time >= t_min && s.time <= t_max)
+                    .map(|s| s.a2)
+                    .collect();
+                v.iter().sum::<f64>() / v.len().max(1) as f64
+            })
+            .collect();
+        mean_err(&per)
+    };
+    match study.model {
+        Model::HardSphere => {
+            let hts: Vec<HaffTrace> = traces
+                .iter()
+                .map(|t| haff_trace(&t.samples))
+                .collect::<Result<_, _>>()?;
+            let (a, t0, t_min, t_max, kind) = if hts.len() >= 2 {
+                let f = fit_haff_replicas(&hts, &opts)?;
+                let t_max = f.replicas[0].t_max;
+                (f.a, f.t0, f.t_min, t_max, "replica-scatter")
+            } else {
+                let f: HaffFit = fit_haff(&hts[0], &opts)?;
+                (f.a, f.t0, f.t_min, f.t_max, "least-squares-single-trace")
+            };
+            let a2w = a2_in(t_min, t_max);
+            let a2_vne = theory::a2_hcs_vne(d, r);
+            Ok(CoolingResult {
+                trace,
+                fit: CoolingFit {
+                    a,
+                    t0,
+                    cooling_rate: Estimate::new(f64::NAN, f64::NAN),
+                    t_min,
+                    t_max,
+                    error_kind: kind.into(),
+                    a2_window: a2w,
+                },
+                theory: CoolingTheory {
+                    haff_a: theory::haff_a(&study.gas, r, a2w.value),
+                    haff_a_vne: theory::haff_a(&study.gas, r, a2_vne),
+                    a2: a2_vne,
+                    cooling_rate: f64::NAN,
+                },
+                collisions,
+                candidates,
+            })
+        }
+        Model::Maxwell => {
+            // ln T = ln T0 − γ t exactly; fit each replica, combine by scatter.
+            let t_min = study.fit_start.unwrap_or(0.0);
+            let t_max = study.fit_end.unwrap_or(f64::INFINITY);
+            let mut rates = Vec::new();
+            let mut t0s = Vec::new();
+            let mut nominal = 0.0;
+            for tr in &traces {
+                let pts: Vec<&Sample> = tr
+                    .samples
+                    .iter()
+                    .filter(|s| s.time >= t_min && s.time <= t_max)
+                    .collect();
+                let x: Vec<f64> = pts.iter().map(|s| s.time).collect();
+                let y: Vec<f64> = pts.iter().map(|s| s.temperature.ln()).collect();
+                let w = vec![1.0; x.len()];
+                let f = weighted_line(&x, &y, &w)?;
+                rates.push(-f.slope);
+                t0s.push(f.intercept.exp());
+                nominal = (f.chi2 / f.dof().max(1) as f64 * f.var_slope).sqrt();
+            }
+            let mut rate = mean_err(&rates);
+            let mut t0 = mean_err(&t0s);
+            let kind = if rates.len() >= 2 {
+                "replica-scatter"
+            } else {
+                rate.stderr = nominal;
+                t0.stderr = f64::NAN;
+                "least-squares-single-trace"
+            };
+            let t_last = traces[0].samples[npts - 1].time;
+            let omega = theory::omega0(&study.gas, study.init.temperature(study.gas.mass()));
+            Ok(CoolingResult {
+                trace,
+                fit: CoolingFit {
+                    a: Estimate::new(f64::NAN, f64::NAN),
+                    t0,
+                    cooling_rate: rate,
+                    t_min,
+                    t_max: t_max.min(t_last),
+                    error_kind: kind.into(),
+                    a2_window: a2_in(t_min, t_max),
+                },
+                theory: CoolingTheory {
+                    haff_a: f64::NAN,
+                    haff_a_vne: f64::NAN,
+                    a2: theory::imm_a2(d, r),
+                    cooling_rate: (1.0 - r * r) * omega / (2.0 * d as f64),
+                },
+                collisions,
+                candidates,
+            })
+        }
+    }
+}

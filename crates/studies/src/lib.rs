@@ -1,0 +1,36 @@
+//! # granular-studies
+//!
+//! High-level, library-callable studies that compose the DSMC engine
+//! (`granular-dsmc`) with the similarity analysis (`granular-similarity`).
+//! They return values with standard errors and never print; the `granular`
+//! CLI is a thin layer over them.
+//!
+//! - [`cooling`]: a free-cooling run, its T(t) trace and the Haff fit of A.
+//!
+//! ```no_run
+//! use granular_studies::cooling::{CoolingStudy, Model};
+//! // Haff's A for 3D hard spheres at r = 0.9, dilute, n = σ = m = 1:
+//! let study = CoolingStudy::new(3, 0.9, Model::HardSphere)?;
+//! let result = study.run()?;
+//! let a = result.fit.a; // value and standard error
+//! assert!((a.value - result.theory.haff_a).abs() < 4.0 * a.stderr);
+//! # Ok::<(), granular_studies::StudyError>(())
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod cooling;
+
+use granular_kinetics::ParameterError;
+use granular_similarity::SimilarityError;
+
+/// Errors of a study: invalid parameters, or an analysis that failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StudyError {
+    /// An input parameter out of range.
+    #[error(transparent)]
+    Parameter(#[from] ParameterError),
+    /// The analysis of the simulated data failed.
+    #[error(transparent)]
+    Analysis(#[from] SimilarityError),
+}
