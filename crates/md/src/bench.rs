@@ -1,0 +1,85 @@
+//! Throughput measurement shared by `granular bench md` and the criterion bench.
+
+use crate::container::Container;
+use crate::engine::{MdConfig, Simulation};
+use crate::error::MdError;
+use crate::init::InitialVelocities;
+use granular_kinetics::ConstantRestitution;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Result of [`throughput`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BenchReport {
+    /// Dimension.
+    pub dim: usize,
+    /// Particles.
+    pub particles: usize,
+    /// Packing fraction.
+    pub packing_fraction: f64,
+    /// Restitution.
+    pub restitution: f64,
+    /// Timed pair collisions.
+    pub collisions: u64,
+    /// Timed events (collisions, cell crossings, stale events).
+    pub events: u64,
+    /// Wall-clock seconds of the timed part.
+    pub seconds: f64,
+    /// Pair collisions per second.
+    pub collisions_per_second: f64,
+    /// Events per second.
+    pub events_per_second: f64,
+    /// Engine memory per particle in bytes.
+    pub bytes_per_particle: f64,
+    /// Seconds to build the initial state (placement + first predictions).
+    pub setup_seconds: f64,
+}
+
+/// Times `collisions` pair collisions of `particles` hard disks/spheres of
+/// radius 1/2 (σ = 1) in a periodic box at packing fraction `eta` and
+/// restitution `r` (TC off; Maxwellian start at T = 1), after a warm-up of
+/// `warmup_per_particle` collisions per particle that melts the start.
+/// Inelastic runs are rescaled to T = 1 after the warm-up.
+pub fn throughput<const D: usize>(
+    particles: usize,
+    eta: f64,
+    r: f64,
+    warmup_per_particle: f64,
+    collisions: u64,
+    seed: u64,
+) -> Result<BenchReport, MdError> {
+    let t0 = Instant::now();
+    let container = Container::<D>::box_for_packing(particles, 0.5, eta)?;
+    let cfg = MdConfig::new(particles, 0.5, container)
+        .with_velocities(InitialVelocities::Maxwell { temperature: 1.0 })
+        .with_seed(seed)
+        .with_tc(if r < 1.0 { 1e-6 } else { 0.0 });
+    let mut sim = Simulation::new(cfg, ConstantRestitution::new(r)?)?;
+    let setup_seconds = t0.elapsed().as_secs_f64();
+    let warm = (warmup_per_particle * particles as f64 / 2.0) as u64;
+    sim.advance_collisions(warm)?;
+    if r < 1.0 {
+        let t = sim.temperature();
+        sim.rescale_velocities((1.0 / t).sqrt())?;
+    }
+    let c0 = *sim.counters();
+    let t1 = Instant::now();
+    sim.advance_collisions(c0.collisions + collisions)?;
+    let seconds = t1.elapsed().as_secs_f64();
+    let c1 = *sim.counters();
+    let dc = c1.collisions - c0.collisions;
+    let de = c1.events - c0.events;
+    Ok(BenchReport {
+        dim: D,
+        particles,
+        packing_fraction: eta,
+        restitution: r,
+        collisions: dc,
+        events: de,
+        seconds,
+        collisions_per_second: dc as f64 / seconds,
+        events_per_second: de as f64 / seconds,
+        bytes_per_particle: sim.bytes_per_particle(),
+        setup_seconds,
+    })
+}

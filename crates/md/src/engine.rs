@@ -1,0 +1,1017 @@
+//! The event-driven engine.
+//!
+//! Exact free flight between events; events are pair collisions, wall
+//! collisions (circle/sphere) and cell crossings. Every particle carries its
+//! own time (lazy update: positions are advanced only when the particle takes
+//! part in an event) and exactly one predicted event in the [`EventTree`].
+//! A pair event stores the partner's trajectory-change counter at prediction
+//! time; it is stale, and the owner merely re-predicted, when the counter has
+//! moved on (Rapaport 2004, ch. 14; Lubachevsky 1991). Cells have side
+//! ≥ σ, so a particle only meets particles of the 3^d neighbouring cells, and
+//! a full re-prediction follows every change of trajectory or cell.
+//!
+//! Numerical hazards. Collision times are solved in the cancellation-free
+//! form Δt = c/(−b + √(b² − v²c)) with b = r·v, c = r² − σ²; an approaching
+//! pair found overlapping by rounding (c ≤ 0, b < 0) collides at once; a
+//! receding pair never collides; cell crossings are computed from the logical
+//! cell index, not the rounded position, with negative times clamped to zero,
+//! so a particle cannot get stuck on a cell face. Simultaneous events are
+//! ordered by particle index (deterministic). Collapse (an infinite number of
+//! collisions in finite time) is detected from the collision rate and ends the
+//! run with [`MdError::Collapse`].
+
+use crate::container::{Container, Wall};
+use crate::error::MdError;
+use crate::init::{initial_velocities, random_positions, InitialVelocities};
+use crate::queue::EventTree;
+use granular_kinetics::error::check;
+use granular_kinetics::sampling::orthonormal_frame;
+use granular_kinetics::vector::{dot, norm2, Vector};
+use granular_kinetics::{collide, ParameterError, Restitution};
+use rand::RngExt;
+use rand_distr::StandardNormal;
+use rand_xoshiro::rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+const NONE: u32 = u32::MAX;
+const WALL: u32 = u32::MAX - 1;
+
+/// Configuration of an MD system (mass m = 1; k_B = 1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MdConfig<const D: usize> {
+    /// Number of particles N ≥ 1.
+    pub particles: usize,
+    /// Particle radius a (σ = 2a).
+    pub radius: f64,
+    /// The container.
+    pub container: Container<D>,
+    /// The wall condition (ignored in the periodic box).
+    pub wall: Wall,
+    /// TC time t_c of Luding & McNamara (1998): a collision in which either
+    /// particle collided less than t_c before is elastic. 0 switches it off.
+    pub tc: f64,
+    /// Initial velocity distribution.
+    pub velocities: InitialVelocities,
+    /// Seed of the random stream (initial state and thermal wall).
+    pub seed: u64,
+    /// Collapse threshold on the normalised collision rate ω σ/√(T/m),
+    /// with ω = 2 ΔN_coll/(N Δt) over a window of 10 max(N, 1000) events.
+    /// A dense gas has ω σ/√T = O(1–100); collapse drives it to ∞.
+    pub collapse_threshold: f64,
+}
+
+impl<const D: usize> MdConfig<D> {
+    /// `particles` particles of radius `radius` in `container`, with the
+    /// defaults: elastic wall, TC off, velocities uniform in [−1, 1]^d,
+    /// seed 1, collapse threshold 10⁶.
+    pub fn new(particles: usize, radius: f64, container: Container<D>) -> Self {
+        Self {
+            particles,
+            radius,
+            container,
+            wall: Wall::Elastic,
+            tc: 0.0,
+            velocities: InitialVelocities::Uniform { v0: 1.0 },
+            seed: 1,
+            collapse_threshold: 1e6,
+        }
+    }
+
+    /// Sets the wall.
+    pub fn with_wall(mut self, wall: Wall) -> Self {
+        self.wall = wall;
+        self
+    }
+    /// Sets the TC time (0: off).
+    pub fn with_tc(mut self, tc: f64) -> Self {
+        self.tc = tc;
+        self
+    }
+    /// Sets the initial velocities.
+    pub fn with_velocities(mut self, v: InitialVelocities) -> Self {
+        self.velocities = v;
+        self
+    }
+    /// Sets the seed.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+    /// Sets the collapse threshold.
+    pub fn with_collapse_threshold(mut self, x: f64) -> Self {
+        self.collapse_threshold = x;
+        self
+    }
+
+    /// Validates every field (also the geometry: at least 3 cells of side σ
+    /// per dimension in the box, the particles fit into the sphere, η below
+    /// close packing).
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        if D != 2 && D != 3 {
+            return Err(ParameterError::out_of_range("dim", D, "2 or 3"));
+        }
+        if self.particles == 0 || self.particles > (u32::MAX - 2) as usize {
+            return Err(ParameterError::out_of_range(
+                "particles",
+                self.particles,
+                "in [1, 4294967293]",
+            ));
+        }
+        let a = check("radius", self.radius, |x| x > 0.0, "finite and > 0")?;
+        check("tc", self.tc, |x| x >= 0.0, "finite and >= 0")?;
+        check(
+            "collapse-threshold",
+            self.collapse_threshold,
+            |x| x > 0.0,
+            "finite and > 0",
+        )?;
+        self.velocities.validate()?;
+        if let Wall::Thermal { temperature } = self.wall {
+            check(
+                "wall-temperature",
+                temperature,
+                |x| x > 0.0,
+                "finite and > 0",
+            )?;
+        }
+        match self.container {
+            Container::PeriodicBox { side } => {
+                check(
+                    "box-side",
+                    side,
+                    |x| x > 6.0 * a * (1.0 + 1e-9),
+                    "more than 3σ = 6a",
+                )?;
+            }
+            Container::Sphere { radius } => {
+                check(
+                    "container-radius",
+                    radius,
+                    |x| x >= 2.0 * a,
+                    "at least σ = 2a",
+                )?;
+            }
+        }
+        let eta = self.container.packing_fraction(self.particles, a);
+        let limit = if D == 2 { 0.78 } else { 0.52 };
+        if eta >= limit {
+            return Err(ParameterError::out_of_range(
+                "packing-fraction",
+                format!("{eta:.4}"),
+                format!("below {limit} (d = {D}; lattice start limit)"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Cumulative event counters and collision sums.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    /// All processed events (including stale ones).
+    pub events: u64,
+    /// Pair collisions.
+    pub collisions: u64,
+    /// Wall collisions.
+    pub wall_collisions: u64,
+    /// Cell crossings.
+    pub cell_crossings: u64,
+    /// Stale (invalidated) events that were discarded.
+    pub stale_events: u64,
+    /// Pair collisions made elastic by the TC model.
+    pub tc_elastic: u64,
+    /// Collisional virial Σ σ |Δp| over pair collisions (m = 1), for the
+    /// pressure P = (N T + virial/(d Δt))/V (Alder & Wainwright 1960).
+    pub virial: f64,
+    /// Σ |Δp_n| over wall collisions: the wall pressure is its rate per unit wall area.
+    pub wall_impulse: f64,
+    /// Kinetic energy lost in pair collisions, Σ (m/4)(1 − r²)(g·σ̂)².
+    pub energy_loss: f64,
+    /// Net kinetic energy given to the particles by the thermal wall.
+    pub wall_energy: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+#[repr(C)]
+struct Particle<const D: usize> {
+    pos: Vector<D>,
+    vel: Vector<D>,
+    time: f64,
+    /// Number of trajectory changes (pair and wall collisions): event validity.
+    changes: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Predicted {
+    /// Time of the predicted pair or wall collision.
+    t: f64,
+    /// Partner, `WALL`, or `NONE`.
+    partner: u32,
+    /// Partner's `changes` at prediction time.
+    partner_changes: u64,
+    /// Time of the next cell crossing.
+    cross_t: f64,
+    /// Cell crossing direction: 2·dim + (1 if upwards).
+    cross_dir: u32,
+}
+
+/// An elastic restitution (r = 1), used by the TC model.
+#[derive(Debug, Clone, Copy)]
+struct Elastic;
+impl Restitution for Elastic {
+    fn coefficient(&self, _: f64) -> f64 {
+        1.0
+    }
+    fn constant(&self) -> Option<f64> {
+        Some(1.0)
+    }
+}
+
+/// An event-driven MD system of `N` smooth inelastic hard disks (D = 2) or
+/// spheres (D = 3) of mass 1 with restitution model `R`.
+///
+/// ```
+/// use granular_md::{Container, MdConfig, Simulation};
+/// use granular_kinetics::ConstantRestitution;
+/// let cfg = MdConfig::<2>::new(500, 0.5, Container::box_for_packing(500, 0.5, 0.2)?);
+/// let mut sim = Simulation::new(cfg, ConstantRestitution::new(1.0)?)?;
+/// let e0 = sim.kinetic_energy();
+/// sim.advance_collisions(10_000)?;
+/// assert!((sim.kinetic_energy() / e0 - 1.0).abs() < 1e-12);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Simulation<const D: usize, R: Restitution> {
+    cfg: MdConfig<D>,
+    restitution: R,
+    rng: Xoshiro256PlusPlus,
+    sigma: f64,
+    sigma2: f64,
+    /// Box side (periodic) or 0.
+    side: f64,
+    /// Radius reachable by centres, R − a (sphere) or 0.
+    wall_r: f64,
+    periodic: bool,
+    now: f64,
+    p: Vec<Particle<D>>,
+    ncoll: Vec<u64>,
+    last: Vec<f64>,
+    // cells
+    nc: usize,
+    w: f64,
+    origin: f64,
+    cell: Vec<[u32; D]>,
+    head: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    // events
+    ev: Vec<Predicted>,
+    tree: EventTree,
+    counters: Counters,
+    // collapse detection
+    window: u64,
+    win_t0: f64,
+    win_coll0: u64,
+    collapse: Option<MdError>,
+}
+
+impl<const D: usize, R: Restitution> Simulation<D, R> {
+    /// Builds the system with a random initial state from `cfg.seed`
+    /// (positions: [`random_positions`]; velocities: `cfg.velocities`, zero
+    /// total momentum in the periodic box).
+    pub fn new(cfg: MdConfig<D>, restitution: R) -> Result<Self, MdError> {
+        cfg.validate()?;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(cfg.seed);
+        let pos = random_positions(cfg.particles, cfg.radius, &cfg.container, &mut rng)?;
+        let vel = initial_velocities::<D, _>(
+            cfg.particles,
+            cfg.velocities,
+            cfg.container.is_periodic(),
+            &mut rng,
+        );
+        Self::from_state(cfg, restitution, pos, vel, rng)
+    }
+
+    /// Builds the system from given positions and velocities (at time 0).
+    /// Positions must be non-overlapping and inside the container (checked).
+    pub fn from_positions_velocities(
+        cfg: MdConfig<D>,
+        restitution: R,
+        pos: Vec<Vector<D>>,
+        vel: Vec<Vector<D>>,
+    ) -> Result<Self, MdError> {
+        cfg.validate()?;
+        if pos.len() != cfg.particles || vel.len() != cfg.particles {
+            return Err(ParameterError::Inconsistent(format!(
+                "{} positions and {} velocities for {} particles",
+                pos.len(),
+                vel.len(),
+                cfg.particles
+            ))
+            .into());
+        }
+        let rng = Xoshiro256PlusPlus::seed_from_u64(cfg.seed);
+        let sim = Self::from_state(cfg, restitution, pos, vel, rng)?;
+        sim.check_invariants()?;
+        Ok(sim)
+    }
+
+    fn from_state(
+        cfg: MdConfig<D>,
+        restitution: R,
+        mut pos: Vec<Vector<D>>,
+        vel: Vec<Vector<D>>,
+        rng: Xoshiro256PlusPlus,
+    ) -> Result<Self, MdError> {
+        let n = cfg.particles;
+        let sigma = 2.0 * cfg.radius;
+        let (side, wall_r, origin, extent) = match cfg.container {
+            Container::PeriodicBox { side } => (side, 0.0, 0.0, side),
+            Container::Sphere { radius } => (0.0, radius - cfg.radius, -radius, 2.0 * radius),
+        };
+        let periodic = cfg.container.is_periodic();
+        let nc = ((extent / sigma) * (1.0 - 1e-12)).floor().max(1.0) as usize;
+        let w = extent / nc as f64;
+        let ncells = nc
+            .checked_pow(D as u32)
+            .filter(|&c| c <= 1 << 28)
+            .ok_or_else(|| {
+                ParameterError::out_of_range(
+                    "container",
+                    format!("{nc}^{D} cells"),
+                    "at most 2^28 cells of side σ",
+                )
+            })?;
+        if periodic {
+            for x in pos.iter_mut() {
+                for xk in x.iter_mut() {
+                    *xk = xk.rem_euclid(side);
+                }
+            }
+        }
+        let window = 10 * n.max(1000) as u64;
+        let mut sim = Self {
+            cfg,
+            restitution,
+            rng,
+            sigma,
+            sigma2: sigma * sigma,
+            side,
+            wall_r,
+            periodic,
+            now: 0.0,
+            p: pos
+                .iter()
+                .zip(&vel)
+                .map(|(x, v)| Particle {
+                    pos: *x,
+                    vel: *v,
+                    time: 0.0,
+                    changes: 0,
+                })
+                .collect(),
+            ncoll: vec![0; n],
+            last: vec![f64::NEG_INFINITY; n],
+            nc,
+            w,
+            origin,
+            cell: vec![[0; D]; n],
+            head: vec![NONE; ncells],
+            next: vec![NONE; n],
+            prev: vec![NONE; n],
+            ev: vec![
+                Predicted {
+                    t: f64::INFINITY,
+                    partner: NONE,
+                    partner_changes: 0,
+                    cross_t: f64::INFINITY,
+                    cross_dir: 0,
+                };
+                n
+            ],
+            tree: EventTree::new(n),
+            counters: Counters::default(),
+            window,
+            win_t0: 0.0,
+            win_coll0: 0,
+            collapse: None,
+        };
+        for i in 0..n {
+            let mut c = [0u32; D];
+            for k in 0..D {
+                let ck = ((sim.p[i].pos[k] - origin) / w).floor();
+                c[k] = (ck.max(0.0) as usize).min(nc - 1) as u32;
+            }
+            sim.cell[i] = c;
+            sim.insert(i);
+        }
+        for i in 0..n {
+            sim.predict(i);
+        }
+        Ok(sim)
+    }
+
+    // ----- cell lists -------------------------------------------------------
+
+    #[inline(always)]
+    fn lin(&self, c: &[u32; D]) -> usize {
+        let mut l = 0usize;
+        for &ck in c.iter() {
+            l = l * self.nc + ck as usize;
+        }
+        l
+    }
+
+    #[inline]
+    fn insert(&mut self, i: usize) {
+        let l = self.lin(&self.cell[i]);
+        let h = self.head[l];
+        self.next[i] = h;
+        self.prev[i] = NONE;
+        if h != NONE {
+            self.prev[h as usize] = i as u32;
+        }
+        self.head[l] = i as u32;
+    }
+
+    #[inline]
+    fn remove(&mut self, i: usize) {
+        let (pr, nx) = (self.prev[i], self.next[i]);
+        if pr != NONE {
+            self.next[pr as usize] = nx;
+        } else {
+            let l = self.lin(&self.cell[i]);
+            self.head[l] = nx;
+        }
+        if nx != NONE {
+            self.prev[nx as usize] = pr;
+        }
+    }
+
+    // ----- prediction -------------------------------------------------------
+
+    #[inline(always)]
+    fn advance(&mut self, i: usize) {
+        let now = self.now;
+        let p = &mut self.p[i];
+        let dt = now - p.time;
+        for k in 0..D {
+            p.pos[k] += p.vel[k] * dt;
+        }
+        p.time = now;
+    }
+
+    /// Time until the centre reaches the wall radius (∞ if at rest).
+    #[inline]
+    fn wall_dt(&self, r: &Vector<D>, v: &Vector<D>) -> f64 {
+        let v2 = norm2(v);
+        if v2 == 0.0 {
+            return f64::INFINITY;
+        }
+        let b = dot(r, v);
+        let c = norm2(r) - self.wall_r * self.wall_r;
+        if c >= 0.0 && b > 0.0 {
+            return 0.0;
+        }
+        let disc = (b * b - v2 * c).max(0.0).sqrt();
+        if b <= 0.0 {
+            ((-b + disc) / v2).max(0.0)
+        } else {
+            (-c / (b + disc)).max(0.0)
+        }
+    }
+
+    /// Predicts the next events of particle `i` (which must be at time `now`).
+    fn predict(&mut self, i: usize) {
+        let now = self.now;
+        let pi = self.p[i];
+        let ci = self.cell[i];
+        let mut best_t = f64::INFINITY;
+        let mut best_p = NONE;
+        let mut best_c = 0u64;
+        if !self.periodic {
+            let dt = self.wall_dt(&pi.pos, &pi.vel);
+            if dt.is_finite() {
+                best_t = now + dt;
+                best_p = WALL;
+            }
+        }
+        let nc = self.nc as i64;
+        let n_off = 3usize.pow(D as u32);
+        for o in 0..n_off {
+            let mut code = o;
+            let mut l = 0usize;
+            let mut shift = [0.0; D];
+            let mut inside = true;
+            for k in 0..D {
+                let off = (code % 3) as i64 - 1;
+                code /= 3;
+                let mut ck = ci[k] as i64 + off;
+                if ck < 0 {
+                    if self.periodic {
+                        ck += nc;
+                        shift[k] = -self.side;
+                    } else {
+                        inside = false;
+                    }
+                } else if ck >= nc {
+                    if self.periodic {
+                        ck -= nc;
+                        shift[k] = self.side;
+                    } else {
+                        inside = false;
+                    }
+                }
+                l = l * self.nc + ck as usize;
+            }
+            if !inside {
+                continue;
+            }
+            let mut j = self.head[l];
+            while j != NONE {
+                let ju = j as usize;
+                if ju != i {
+                    let pj = &self.p[ju];
+                    let dtj = now - pj.time;
+                    let mut dr = [0.0; D];
+                    let mut dv = [0.0; D];
+                    for k in 0..D {
+                        dv[k] = pj.vel[k] - pi.vel[k];
+                        dr[k] = pj.pos[k] + pj.vel[k] * dtj + shift[k] - pi.pos[k];
+                    }
+                    let b = dot(&dr, &dv);
+                    if b < 0.0 {
+                        let c = norm2(&dr) - self.sigma2;
+                        let dt = if c <= 0.0 {
+                            0.0
+                        } else {
+                            let v2 = norm2(&dv);
+                            let disc = b * b - v2 * c;
+                            if disc > 0.0 {
+                                c / (-b + disc.sqrt())
+                            } else {
+                                f64::INFINITY
+                            }
+                        };
+                        let t = now + dt;
+                        if t < best_t {
+                            best_t = t;
+                            best_p = j;
+                            best_c = pj.changes;
+                        }
+                    }
+                }
+                j = self.next[ju];
+            }
+        }
+        // cell crossing, from the logical cell index
+        let mut cross_t = f64::INFINITY;
+        let mut cross_dir = 0u32;
+        for k in 0..D {
+            let v = pi.vel[k];
+            let ck = ci[k] as usize;
+            let (bound, up) = if v > 0.0 {
+                if !self.periodic && ck + 1 == self.nc {
+                    continue;
+                }
+                (self.origin + (ck + 1) as f64 * self.w, 1)
+            } else if v < 0.0 {
+                if !self.periodic && ck == 0 {
+                    continue;
+                }
+                (self.origin + ck as f64 * self.w, 0)
+            } else {
+                continue;
+            };
+            let t = now + ((bound - pi.pos[k]) / v).max(0.0);
+            if t < cross_t {
+                cross_t = t;
+                cross_dir = 2 * k as u32 + up;
+            }
+        }
+        self.ev[i] = Predicted {
+            t: best_t,
+            partner: best_p,
+            partner_changes: best_c,
+            cross_t,
+            cross_dir,
+        };
+        self.tree.update(i, best_t.min(cross_t));
+    }
+
+    // ----- event processing -------------------------------------------------
+
+    /// Processes the next event. Returns `Ok(false)` if there is none (all
+    /// particles at rest or isolated forever).
+    pub fn step(&mut self) -> Result<bool, MdError> {
+        if let Some(e) = &self.collapse {
+            return Err(e.clone());
+        }
+        let (i, t) = self.tree.min();
+        if !t.is_finite() {
+            return Ok(false);
+        }
+        self.now = t;
+        self.counters.events += 1;
+        let ev = self.ev[i];
+        if ev.cross_t <= ev.t {
+            self.cross(i, ev.cross_dir);
+        } else if ev.partner == WALL {
+            self.wall_collision(i);
+        } else {
+            let j = ev.partner as usize;
+            if self.p[j].changes != ev.partner_changes {
+                self.counters.stale_events += 1;
+                self.advance(i);
+                self.predict(i);
+            } else {
+                self.pair_collision(i, j);
+            }
+        }
+        if self.counters.events % self.window == 0 {
+            self.check_collapse()?;
+            #[cfg(debug_assertions)]
+            self.check_invariants()?;
+        }
+        Ok(true)
+    }
+
+    fn cross(&mut self, i: usize, dir: u32) {
+        self.counters.cell_crossings += 1;
+        self.advance(i);
+        self.remove(i);
+        let k = (dir >> 1) as usize;
+        let nc = self.nc as u32;
+        let c = &mut self.cell[i][k];
+        if dir & 1 == 1 {
+            *c += 1;
+            if *c == nc {
+                *c = 0;
+                self.p[i].pos[k] -= self.side;
+            }
+        } else if *c == 0 {
+            *c = nc - 1;
+            self.p[i].pos[k] += self.side;
+        } else {
+            *c -= 1;
+        }
+        self.insert(i);
+        self.predict(i);
+    }
+
+    fn wall_collision(&mut self, i: usize) {
+        self.advance(i);
+        let p = &mut self.p[i];
+        let rn = norm2(&p.pos).sqrt();
+        let mut n = p.pos;
+        for x in n.iter_mut() {
+            *x /= rn;
+        }
+        let vn = dot(&p.vel, &n);
+        if vn > 0.0 {
+            self.counters.wall_collisions += 1;
+            let e_old = 0.5 * norm2(&p.vel);
+            match self.cfg.wall {
+                Wall::Elastic => {
+                    for k in 0..D {
+                        p.vel[k] -= 2.0 * vn * n[k];
+                    }
+                    self.counters.wall_impulse += 2.0 * vn;
+                }
+                Wall::Thermal { temperature } => {
+                    let s = temperature.sqrt();
+                    let u: f64 = self.rng.random();
+                    let un = s * (-2.0 * (1.0 - u).ln()).sqrt();
+                    let mut v = [0.0; D];
+                    for k in 0..D {
+                        v[k] = -un * n[k];
+                    }
+                    if D == 2 {
+                        let g: f64 = self.rng.sample(StandardNormal);
+                        v[0] += -s * g * n[1];
+                        v[1] += s * g * n[0];
+                    } else {
+                        let (e1, e2) = orthonormal_frame([n[0], n[1], n[2]]);
+                        let g1: f64 = self.rng.sample(StandardNormal);
+                        let g2: f64 = self.rng.sample(StandardNormal);
+                        for k in 0..3 {
+                            v[k] += s * (g1 * e1[k] + g2 * e2[k]);
+                        }
+                    }
+                    p.vel = v;
+                    self.counters.wall_impulse += vn + un;
+                }
+            }
+            self.counters.wall_energy += 0.5 * norm2(&p.vel) - e_old;
+            p.changes += 1;
+        }
+        self.predict(i);
+    }
+
+    fn pair_collision(&mut self, i: usize, j: usize) {
+        self.advance(i);
+        self.advance(j);
+        let mut dr = [0.0; D];
+        for k in 0..D {
+            dr[k] = self.p[j].pos[k] - self.p[i].pos[k];
+            if self.periodic {
+                dr[k] -= self.side * (dr[k] / self.side).round();
+            }
+        }
+        let d = norm2(&dr).sqrt();
+        let mut n = dr;
+        for x in n.iter_mut() {
+            *x /= d;
+        }
+        let (mut vi, mut vj) = (self.p[i].vel, self.p[j].vel);
+        // g = vi − vj; approaching iff g·n > 0 with n from i to j.
+        let gn = dot(&vi, &n) - dot(&vj, &n);
+        if gn > 0.0 {
+            let now = self.now;
+            let tc = self.cfg.tc;
+            let elastic = tc > 0.0 && (now - self.last[i] < tc || now - self.last[j] < tc);
+            let out = if elastic {
+                self.counters.tc_elastic += 1;
+                collide(&mut vi, &mut vj, &n, &Elastic)
+            } else {
+                collide(&mut vi, &mut vj, &n, &self.restitution)
+            };
+            self.p[i].vel = vi;
+            self.p[j].vel = vj;
+            self.counters.collisions += 1;
+            self.counters.energy_loss += out.energy_loss_per_mass;
+            self.counters.virial += self.sigma * 0.5 * (1.0 + out.restitution) * gn;
+            self.ncoll[i] += 1;
+            self.ncoll[j] += 1;
+            self.last[i] = now;
+            self.last[j] = now;
+        }
+        self.p[i].changes += 1;
+        self.p[j].changes += 1;
+        self.predict(i);
+        self.predict(j);
+    }
+
+    fn check_collapse(&mut self) -> Result<(), MdError> {
+        let dt = self.now - self.win_t0;
+        let dc = self.counters.collisions - self.win_coll0;
+        let t = self.temperature();
+        self.win_t0 = self.now;
+        self.win_coll0 = self.counters.collisions;
+        if dc == 0 || t <= 0.0 {
+            return Ok(());
+        }
+        let omega = 2.0 * dc as f64 / self.p.len() as f64 / dt;
+        let rate = omega * self.sigma / t.sqrt();
+        if rate.is_nan() || rate > self.cfg.collapse_threshold {
+            let e = MdError::Collapse {
+                time: self.now,
+                collisions: self.counters.collisions,
+                rate,
+                threshold: self.cfg.collapse_threshold,
+            };
+            self.collapse = Some(e.clone());
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    // ----- driving ----------------------------------------------------------
+
+    /// Processes all events up to time `t` and sets the clock to `t`
+    /// (no-op for `t` ≤ now).
+    pub fn advance_to_time(&mut self, t: f64) -> Result<(), MdError> {
+        while self.tree.min().1 <= t {
+            self.step()?;
+        }
+        if let Some(e) = &self.collapse {
+            return Err(e.clone());
+        }
+        self.now = self.now.max(t);
+        Ok(())
+    }
+
+    /// Processes events until the total number of pair collisions reaches
+    /// `total` (or no events are left).
+    pub fn advance_collisions(&mut self, total: u64) -> Result<(), MdError> {
+        while self.counters.collisions < total {
+            if !self.step()? {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Processes events until the time reaches `t_end` or the number of pair
+    /// collisions reaches `total`, whichever comes first.
+    pub fn advance_until(&mut self, t_end: f64, total: u64) -> Result<(), MdError> {
+        while self.counters.collisions < total {
+            if self.tree.min().1 > t_end {
+                self.now = self.now.max(t_end);
+                return Ok(());
+            }
+            if !self.step()? {
+                if t_end.is_finite() {
+                    self.now = self.now.max(t_end);
+                }
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    // ----- observables ------------------------------------------------------
+
+    /// Current time.
+    pub fn time(&self) -> f64 {
+        self.now
+    }
+    /// The configuration.
+    pub fn config(&self) -> &MdConfig<D> {
+        &self.cfg
+    }
+    /// The restitution model.
+    pub fn restitution(&self) -> &R {
+        &self.restitution
+    }
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.p.len()
+    }
+    /// True if there are no particles (never: N ≥ 1 is validated).
+    pub fn is_empty(&self) -> bool {
+        self.p.is_empty()
+    }
+    /// Diameter σ.
+    pub fn sigma(&self) -> f64 {
+        self.sigma
+    }
+    /// Event counters.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+    /// Pair collisions per particle, 2 N_coll/N.
+    pub fn collisions_per_particle(&self) -> f64 {
+        2.0 * self.counters.collisions as f64 / self.p.len() as f64
+    }
+    /// Cumulative number of pair collisions of every particle.
+    pub fn particle_collisions(&self) -> &[u64] {
+        &self.ncoll
+    }
+    /// The collapse error, if collapse was detected.
+    pub fn collapse(&self) -> Option<&MdError> {
+        self.collapse.as_ref()
+    }
+    /// Velocity of particle `i` (current: velocities change only at events).
+    pub fn velocity(&self, i: usize) -> Vector<D> {
+        self.p[i].vel
+    }
+    /// All velocities.
+    pub fn velocities(&self) -> Vec<Vector<D>> {
+        self.p.iter().map(|p| p.vel).collect()
+    }
+    /// Position of particle `i` at the current time (periodic box: in
+    /// [0, L)^d up to one cell width of lag near the faces).
+    pub fn position(&self, i: usize) -> Vector<D> {
+        let p = &self.p[i];
+        let dt = self.now - p.time;
+        let mut x = p.pos;
+        for k in 0..D {
+            x[k] += p.vel[k] * dt;
+            if self.periodic {
+                x[k] = x[k].rem_euclid(self.side);
+            }
+        }
+        x
+    }
+    /// All positions at the current time.
+    pub fn positions(&self) -> Vec<Vector<D>> {
+        (0..self.p.len()).map(|i| self.position(i)).collect()
+    }
+    /// Total kinetic energy Σ m v²/2 (m = 1).
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * self.p.iter().map(|p| norm2(&p.vel)).sum::<f64>()
+    }
+    /// Granular temperature T = m⟨|v|²⟩/d (CONVENTIONS.md; m = 1).
+    pub fn temperature(&self) -> f64 {
+        2.0 * self.kinetic_energy() / (D * self.p.len()) as f64
+    }
+    /// Total momentum Σ m v.
+    pub fn momentum(&self) -> Vector<D> {
+        let mut s = [0.0; D];
+        for p in &self.p {
+            for k in 0..D {
+                s[k] += p.vel[k];
+            }
+        }
+        s
+    }
+    /// Memory of the engine per particle, in bytes (particle data, event
+    /// records, queue, cell lists).
+    pub fn bytes_per_particle(&self) -> f64 {
+        let n = self.p.len();
+        let b = n
+            * (std::mem::size_of::<Particle<D>>()
+                + std::mem::size_of::<Predicted>()
+                + 8
+                + 8
+                + std::mem::size_of::<[u32; D]>()
+                + 8)
+            + self.head.len() * 4
+            + self.tree.bytes();
+        b as f64 / n as f64
+    }
+
+    /// Scales all velocities by `factor` > 0 and re-predicts all events.
+    ///
+    /// For hard spheres this is an exact symmetry of the dynamics (it only
+    /// changes the unit of time; CONVENTIONS.md, pitfalls): long cooling runs
+    /// use it to keep T of order one. The TC model's t_c is not rescaled.
+    pub fn rescale_velocities(&mut self, factor: f64) -> Result<(), ParameterError> {
+        check("factor", factor, |x| x > 0.0, "finite and > 0")?;
+        for i in 0..self.p.len() {
+            self.advance(i);
+            for v in self.p[i].vel.iter_mut() {
+                *v *= factor;
+            }
+            self.p[i].changes += 1;
+        }
+        for i in 0..self.p.len() {
+            self.predict(i);
+        }
+        Ok(())
+    }
+
+    /// Checks the invariants at the current time: no pair closer than
+    /// σ(1 − 10⁻⁹), every centre inside the container. O(N) with the cell
+    /// lists. Run automatically every 10 max(N, 1000) events in debug builds.
+    pub fn check_invariants(&self) -> Result<(), MdError> {
+        let n = self.p.len();
+        let pos: Vec<Vector<D>> = (0..n)
+            .map(|i| {
+                let p = &self.p[i];
+                let dt = self.now - p.time;
+                let mut x = p.pos;
+                for k in 0..D {
+                    x[k] += p.vel[k] * dt;
+                }
+                x
+            })
+            .collect();
+        let tol = 1e-9;
+        for i in 0..n {
+            if !self.periodic && norm2(&pos[i]).sqrt() > self.wall_r * (1.0 + tol) + tol {
+                return Err(MdError::Escaped { i, time: self.now });
+            }
+        }
+        // Brute force over neighbour cells is enough: cells hold their particles.
+        let nc = self.nc as i64;
+        for i in 0..n {
+            let ci = self.cell[i];
+            for o in 0..3usize.pow(D as u32) {
+                let mut code = o;
+                let mut l = 0usize;
+                let mut inside = true;
+                for k in 0..D {
+                    let mut ck = ci[k] as i64 + (code % 3) as i64 - 1;
+                    code /= 3;
+                    if self.periodic {
+                        ck = ck.rem_euclid(nc);
+                    } else if ck < 0 || ck >= nc {
+                        inside = false;
+                    }
+                    l = l * self.nc + ck.clamp(0, nc - 1) as usize;
+                }
+                if !inside {
+                    continue;
+                }
+                let mut j = self.head[l];
+                while j != NONE {
+                    let ju = j as usize;
+                    if ju > i {
+                        let mut dr = [0.0; D];
+                        for k in 0..D {
+                            dr[k] = pos[ju][k] - pos[i][k];
+                            if self.periodic {
+                                dr[k] -= self.side * (dr[k] / self.side).round();
+                            }
+                        }
+                        let d = norm2(&dr).sqrt();
+                        if d < self.sigma * (1.0 - tol) {
+                            return Err(MdError::Overlap {
+                                i,
+                                j: ju,
+                                time: self.now,
+                                distance: d,
+                                sigma: self.sigma,
+                            });
+                        }
+                    }
+                    j = self.next[ju];
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,488 @@
+//! Observers and the run driver: the engine computes, observers record.
+//!
+//! [`run`] advances a [`Simulation`] through a list of sample [`Target`]s
+//! (times or collision counts) and hands a [`View`] of the state to every
+//! [`Observer`] at each sample, and additionally at regular checkpoints in
+//! collisions per particle (for sliding-window statistics).
+
+use crate::container::Container;
+use crate::engine::{Counters, Simulation};
+use crate::error::MdError;
+use granular_kinetics::vector::{norm2, Vector};
+use granular_kinetics::Restitution;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Why an observer is called.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ObservationKind {
+    /// A sample point of the run plan.
+    Sample,
+    /// A checkpoint (every `checkpoint_every` collisions per particle).
+    Checkpoint,
+}
+
+/// A read-only view of the state at the current time.
+#[derive(Debug, Clone)]
+pub struct View<'a, const D: usize> {
+    /// Sample or checkpoint.
+    pub kind: ObservationKind,
+    /// Simulated time.
+    pub time: f64,
+    /// Temperature T = m⟨|v|²⟩/d.
+    pub temperature: f64,
+    /// Pair collisions per particle, 2 N_coll/N.
+    pub collisions_per_particle: f64,
+    /// Positions at `time`.
+    pub positions: &'a [Vector<D>],
+    /// Velocities.
+    pub velocities: &'a [Vector<D>],
+    /// Cumulative pair collisions of every particle.
+    pub particle_collisions: &'a [u64],
+    /// Event counters.
+    pub counters: Counters,
+    /// The container.
+    pub container: Container<D>,
+    /// Particle radius a.
+    pub radius: f64,
+}
+
+/// Records something from a [`View`].
+pub trait Observer<const D: usize> {
+    /// Called at every sample and checkpoint.
+    fn observe(&mut self, view: &View<'_, D>);
+}
+
+/// A sample point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Target {
+    /// Simulated time.
+    Time(f64),
+    /// Total number of pair collisions.
+    Collisions(u64),
+}
+
+/// What [`run`] should do.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunPlan {
+    /// Increasing sample points; the run ends after the last one.
+    pub targets: Vec<Target>,
+    /// Hard cap on the total number of pair collisions.
+    pub max_collisions: u64,
+    /// Checkpoint spacing in collisions per particle (`None`: no checkpoints).
+    pub checkpoint_every: Option<f64>,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    /// Samples taken.
+    pub samples: usize,
+    /// True if the collision cap ended the run before the last target.
+    pub capped: bool,
+    /// `Some` if inelastic collapse ended the run.
+    pub collapse: Option<MdError>,
+}
+
+/// `n` sample times spaced logarithmically from `t_end·10^{-decades}` to
+/// `t_end`, preceded by t = 0.
+pub fn log_times(t_end: f64, n: usize, decades: f64) -> Vec<Target> {
+    let mut v = vec![Target::Time(0.0)];
+    for k in 0..n {
+        let x = if n == 1 {
+            0.0
+        } else {
+            -decades * (1.0 - k as f64 / (n - 1) as f64)
+        };
+        v.push(Target::Time(t_end * 10f64.powf(x)));
+    }
+    v
+}
+
+/// `n` equally spaced sample points in collisions, 0, c/n, …, c.
+pub fn linear_collisions(total: u64, n: usize) -> Vec<Target> {
+    (0..=n)
+        .map(|k| Target::Collisions((total as f64 * k as f64 / n.max(1) as f64).round() as u64))
+        .collect()
+}
+
+/// Drives `sim` through `plan`, calling the observers. Collapse ends the run
+/// early and is reported in the outcome (the observers keep what they saw);
+/// other errors propagate.
+pub fn run<const D: usize, R: Restitution>(
+    sim: &mut Simulation<D, R>,
+    plan: &RunPlan,
+    observers: &mut [&mut dyn Observer<D>],
+) -> Result<RunOutcome, MdError> {
+    let n = sim.len() as f64;
+    let chk_step = plan
+        .checkpoint_every
+        .map(|c| ((c * n / 2.0).round() as u64).max(1));
+    let mut next_chk = chk_step.unwrap_or(u64::MAX);
+    let mut outcome = RunOutcome {
+        samples: 0,
+        capped: false,
+        collapse: None,
+    };
+    let mut pos = Vec::with_capacity(sim.len());
+    let mut vel = Vec::with_capacity(sim.len());
+    let mut notify =
+        |sim: &Simulation<D, R>, kind: ObservationKind, observers: &mut [&mut dyn Observer<D>]| {
+            pos.clear();
+            vel.clear();
+            pos.extend((0..sim.len()).map(|i| sim.position(i)));
+            vel.extend((0..sim.len()).map(|i| sim.velocity(i)));
+            let view = View {
+                kind,
+                time: sim.time(),
+                temperature: sim.temperature(),
+                collisions_per_particle: sim.collisions_per_particle(),
+                positions: &pos,
+                velocities: &vel,
+                particle_collisions: sim.particle_collisions(),
+                counters: *sim.counters(),
+                container: sim.config().container,
+                radius: sim.config().radius,
+            };
+            for o in observers.iter_mut() {
+                o.observe(&view);
+            }
+        };
+    'targets: for target in &plan.targets {
+        loop {
+            let cap = plan.max_collisions.min(next_chk);
+            let res = match *target {
+                Target::Time(t) => sim.advance_until(t, cap),
+                Target::Collisions(c) => sim.advance_until(f64::INFINITY, c.min(cap)),
+            };
+            if let Err(e) = res {
+                match e {
+                    MdError::Collapse { .. } => {
+                        outcome.collapse = Some(e);
+                        notify(sim, ObservationKind::Sample, observers);
+                        outcome.samples += 1;
+                        break 'targets;
+                    }
+                    other => return Err(other),
+                }
+            }
+            let c = sim.counters().collisions;
+            if c >= next_chk {
+                notify(sim, ObservationKind::Checkpoint, observers);
+                next_chk = next_chk.saturating_add(chk_step.unwrap_or(u64::MAX));
+                continue;
+            }
+            break;
+        }
+        notify(sim, ObservationKind::Sample, observers);
+        outcome.samples += 1;
+        if sim.counters().collisions >= plan.max_collisions {
+            outcome.capped = !matches!(plan.targets.last(), Some(t) if t == target);
+            break;
+        }
+    }
+    Ok(outcome)
+}
+
+/// One point of a [`TemperatureTrace`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TraceSample {
+    /// Time t.
+    pub t: f64,
+    /// Temperature T(t).
+    pub temperature: f64,
+    /// Collisions per particle τ(t).
+    pub collisions_per_particle: f64,
+    /// Pair collisions so far.
+    pub collisions: u64,
+    /// Events so far.
+    pub events: u64,
+}
+
+/// Records T(t) and the collisions per particle at every sample.
+#[derive(Debug, Clone, Default)]
+pub struct TemperatureTrace {
+    /// The samples, in time order.
+    pub samples: Vec<TraceSample>,
+}
+
+impl<const D: usize> Observer<D> for TemperatureTrace {
+    fn observe(&mut self, v: &View<'_, D>) {
+        if v.kind == ObservationKind::Sample {
+            self.samples.push(TraceSample {
+                t: v.time,
+                temperature: v.temperature,
+                collisions_per_particle: v.collisions_per_particle,
+                collisions: v.counters.collisions,
+                events: v.counters.events,
+            });
+        }
+    }
+}
+
+/// A stored velocity snapshot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VelocitySnapshot<const D: usize> {
+    /// Time.
+    pub t: f64,
+    /// Temperature at `t`.
+    pub temperature: f64,
+    /// Collisions per particle at `t`.
+    pub collisions_per_particle: f64,
+    /// The velocities.
+    pub velocities: Vec<Vector<D>>,
+}
+
+impl<const D: usize> VelocitySnapshot<D> {
+    /// The scaled energies z = E/T = m v²/(2T) (CONVENTIONS.md), ready for
+    /// the similarity crate's φ(z) accumulators.
+    pub fn scaled_energies(&self) -> Vec<f64> {
+        scaled_energies(&self.velocities, self.temperature)
+    }
+}
+
+/// z = E/T = v²/(2T) for every velocity (m = 1).
+pub fn scaled_energies<const D: usize>(v: &[Vector<D>], temperature: f64) -> Vec<f64> {
+    v.iter().map(|x| 0.5 * norm2(x) / temperature).collect()
+}
+
+/// Stores the velocities at every `every`-th sample.
+#[derive(Debug, Clone)]
+pub struct VelocitySnapshots<const D: usize> {
+    every: usize,
+    seen: usize,
+    /// The snapshots.
+    pub snapshots: Vec<VelocitySnapshot<D>>,
+}
+
+impl<const D: usize> VelocitySnapshots<D> {
+    /// Keeps every `every`-th sample (≥ 1; the first sample is kept).
+    pub fn new(every: usize) -> Self {
+        Self {
+            every: every.max(1),
+            seen: 0,
+            snapshots: Vec::new(),
+        }
+    }
+}
+
+impl<const D: usize> Observer<D> for VelocitySnapshots<D> {
+    fn observe(&mut self, v: &View<'_, D>) {
+        if v.kind != ObservationKind::Sample {
+            return;
+        }
+        if self.seen % self.every == 0 {
+            self.snapshots.push(VelocitySnapshot {
+                t: v.time,
+                temperature: v.temperature,
+                collisions_per_particle: v.collisions_per_particle,
+                velocities: v.velocities.to_vec(),
+            });
+        }
+        self.seen += 1;
+    }
+}
+
+/// Per-particle collision counts over a sliding window of `window`
+/// collisions per particle: keeps cumulative count vectors from samples and
+/// checkpoints and differences the newest against the newest one that is at
+/// least `window` older (the window is therefore ≥ `window`, by at most the
+/// checkpoint spacing; use checkpoints every `window/8` or finer).
+#[derive(Debug, Clone)]
+pub struct CollisionWindow {
+    window: f64,
+    history: VecDeque<(f64, Vec<u64>)>,
+}
+
+impl CollisionWindow {
+    /// A window of `window` collisions per particle (the paper: 10⁵ "time steps").
+    pub fn new(window: f64) -> Self {
+        Self {
+            window,
+            history: VecDeque::new(),
+        }
+    }
+
+    /// The counts in the current window and its actual span in collisions per
+    /// particle; `None` before two observations exist. If the run is shorter
+    /// than the window, the whole run is used.
+    pub fn window_counts(&self) -> Option<(Vec<u64>, f64)> {
+        let (c1, last) = self.history.back()?;
+        let (c0, first) = self.history.front()?;
+        if self.history.len() < 2 {
+            return None;
+        }
+        Some((
+            last.iter().zip(first).map(|(a, b)| a - b).collect(),
+            c1 - c0,
+        ))
+    }
+}
+
+impl<const D: usize> Observer<D> for CollisionWindow {
+    fn observe(&mut self, v: &View<'_, D>) {
+        let now = v.collisions_per_particle;
+        if let Some((c, _)) = self.history.back() {
+            if *c == now {
+                return;
+            }
+        }
+        self.history
+            .push_back((now, v.particle_collisions.to_vec()));
+        // drop the oldest while the next one is still a full window old
+        while self.history.len() > 2 && self.history[1].0 <= now - self.window {
+            self.history.pop_front();
+        }
+    }
+}
+
+/// The share of all counted collisions carried by the `top_fraction` of
+/// particles with the most collisions (the paper: 5 % of the particles take
+/// 96 % of the collisions). Each collision counts for both partners.
+pub fn collision_concentration(counts: &[u64], top_fraction: f64) -> f64 {
+    let total: u64 = counts.iter().sum();
+    if total == 0 || counts.is_empty() {
+        return 0.0;
+    }
+    let mut c = counts.to_vec();
+    c.sort_unstable_by(|a, b| b.cmp(a));
+    let k = ((top_fraction * counts.len() as f64).round() as usize).clamp(1, counts.len());
+    c[..k].iter().sum::<u64>() as f64 / total as f64
+}
+
+/// One shell of a [`RadialProfile`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProfileBin {
+    /// Inner radius of the shell.
+    pub r_inner: f64,
+    /// Outer radius of the shell.
+    pub r_outer: f64,
+    /// Mean number density of centres in the shell.
+    pub density: f64,
+    /// Mean packing fraction n v_p in the shell.
+    pub packing_fraction: f64,
+    /// Temperature m⟨|v|²⟩/d of the particles in the shell (NaN if empty).
+    pub temperature: f64,
+}
+
+/// Radial density and temperature profiles in the circle/sphere, averaged
+/// over the samples it observes (centre distances binned in equal-width
+/// shells from 0 to R − a).
+#[derive(Debug, Clone)]
+pub struct RadialProfile {
+    bins: usize,
+    samples: usize,
+    count: Vec<f64>,
+    v2: Vec<f64>,
+    rmax: f64,
+    dim: usize,
+    radius: f64,
+}
+
+impl RadialProfile {
+    /// `bins` shells (≥ 1).
+    pub fn new(bins: usize) -> Self {
+        Self {
+            bins: bins.max(1),
+            samples: 0,
+            count: vec![0.0; bins.max(1)],
+            v2: vec![0.0; bins.max(1)],
+            rmax: 0.0,
+            dim: 0,
+            radius: 0.0,
+        }
+    }
+
+    /// The averaged profile (empty if no sample in a sphere was observed).
+    pub fn profile(&self) -> Vec<ProfileBin> {
+        if self.samples == 0 {
+            return Vec::new();
+        }
+        let dr = self.rmax / self.bins as f64;
+        let vp = crate::container::particle_volume(self.dim, self.radius);
+        (0..self.bins)
+            .map(|b| {
+                let (r0, r1) = (b as f64 * dr, (b + 1) as f64 * dr);
+                let vol = crate::container::ball_volume(self.dim, r1)
+                    - crate::container::ball_volume(self.dim, r0);
+                let density = self.count[b] / self.samples as f64 / vol;
+                ProfileBin {
+                    r_inner: r0,
+                    r_outer: r1,
+                    density,
+                    packing_fraction: density * vp,
+                    temperature: self.v2[b] / (self.dim as f64 * self.count[b]),
+                }
+            })
+            .collect()
+    }
+}
+
+impl<const D: usize> Observer<D> for RadialProfile {
+    fn observe(&mut self, v: &View<'_, D>) {
+        let Container::Sphere { radius } = v.container else {
+            return;
+        };
+        if v.kind != ObservationKind::Sample {
+            return;
+        }
+        self.rmax = radius - v.radius;
+        self.dim = D;
+        self.radius = v.radius;
+        self.samples += 1;
+        for (x, u) in v.positions.iter().zip(v.velocities) {
+            let r = norm2(x).sqrt();
+            let b = ((r / self.rmax * self.bins as f64) as usize).min(self.bins - 1);
+            self.count[b] += 1.0;
+            self.v2[b] += norm2(u);
+        }
+    }
+}
+
+/// Pressure and collision-rate estimates between two counter readings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PressureEstimate {
+    /// Collision frequency per particle ω = 2 ΔN_coll/(N Δt).
+    pub collision_frequency: f64,
+    /// Virial pressure P = n T + virial/(d V Δt) (m = 1; T the mean of the
+    /// two readings). Exact for hard spheres in equilibrium (Alder &
+    /// Wainwright 1960); a mechanical estimate otherwise.
+    pub pressure: f64,
+    /// Compressibility factor P/(n T).
+    pub compressibility: f64,
+    /// Wall pressure: wall impulse per unit time and wall area (0 in the box).
+    pub wall_pressure: f64,
+}
+
+/// Estimates pressure and collision rate of `n` particles in `container`
+/// between readings `(t0, c0, T0)` and `(t1, c1, T1)`.
+pub fn pressure_estimate<const D: usize>(
+    container: &Container<D>,
+    n: usize,
+    reading0: (f64, &Counters, f64),
+    reading1: (f64, &Counters, f64),
+) -> PressureEstimate {
+    let (t0, c0, temp0) = reading0;
+    let (t1, c1, temp1) = reading1;
+    let dt = t1 - t0;
+    let vol = container.volume();
+    let nd = n as f64 / vol;
+    let temp = 0.5 * (temp0 + temp1);
+    let omega = 2.0 * (c1.collisions - c0.collisions) as f64 / (n as f64 * dt);
+    let pressure = nd * temp + (c1.virial - c0.virial) / (D as f64 * vol * dt);
+    let wall_pressure = match *container {
+        Container::PeriodicBox { .. } => 0.0,
+        Container::Sphere { radius } => {
+            // surface of the sphere reachable by centres is irrelevant: the
+            // force acts on the container wall of radius R.
+            let area = D as f64 * crate::container::ball_volume(D, radius) / radius;
+            (c1.wall_impulse - c0.wall_impulse) / (dt * area)
+        }
+    };
+    PressureEstimate {
+        collision_frequency: omega,
+        pressure,
+        compressibility: pressure / (nd * temp),
+        wall_pressure,
+    }
+}
