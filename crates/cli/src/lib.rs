@@ -7,7 +7,11 @@
 //! Exit codes: 0 success; 2 bad input (usage errors, any library
 //! `ParameterError`, or a [`UsageError`]); 1 any other failure.
 
+pub mod bench;
+pub mod common;
+pub mod cool;
 pub mod output;
+pub mod resources;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -40,12 +44,31 @@ pub struct Cli {
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Free cooling: T(t), a2(t), the Haff fit of A, compared with kinetic theory.
+    Cool(cool::CoolArgs),
+    /// Throughput benchmarks (see `granular bench --help`).
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
 
 /// True if the error is the user's input (exit code 2).
 fn is_usage_error(err: &anyhow::Error) -> bool {
-    err.chain()
-        .any(|e| e.is::<UsageError>() || e.is::<granular_kinetics::ParameterError>())
+    use granular_similarity::SimilarityError;
+    use granular_studies::StudyError;
+    err.chain().any(|e| {
+        e.is::<UsageError>()
+            || e.is::<granular_kinetics::ParameterError>()
+            || matches!(
+                e.downcast_ref::<SimilarityError>(),
+                Some(SimilarityError::Parameter(_))
+            )
+            || matches!(
+                e.downcast_ref::<StudyError>(),
+                Some(StudyError::Parameter(_))
+                    | Some(StudyError::Analysis(SimilarityError::Parameter(_)))
+            )
+    })
 }
 
 /// Runs the command line from `std::env::args` and maps errors to exit codes.
@@ -69,5 +92,8 @@ pub fn main_entry() -> ExitCode {
 
 /// Dispatches a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Cool(a) => cool::run(a),
+        Command::Bench(b) => bench::run(b),
+    }
 }

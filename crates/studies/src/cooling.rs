@@ -2,13 +2,14 @@
 
 use crate::StudyError;
 use granular_dsmc::{
-    run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Sample, Simulation, Trace,
+    run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Sample, Simulation, Snapshot, Trace,
 };
 use granular_kinetics::{theory, GasProperties, ParameterError};
 use granular_similarity::haff::{FitStart, HaffFit, HaffOptions, HaffTrace};
 use granular_similarity::stats::weighted_line;
 use granular_similarity::{fit_haff, fit_haff_replicas, Estimate};
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The collision model of a study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -160,15 +161,27 @@ impl CoolingStudy {
 
     /// Runs the study.
     pub fn run(&self) -> Result<CoolingResult, StudyError> {
+        self.run_with_progress(&|_| {})
+    }
+
+    /// Runs the study, calling `progress(fraction)` (0 to 1, from any
+    /// thread) after every sample of every replica.
+    pub fn run_with_progress(
+        &self,
+        progress: &(dyn Fn(f64) + Sync),
+    ) -> Result<CoolingResult, StudyError> {
         self.validate()?;
         let traces = match self.gas.dim() {
-            2 => self.run_dim::<2>()?,
-            _ => self.run_dim::<3>()?,
+            2 => self.run_dim::<2>(progress)?,
+            _ => self.run_dim::<3>(progress)?,
         };
         analyse(self, traces)
     }
 
-    fn run_dim<const D: usize>(&self) -> Result<Vec<Trace>, StudyError> {
+    fn run_dim<const D: usize>(
+        &self,
+        progress: &(dyn Fn(f64) + Sync),
+    ) -> Result<Vec<Trace>, StudyError> {
         let cfg = self.config()?;
         let (axis, end) = match self.stop {
             Stop::Time(t) => (Axis::Time, t),
@@ -177,14 +190,20 @@ impl CoolingStudy {
         let points: Vec<f64> = (0..=self.samples)
             .map(|k| end * k as f64 / self.samples as f64)
             .collect();
+        let done = AtomicUsize::new(0);
+        let total = (points.len() * self.replicas) as f64;
         Ok(run_replicas::<D, _, _>(
             &cfg,
             self.replicas,
             self.threads,
             |_, mut sim: Simulation<D>| {
-                let mut trace = Trace::default();
-                sim.run(axis, &points, &mut trace);
-                trace
+                let tick = |_: &Sample, _: &Snapshot<'_, D>| {
+                    let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    progress(k as f64 / total);
+                };
+                let mut obs = (Trace::default(), tick);
+                sim.run(axis, &points, &mut obs);
+                obs.0
             },
         )?)
     }

@@ -1,0 +1,173 @@
+//! `granular bench`: throughput benchmarks, measured side by side in one run.
+
+use crate::common::ModelArg;
+use crate::output::write_json;
+use clap::{Args, Subcommand};
+use granular_dsmc::{run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Simulation};
+use granular_kinetics::{theory, GasProperties};
+use serde_json::{json, Value};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The benchmark targets.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// DSMC collision throughput (scaled HCS, one replica per thread).
+    Dsmc(BenchDsmcArgs),
+}
+
+/// Flags of `granular bench dsmc`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchDsmcArgs {
+    /// Spatial dimension.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    dim: u8,
+    /// Particle numbers, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "10000,100000,1000000")]
+    particles: Vec<usize>,
+    /// Thread counts, comma separated (each thread runs its own replica); default: 1 and all cores.
+    #[arg(long, value_delimiter = ',')]
+    threads: Option<Vec<usize>>,
+    /// Collision model.
+    #[arg(long, value_enum, default_value_t = ModelArg::HardSphere)]
+    model: ModelArg,
+    /// Restitution coefficient.
+    #[arg(long, default_value_t = 0.9)]
+    restitution: f64,
+    /// Timed collisions per replica (after a warm-up of one collision per particle).
+    #[arg(long = "collisions-total", default_value_t = 20_000_000)]
+    collisions_total: u64,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write the results as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+/// Runs a benchmark.
+pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
+    match cmd {
+        BenchCommand::Dsmc(a) => bench_dsmc(a),
+    }
+}
+
+fn bench_dsmc(a: BenchDsmcArgs) -> anyhow::Result<()> {
+    if let Some(p) = &a.json {
+        crate::output::check_writable("json", p)?;
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = a.threads.clone().unwrap_or_else(|| {
+        let mut t = vec![1];
+        if cores > 1 {
+            t.push(cores);
+        }
+        t
+    });
+    if threads.contains(&0) {
+        return Err(crate::usage("invalid threads = 0: must be >= 1"));
+    }
+    if a.collisions_total == 0 {
+        return Err(crate::usage("invalid collisions-total = 0: must be >= 1"));
+    }
+    let mut results = Vec::new();
+    println!(
+        "granular bench dsmc: d = {}, {:?}, r = {}, scaled HCS, {} timed collisions per replica",
+        a.dim, a.model, a.restitution, a.collisions_total
+    );
+    println!(
+        "{:>10} {:>7} {:>14} {:>14} {:>14} {:>10} {:>8}",
+        "N", "threads", "coll/s", "coll/s/core", "cand/s", "ns/coll", "B/part"
+    );
+    for &n in &a.particles {
+        crate::resources::check_memory(
+            n as f64 * 8.0 * a.dim as f64 * *threads.iter().max().unwrap_or(&1) as f64,
+        )?;
+        for &t in &threads {
+            let r = match a.dim {
+                2 => measure::<2>(&a, n, t)?,
+                _ => measure::<3>(&a, n, t)?,
+            };
+            println!(
+                "{:>10} {:>7} {:>14.4e} {:>14.4e} {:>14.4e} {:>10.1} {:>8.1}",
+                n,
+                t,
+                r["collisions_per_second"].as_f64().unwrap_or(0.0),
+                r["collisions_per_second_per_thread"]
+                    .as_f64()
+                    .unwrap_or(0.0),
+                r["candidates_per_second"].as_f64().unwrap_or(0.0),
+                r["ns_per_collision_per_thread"].as_f64().unwrap_or(0.0),
+                r["bytes_per_particle"].as_f64().unwrap_or(0.0),
+            );
+            results.push(r);
+        }
+    }
+    if let Some(p) = &a.json {
+        let mut doc = results.first().cloned().unwrap_or(json!({}));
+        doc["command"] = json!("bench dsmc");
+        doc["version"] = json!(env!("CARGO_PKG_VERSION"));
+        doc["results"] = Value::Array(results);
+        write_json(p, &doc)?;
+    }
+    Ok(())
+}
+
+fn measure<const D: usize>(a: &BenchDsmcArgs, n: usize, threads: usize) -> anyhow::Result<Value> {
+    let gas = GasProperties::dilute(D, 1.0, 1.0, 1.0)?;
+    let kernel = match a.model {
+        ModelArg::HardSphere => Kernel::HardSphere,
+        ModelArg::Maxwell => Kernel::Maxwell {
+            frequency: theory::omega0(&gas, 1.0),
+        },
+    };
+    let cfg = Config::new(
+        gas,
+        a.restitution,
+        kernel,
+        Drive::Scaled,
+        Init::Maxwell { temperature: 1.0 },
+        n,
+        Clock::Mean,
+        a.seed,
+    )?;
+    let per_particle = 2.0 * a.collisions_total as f64 / n as f64;
+    // warm-up (allocation, one collision per particle), then the timed run;
+    // every replica is timed on its own thread, the wall clock covers all.
+    let start = Instant::now();
+    let out = run_replicas::<D, _, _>(&cfg, threads, threads, |_, mut sim: Simulation<D>| {
+        sim.advance(Axis::CollisionsPerParticle, 1.0);
+        let c0 = sim.clocks().collisions;
+        let k0 = sim.clocks().candidates;
+        let t0 = Instant::now();
+        sim.advance(Axis::CollisionsPerParticle, 1.0 + per_particle);
+        let dt = t0.elapsed().as_secs_f64();
+        (
+            sim.clocks().collisions - c0,
+            sim.clocks().candidates - k0,
+            dt,
+            sim.bytes_per_particle(),
+        )
+    })?;
+    let _total_wall = start.elapsed().as_secs_f64();
+    let coll: u64 = out.iter().map(|o| o.0).sum();
+    let cand: u64 = out.iter().map(|o| o.1).sum();
+    let wall = out.iter().map(|o| o.2).fold(0.0, f64::max);
+    let per_thread: f64 = out.iter().map(|o| o.0 as f64 / o.2).sum::<f64>() / threads as f64;
+    Ok(json!({
+        "dim": D,
+        "particles": n,
+        "threads": threads,
+        "model": format!("{:?}", a.model),
+        "collisions": coll,
+        "candidates": cand,
+        "seconds": wall,
+        "collisions_per_second": coll as f64 / wall,
+        "candidates_per_second": cand as f64 / wall,
+        "collisions_per_second_per_thread": per_thread,
+        "ns_per_collision_per_thread": 1e9 / per_thread,
+        "acceptance": coll as f64 / cand as f64,
+        "bytes_per_particle": out[0].3,
+        "raw_velocity_bytes_per_particle": 8 * D,
+    }))
+}

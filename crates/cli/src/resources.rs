@@ -1,0 +1,25 @@
+//! Up-front resource checks.
+
+/// Refuses a run whose estimated memory exceeds what the machine has
+/// (MemAvailable from /proc/meminfo, where readable), with the estimate.
+pub fn check_memory(bytes: f64) -> anyhow::Result<()> {
+    let Some(avail) = available_memory() else {
+        return Ok(());
+    };
+    if bytes > 0.9 * avail {
+        return Err(crate::usage(format!(
+            "the run needs about {:.2} GiB of memory but only {:.2} GiB are available: \
+             lower --particles or --replicas/--threads",
+            bytes / 2f64.powi(30),
+            avail / 2f64.powi(30)
+        )));
+    }
+    Ok(())
+}
+
+fn available_memory() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
