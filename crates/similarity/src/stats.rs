@@ -171,6 +171,75 @@ pub fn batch_means(series: &[f64], blocks: usize) -> Result<Estimate> {
     mean_stderr(&means)
 }
 
+/// Streaming batch-means accumulator of a scalar time series (e.g. the
+/// temperature of a driven steady state, or a2 per snapshot): consecutive
+/// values are summed in blocks of `block_len`; when `max_blocks` blocks
+/// are full, neighbours are merged in pairs and the block length doubles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BatchMeans {
+    block_len: usize,
+    max_blocks: usize,
+    sums: Vec<f64>,
+    current: f64,
+    in_current: usize,
+}
+
+impl BatchMeans {
+    /// Blocks of `block_len` ≥ 1 values, at most 256 blocks.
+    pub fn new(block_len: usize) -> Result<Self> {
+        if block_len == 0 {
+            return Err(invalid("block_len must be ≥ 1"));
+        }
+        Ok(Self {
+            block_len,
+            max_blocks: 256,
+            sums: Vec::new(),
+            current: 0.0,
+            in_current: 0,
+        })
+    }
+
+    /// Adds one value (finite).
+    pub fn push(&mut self, x: f64) -> Result<()> {
+        if !x.is_finite() {
+            return Err(invalid(format!("batch means: value {x} is not finite")));
+        }
+        self.current += x;
+        self.in_current += 1;
+        if self.in_current == self.block_len {
+            self.sums.push(self.current);
+            self.current = 0.0;
+            self.in_current = 0;
+            if self.sums.len() == self.max_blocks {
+                self.sums = self.sums.chunks(2).map(|c| c.iter().sum()).collect();
+                self.block_len *= 2;
+            }
+        }
+        Ok(())
+    }
+
+    /// Current block length.
+    pub fn block_len(&self) -> usize {
+        self.block_len
+    }
+
+    /// Full blocks.
+    pub fn blocks(&self) -> usize {
+        self.sums.len()
+    }
+
+    /// Mean over the full blocks with the batch-means standard error
+    /// (values in the unfinished block are ignored). Needs ≥ 2 blocks.
+    pub fn estimate(&self) -> Result<Estimate> {
+        let means: Vec<f64> = self
+            .sums
+            .iter()
+            .map(|s| s / self.block_len as f64)
+            .collect();
+        mean_stderr(&means)
+    }
+}
+
 /// Delete-one-block jackknife of a smooth function of block sums.
 ///
 /// `blocks[k]` holds the additive statistics (sums) of block k; `f` maps a

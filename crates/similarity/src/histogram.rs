@@ -1,0 +1,584 @@
+//! The scaled-distribution accumulator: histograms of z = E/T with
+//! batch-means errors.
+//!
+//! # Bins
+//! [`BinSpec`] is a hybrid suited to tails: uniform in √z = c (width
+//! `sqrt_z_width`, fine near the peak and unbiased for the slope β of
+//! ln f̃ ≈ c0 − β√z, because an exponential in √z averaged over equal bins in
+//! √z only shifts c0) up to `z_log`, then logarithmic in z (`bins_per_decade`)
+//! without an upper limit: bins are created on demand out to the largest z
+//! seen, so nothing overflows (z ~ 10⁶ costs a few hundred bins).
+//!
+//! # Blocks and errors
+//! Samples are grouped into blocks of consecutive snapshots
+//! (`snapshots_per_block`). Per-bin standard errors are batch means over
+//! blocks (ratio estimator: var φ_j = B/(B−1) Σ_k (c_kj − p_j n_k)²/(N Δz_j)²,
+//! with c_kj the count of bin j in block k, n_k its samples, N = Σ n_k,
+//! p_j = C_j/N). They are honest when a block is much longer than the
+//! correlation time of the snapshots (in the DSMC: ≳ 10 collisions per
+//! particle) — not the √count of correlated samples. When the number of
+//! closed blocks reaches `max_blocks`, neighbouring blocks are merged in
+//! pairs and the block length doubles, so memory stays bounded and blocks
+//! grow with the run (the Flyvbjerg–Petersen blocking idea).
+//!
+//! # Feeding it (DSMC/MD)
+//! One accumulator per thread or replica:
+//! ```
+//! use granular_similarity::{BinSpec, ScaledDistribution};
+//! let mut acc = ScaledDistribution::new(3, BinSpec::default(), 10)?;
+//! let snapshot: Vec<[f64; 3]> = vec![[1.0, 0.0, 0.0], [0.0, -1.0, 0.5], [0.3, 0.2, -0.9]];
+//! acc.push_velocities(&snapshot)?; // z_i = d v_i²/(2⟨v²⟩) with this snapshot's T
+//! // … more snapshots; then merge the others: acc.merge(other)?;
+//! # Ok::<(), granular_similarity::SimilarityError>(())
+//! ```
+//! or, sample by sample, [`ScaledDistribution::add_z`] then
+//! [`ScaledDistribution::end_snapshot`].
+
+use crate::error::{insufficient, invalid, Result, SimilarityError};
+use serde::{Deserialize, Serialize};
+use statrs::function::gamma::{gamma, gamma_ur};
+
+/// Validated bin specification (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawBinSpec")]
+pub struct BinSpec {
+    sqrt_z_width: f64,
+    z_log: f64,
+    bins_per_decade: f64,
+    #[serde(skip)]
+    n_lin: usize,
+}
+
+#[derive(Deserialize)]
+struct RawBinSpec {
+    sqrt_z_width: f64,
+    z_log: f64,
+    bins_per_decade: f64,
+}
+
+impl TryFrom<RawBinSpec> for BinSpec {
+    type Error = SimilarityError;
+    fn try_from(r: RawBinSpec) -> Result<Self> {
+        BinSpec::new(r.sqrt_z_width, r.z_log, r.bins_per_decade)
+    }
+}
+
+impl Default for BinSpec {
+    /// Δ√z = 0.05 up to z = 400 (400 bins), then 40 bins per decade.
+    fn default() -> Self {
+        BinSpec::new(0.05, 400.0, 40.0).expect("valid default")
+    }
+}
+
+impl BinSpec {
+    /// Bins of width `sqrt_z_width` in √z up to (the first edge ≥) `z_log`,
+    /// then `bins_per_decade` logarithmic bins per decade of z.
+    pub fn new(sqrt_z_width: f64, z_log: f64, bins_per_decade: f64) -> Result<Self> {
+        if !(sqrt_z_width.is_finite() && sqrt_z_width > 0.0) {
+            return Err(invalid(format!(
+                "bin width in sqrt(z) = {sqrt_z_width} must be finite and > 0"
+            )));
+        }
+        if !(z_log.is_finite() && z_log >= sqrt_z_width * sqrt_z_width) {
+            return Err(invalid(format!(
+                "z_log = {z_log} must be finite and ≥ (sqrt_z_width)² = {}",
+                sqrt_z_width * sqrt_z_width
+            )));
+        }
+        if !(bins_per_decade.is_finite() && bins_per_decade >= 1.0) {
+            return Err(invalid(format!(
+                "bins_per_decade = {bins_per_decade} must be finite and ≥ 1"
+            )));
+        }
+        let n_lin = (z_log.sqrt() / sqrt_z_width).ceil() as usize;
+        if n_lin > 10_000_000 {
+            return Err(invalid("more than 10⁷ linear bins: sqrt_z_width too small"));
+        }
+        Ok(Self {
+            sqrt_z_width,
+            z_log,
+            bins_per_decade,
+            n_lin,
+        })
+    }
+
+    /// Width of the linear bins in √z.
+    pub fn sqrt_z_width(&self) -> f64 {
+        self.sqrt_z_width
+    }
+
+    /// Start of the logarithmic bins (rounded up to a linear-bin edge).
+    pub fn z_log(&self) -> f64 {
+        let u = self.n_lin as f64 * self.sqrt_z_width;
+        u * u
+    }
+
+    /// Logarithmic bins per decade of z.
+    pub fn bins_per_decade(&self) -> f64 {
+        self.bins_per_decade
+    }
+
+    /// Index of the bin holding z ≥ 0.
+    #[inline]
+    pub fn index(&self, z: f64) -> usize {
+        let u = z.sqrt();
+        let j = (u / self.sqrt_z_width) as usize;
+        if j < self.n_lin {
+            j
+        } else {
+            let k = ((z / self.z_log()).log10() * self.bins_per_decade).floor();
+            self.n_lin + (k.max(0.0) as usize)
+        }
+    }
+
+    /// Lower edge of bin j in z.
+    pub fn lower_edge(&self, j: usize) -> f64 {
+        if j <= self.n_lin {
+            let u = j as f64 * self.sqrt_z_width;
+            u * u
+        } else {
+            self.z_log() * 10f64.powf((j - self.n_lin) as f64 / self.bins_per_decade)
+        }
+    }
+
+    /// (lower, upper) edges of bin j in z.
+    pub fn edges(&self, j: usize) -> (f64, f64) {
+        (self.lower_edge(j), self.lower_edge(j + 1))
+    }
+}
+
+/// Additive statistics of one block of snapshots.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Block {
+    /// Samples per bin.
+    pub counts: Vec<u64>,
+    /// Samples in the block.
+    pub samples: u64,
+    /// Snapshots in the block.
+    pub snapshots: u64,
+    /// Σz, Σz², Σz³ over the block's samples.
+    pub moments: [f64; 3],
+}
+
+impl Block {
+    fn add(&mut self, j: usize, z: f64) {
+        if j >= self.counts.len() {
+            self.counts.resize(j + 1, 0);
+        }
+        self.counts[j] += 1;
+        self.samples += 1;
+        let z2 = z * z;
+        self.moments[0] += z;
+        self.moments[1] += z2;
+        self.moments[2] += z2 * z;
+    }
+
+    fn absorb(&mut self, o: &Block) {
+        if o.counts.len() > self.counts.len() {
+            self.counts.resize(o.counts.len(), 0);
+        }
+        for (a, b) in self.counts.iter_mut().zip(&o.counts) {
+            *a += b;
+        }
+        self.samples += o.samples;
+        self.snapshots += o.snapshots;
+        for k in 0..3 {
+            self.moments[k] += o.moments[k];
+        }
+    }
+
+    /// Count of bin j (0 beyond the stored range).
+    pub fn count(&self, j: usize) -> u64 {
+        self.counts.get(j).copied().unwrap_or(0)
+    }
+}
+
+/// Global (not per-block) sums of one bin, for the bin barycentre and
+/// within-bin means used by the robust estimators.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct BinSums {
+    /// Σz.
+    pub z: f64,
+    /// Σz².
+    pub z2: f64,
+    /// Σz³.
+    pub z3: f64,
+    /// Σ ln z.
+    pub ln_z: f64,
+}
+
+/// Accumulator of the scaled distribution φ(z) and the moments of z, in
+/// blocks of snapshots (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScaledDistribution {
+    dim: usize,
+    spec: BinSpec,
+    snapshots_per_block: usize,
+    max_blocks: usize,
+    blocks: Vec<Block>,
+    current: Block,
+    bin_sums: Vec<BinSums>,
+    z_max: f64,
+}
+
+impl ScaledDistribution {
+    /// An empty accumulator for dimension `dim` (2 or 3) with blocks of
+    /// `snapshots_per_block` snapshots and at most 256 closed blocks.
+    pub fn new(dim: usize, spec: BinSpec, snapshots_per_block: usize) -> Result<Self> {
+        granular_kinetics::error::check_dim(dim)?;
+        if snapshots_per_block == 0 {
+            return Err(invalid("snapshots_per_block must be ≥ 1"));
+        }
+        Ok(Self {
+            dim,
+            spec,
+            snapshots_per_block,
+            max_blocks: 256,
+            blocks: Vec::new(),
+            current: Block::default(),
+            bin_sums: Vec::new(),
+            z_max: 0.0,
+        })
+    }
+
+    /// Sets the maximum number of closed blocks (even, ≥ 4) before
+    /// neighbouring blocks are merged in pairs.
+    pub fn with_max_blocks(mut self, max_blocks: usize) -> Result<Self> {
+        if max_blocks < 4 || max_blocks % 2 != 0 {
+            return Err(invalid(format!(
+                "max_blocks = {max_blocks} must be even and ≥ 4"
+            )));
+        }
+        self.max_blocks = max_blocks;
+        self.compact();
+        Ok(self)
+    }
+
+    /// Spatial dimension.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Bin specification.
+    pub fn spec(&self) -> &BinSpec {
+        &self.spec
+    }
+
+    /// Current block length in snapshots (doubles when blocks are merged).
+    pub fn snapshots_per_block(&self) -> usize {
+        self.snapshots_per_block
+    }
+
+    /// Largest z seen.
+    pub fn z_max(&self) -> f64 {
+        self.z_max
+    }
+
+    /// Total samples (closed blocks and the open one).
+    pub fn samples(&self) -> u64 {
+        self.blocks.iter().map(|b| b.samples).sum::<u64>() + self.current.samples
+    }
+
+    /// Total snapshots.
+    pub fn snapshots(&self) -> u64 {
+        self.blocks.iter().map(|b| b.snapshots).sum::<u64>() + self.current.snapshots
+    }
+
+    /// Closed blocks (the open block is not included).
+    pub fn closed_blocks(&self) -> &[Block] {
+        &self.blocks
+    }
+
+    /// All blocks used by the estimators: the closed ones, plus the open
+    /// one if it holds samples.
+    pub fn blocks(&self) -> Vec<&Block> {
+        let mut v: Vec<&Block> = self.blocks.iter().collect();
+        if self.current.samples > 0 {
+            v.push(&self.current);
+        }
+        v
+    }
+
+    /// Global per-bin sums.
+    pub fn bin_sums(&self) -> &[BinSums] {
+        &self.bin_sums
+    }
+
+    /// Number of bins in use (up to the largest z seen).
+    pub fn bins(&self) -> usize {
+        self.bin_sums.len()
+    }
+
+    /// Adds one sample z = E/T of the current snapshot (finite, ≥ 0).
+    #[inline]
+    pub fn add_z(&mut self, z: f64) -> Result<()> {
+        if !(z.is_finite() && z >= 0.0) {
+            return Err(invalid(format!("z = {z} must be finite and ≥ 0")));
+        }
+        let j = self.spec.index(z);
+        self.current.add(j, z);
+        if j >= self.bin_sums.len() {
+            self.bin_sums.resize(j + 1, BinSums::default());
+        }
+        let s = &mut self.bin_sums[j];
+        s.z += z;
+        s.z2 += z * z;
+        s.z3 += z * z * z;
+        s.ln_z += z.ln();
+        if z > self.z_max {
+            self.z_max = z;
+        }
+        Ok(())
+    }
+
+    /// Ends the current snapshot; closes the block when it is full.
+    pub fn end_snapshot(&mut self) {
+        self.current.snapshots += 1;
+        if self.current.snapshots as usize >= self.snapshots_per_block {
+            self.close_block();
+        }
+    }
+
+    /// Adds a snapshot of z values and ends it.
+    pub fn push_z_snapshot(&mut self, z: &[f64]) -> Result<()> {
+        for &x in z {
+            self.add_z(x)?;
+        }
+        self.end_snapshot();
+        Ok(())
+    }
+
+    /// Adds a snapshot of velocities (mean flow assumed zero, as in the
+    /// engines): T/m = ⟨|v|²⟩/d of this snapshot, z_i = |v_i|²/(2T/m).
+    /// Returns T/m. The mass drops out of z.
+    pub fn push_velocities<const D: usize>(&mut self, v: &[[f64; D]]) -> Result<f64> {
+        if D != self.dim {
+            return Err(invalid(format!(
+                "velocities of dimension {D} for an accumulator of dimension {}",
+                self.dim
+            )));
+        }
+        if v.is_empty() {
+            return Err(invalid("empty velocity snapshot"));
+        }
+        let s: f64 = v.iter().map(|x| x.iter().map(|c| c * c).sum::<f64>()).sum();
+        let t = s / (v.len() * D) as f64;
+        if !(t.is_finite() && t > 0.0) {
+            return Err(invalid(format!(
+                "snapshot temperature T/m = {t} must be finite and > 0"
+            )));
+        }
+        let k = 1.0 / (2.0 * t);
+        for x in v {
+            self.add_z(x.iter().map(|c| c * c).sum::<f64>() * k)?;
+        }
+        self.end_snapshot();
+        Ok(t)
+    }
+
+    /// Closes the open block (if it holds any snapshot).
+    pub fn close_block(&mut self) {
+        if self.current.snapshots > 0 || self.current.samples > 0 {
+            let b = std::mem::take(&mut self.current);
+            self.blocks.push(b);
+            self.compact();
+        }
+    }
+
+    fn compact(&mut self) {
+        while self.blocks.len() >= self.max_blocks {
+            let old = std::mem::take(&mut self.blocks);
+            let mut it = old.into_iter();
+            while let Some(mut a) = it.next() {
+                if let Some(b) = it.next() {
+                    a.absorb(&b);
+                }
+                self.blocks.push(a);
+            }
+            self.snapshots_per_block *= 2;
+        }
+    }
+
+    /// Merges another accumulator (another thread or replica) into this one.
+    /// Both open blocks are closed first; the blocks are concatenated (blocks
+    /// of independent replicas are independent). Dimension and bins must agree.
+    pub fn merge(&mut self, mut other: ScaledDistribution) -> Result<()> {
+        if other.dim != self.dim {
+            return Err(SimilarityError::Incompatible(format!(
+                "dimensions {} and {}",
+                self.dim, other.dim
+            )));
+        }
+        if other.spec != self.spec {
+            return Err(SimilarityError::Incompatible(
+                "different bin specifications".into(),
+            ));
+        }
+        self.close_block();
+        other.close_block();
+        self.blocks.append(&mut other.blocks);
+        if other.bin_sums.len() > self.bin_sums.len() {
+            self.bin_sums
+                .resize(other.bin_sums.len(), BinSums::default());
+        }
+        for (a, b) in self.bin_sums.iter_mut().zip(&other.bin_sums) {
+            a.z += b.z;
+            a.z2 += b.z2;
+            a.z3 += b.z3;
+            a.ln_z += b.ln_z;
+        }
+        self.z_max = self.z_max.max(other.z_max);
+        self.snapshots_per_block = self.snapshots_per_block.max(other.snapshots_per_block);
+        self.compact();
+        Ok(())
+    }
+
+    /// The estimated φ(z) with batch-means errors, f̃ and φ/φ_M (see
+    /// [`PhiTable`]). Needs ≥ 2 blocks.
+    pub fn phi(&self) -> Result<PhiTable> {
+        let blocks = self.blocks();
+        let nb = blocks.len();
+        if nb < 2 {
+            return Err(insufficient(format!(
+                "φ errors need ≥ 2 blocks of snapshots, have {nb}"
+            )));
+        }
+        let n: f64 = blocks.iter().map(|b| b.samples as f64).sum();
+        let d = self.dim as f64;
+        let gd = gamma(d / 2.0);
+        let mut rows = Vec::with_capacity(self.bins());
+        for j in 0..self.bins() {
+            let (lo, hi) = self.spec.edges(j);
+            let dz = hi - lo;
+            let c: f64 = blocks.iter().map(|b| b.count(j) as f64).sum();
+            let p = c / n;
+            let var_c: f64 = blocks
+                .iter()
+                .map(|b| (b.count(j) as f64 - p * b.samples as f64).powi(2))
+                .sum::<f64>()
+                * nb as f64
+                / (nb - 1) as f64;
+            let phi = p / dz;
+            let stderr = var_c.sqrt() / (n * dz);
+            let z = if c > 0.0 {
+                self.bin_sums[j].z / c
+            } else {
+                let u = 0.5 * (lo.sqrt() + hi.sqrt());
+                u * u
+            };
+            let dos = z.powf(d / 2.0 - 1.0) / gd;
+            let pm = (upper_gamma(d / 2.0, lo) - upper_gamma(d / 2.0, hi)).max(0.0);
+            let maxwell = pm / dz;
+            rows.push(PhiRow {
+                z_lo: lo,
+                z_hi: hi,
+                z,
+                count: c as u64,
+                phi,
+                stderr,
+                reduced: phi / dos,
+                reduced_stderr: stderr / dos,
+                maxwell,
+                ratio_to_maxwell: if maxwell > 0.0 {
+                    phi / maxwell
+                } else {
+                    f64::NAN
+                },
+                ratio_stderr: if maxwell > 0.0 {
+                    stderr / maxwell
+                } else {
+                    f64::NAN
+                },
+            });
+        }
+        Ok(PhiTable {
+            dim: self.dim,
+            samples: n as u64,
+            snapshots: blocks.iter().map(|b| b.snapshots).sum(),
+            blocks: nb,
+            z_max: self.z_max,
+            rows,
+        })
+    }
+}
+
+/// Regularised upper incomplete gamma Q(a, x), with Q(a, 0) = 1, Q(a, ∞) = 0.
+fn upper_gamma(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        1.0
+    } else if !x.is_finite() {
+        0.0
+    } else {
+        gamma_ur(a, x)
+    }
+}
+
+/// One bin of the estimated scaled distribution.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PhiRow {
+    /// Lower bin edge in z.
+    pub z_lo: f64,
+    /// Upper bin edge in z.
+    pub z_hi: f64,
+    /// Representative z: the mean of the samples in the bin (the √z
+    /// midpoint for an empty bin).
+    pub z: f64,
+    /// Samples in the bin.
+    pub count: u64,
+    /// φ averaged over the bin: count/(N Δz).
+    pub phi: f64,
+    /// Batch-means standard error of φ.
+    pub stderr: f64,
+    /// Reduced distribution f̃ = Γ(d/2) φ/z^{d/2−1} at the representative z
+    /// (normalised so that the Maxwellian gives e^{−z}).
+    pub reduced: f64,
+    /// Standard error of f̃.
+    pub reduced_stderr: f64,
+    /// The Maxwellian φ_M averaged over the bin (exact incomplete gamma).
+    pub maxwell: f64,
+    /// φ/φ_M (bin averages).
+    pub ratio_to_maxwell: f64,
+    /// Standard error of φ/φ_M.
+    pub ratio_stderr: f64,
+}
+
+/// The estimated φ(z) over all bins up to the largest z seen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhiTable {
+    /// Spatial dimension.
+    pub dim: usize,
+    /// Samples used.
+    pub samples: u64,
+    /// Snapshots used.
+    pub snapshots: u64,
+    /// Blocks of the batch means.
+    pub blocks: usize,
+    /// Largest z seen.
+    pub z_max: f64,
+    /// The bins, in increasing z.
+    pub rows: Vec<PhiRow>,
+}
+
+impl PhiTable {
+    /// Bins with at least `min_count` samples and relative error in (0, `max_rel`].
+    pub fn significant(&self, min_count: u64, max_rel: f64) -> Vec<&PhiRow> {
+        self.rows
+            .iter()
+            .filter(|r| {
+                r.count >= min_count && r.phi > 0.0 && r.stderr > 0.0 && r.stderr <= max_rel * r.phi
+            })
+            .collect()
+    }
+
+    /// The smallest φ resolved with relative error ≤ `max_rel` (e.g. 0.1), and
+    /// the z where it is: how deep the run reaches.
+    pub fn depth(&self, max_rel: f64) -> Option<(f64, f64)> {
+        self.rows
+            .iter()
+            .filter(|r| {
+                r.count >= 2 && r.phi > 0.0 && r.stderr > 0.0 && r.stderr <= max_rel * r.phi
+            })
+            .min_by(|a, b| a.phi.total_cmp(&b.phi))
+            .map(|r| (r.z, r.phi))
+    }
+}
