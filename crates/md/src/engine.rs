@@ -482,90 +482,162 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
     }
 
-    /// Predicts the next events of particle `i` (which must be at time `now`).
+    /// Predicts the next events of particle `i` (which must be at time `now`):
+    /// full scan of the 3^d neighbour cells and the wall.
     fn predict(&mut self, i: usize) {
         let now = self.now;
         let pi = self.p[i];
-        let ci = self.cell[i];
-        let mut best_t = f64::INFINITY;
-        let mut best_p = NONE;
-        let mut best_c = 0u64;
+        let mut best = (f64::INFINITY, NONE, 0u64);
         if !self.periodic {
             let dt = self.wall_dt(&pi.pos, &pi.vel);
             if dt.is_finite() {
-                best_t = now + dt;
-                best_p = WALL;
+                best = (now + dt, WALL, 0);
             }
         }
+        self.scan(i, &pi, [-1; D], [1; D], &mut best);
+        self.finish_prediction(i, &pi, best);
+    }
+
+    /// After a cell crossing of `i` in dimension `k` (upwards if `up`): only
+    /// the new layer of neighbour cells is scanned; the previous candidate
+    /// stays (it is a real future collision unless stale, and stale events
+    /// trigger a full prediction when they come due).
+    fn predict_after_crossing(&mut self, i: usize, k: usize, up: bool) {
+        let pi = self.p[i];
+        let e = self.ev[i];
+        let mut best = (e.t, e.partner, e.partner_changes);
+        let mut lo = [-1; D];
+        let mut hi = [1; D];
+        let o = if up { 1 } else { -1 };
+        lo[k] = o;
+        hi[k] = o;
+        self.scan(i, &pi, lo, hi, &mut best);
+        self.finish_prediction(i, &pi, best);
+    }
+
+    /// Scans the neighbour cells with offsets in `lo..=hi` per dimension for
+    /// the earliest pair collision of `i`, improving `best`.
+    #[inline(always)]
+    fn scan(
+        &self,
+        i: usize,
+        pi: &Particle<D>,
+        lo: [i64; D],
+        hi: [i64; D],
+        best: &mut (f64, u32, u64),
+    ) {
+        let now = self.now;
+        let ci = self.cell[i];
         let nc = self.nc as i64;
-        let n_off = 3usize.pow(D as u32);
-        for o in 0..n_off {
-            let mut code = o;
-            let mut l = 0usize;
-            let mut shift = [0.0; D];
-            let mut inside = true;
-            for k in 0..D {
-                let off = (code % 3) as i64 - 1;
-                code /= 3;
+        let mut idx = [[0usize; 3]; D];
+        let mut sh = [[0.0f64; 3]; D];
+        let mut cnt = [0usize; D];
+        let mut stride = 1usize;
+        for k in (0..D).rev() {
+            for off in lo[k]..=hi[k] {
                 let mut ck = ci[k] as i64 + off;
+                let mut s = 0.0;
                 if ck < 0 {
-                    if self.periodic {
-                        ck += nc;
-                        shift[k] = -self.side;
-                    } else {
-                        inside = false;
+                    if !self.periodic {
+                        continue;
                     }
+                    ck += nc;
+                    s = -self.side;
                 } else if ck >= nc {
-                    if self.periodic {
-                        ck -= nc;
-                        shift[k] = self.side;
-                    } else {
-                        inside = false;
+                    if !self.periodic {
+                        continue;
                     }
+                    ck -= nc;
+                    s = self.side;
                 }
-                l = l * self.nc + ck as usize;
+                idx[k][cnt[k]] = ck as usize * stride;
+                sh[k][cnt[k]] = s;
+                cnt[k] += 1;
             }
-            if !inside {
-                continue;
+            if cnt[k] == 0 {
+                return;
             }
-            let mut j = self.head[l];
-            while j != NONE {
-                let ju = j as usize;
-                if ju != i {
-                    let pj = &self.p[ju];
-                    let dtj = now - pj.time;
-                    let mut dr = [0.0; D];
-                    let mut dv = [0.0; D];
-                    for k in 0..D {
-                        dv[k] = pj.vel[k] - pi.vel[k];
-                        dr[k] = pj.pos[k] + pj.vel[k] * dtj + shift[k] - pi.pos[k];
-                    }
-                    let b = dot(&dr, &dv);
-                    if b < 0.0 {
-                        let c = norm2(&dr) - self.sigma2;
-                        let dt = if c <= 0.0 {
-                            0.0
-                        } else {
-                            let v2 = norm2(&dv);
-                            let disc = b * b - v2 * c;
-                            if disc > 0.0 {
-                                c / (-b + disc.sqrt())
+            stride *= self.nc;
+        }
+        let (mut bt, mut bp, mut bc) = *best;
+        // Odometer over the first D − 1 dimensions; the last dimension's
+        // cells are contiguous in memory and scanned in the inner loop.
+        let last = D - 1;
+        let mut dig = [0usize; D];
+        let mut shift = [0.0; D];
+        'cells: loop {
+            let mut base = 0usize;
+            for k in 0..last {
+                base += idx[k][dig[k]];
+                shift[k] = sh[k][dig[k]] - pi.pos[k];
+            }
+            for m in 0..cnt[last] {
+                shift[last] = sh[last][m] - pi.pos[last];
+                let l = base + idx[last][m];
+                debug_assert!(l < self.head.len());
+                // SAFETY: l < nc^D = head.len() by construction of idx.
+                let mut j = unsafe { *self.head.get_unchecked(l) };
+                while j != NONE {
+                    let ju = j as usize;
+                    debug_assert!(ju < self.p.len());
+                    // SAFETY: list entries are particle indices < N.
+                    let pj = unsafe { self.p.get_unchecked(ju) };
+                    if ju != i {
+                        let dtj = now - pj.time;
+                        let mut dr = [0.0; D];
+                        let mut dv = [0.0; D];
+                        for k in 0..D {
+                            dv[k] = pj.vel[k] - pi.vel[k];
+                            dr[k] = pj.pos[k] + pj.vel[k] * dtj + shift[k];
+                        }
+                        let b = dot(&dr, &dv);
+                        if b < 0.0 {
+                            let c = norm2(&dr) - self.sigma2;
+                            let dt = if c <= 0.0 {
+                                0.0
                             } else {
-                                f64::INFINITY
+                                let v2 = norm2(&dv);
+                                let disc = b * b - v2 * c;
+                                if disc > 0.0 {
+                                    c / (-b + disc.sqrt())
+                                } else {
+                                    f64::INFINITY
+                                }
+                            };
+                            let t = now + dt;
+                            if t < bt {
+                                bt = t;
+                                bp = j;
+                                bc = pj.changes;
                             }
-                        };
-                        let t = now + dt;
-                        if t < best_t {
-                            best_t = t;
-                            best_p = j;
-                            best_c = pj.changes;
                         }
                     }
+                    // SAFETY: as above.
+                    j = unsafe { *self.next.get_unchecked(ju) };
                 }
-                j = self.next[ju];
+            }
+            let mut k = 0;
+            loop {
+                if k == last {
+                    break 'cells;
+                }
+                dig[k] += 1;
+                if dig[k] < cnt[k] {
+                    break;
+                }
+                dig[k] = 0;
+                k += 1;
             }
         }
-        // cell crossing, from the logical cell index
+        *best = (bt, bp, bc);
+    }
+
+    /// Computes the next cell crossing of `i` (from the logical cell index)
+    /// and stores the prediction.
+    #[inline(always)]
+    fn finish_prediction(&mut self, i: usize, pi: &Particle<D>, best: (f64, u32, u64)) {
+        let now = self.now;
+        let ci = self.cell[i];
         let mut cross_t = f64::INFINITY;
         let mut cross_dir = 0u32;
         for k in 0..D {
@@ -591,13 +663,13 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             }
         }
         self.ev[i] = Predicted {
-            t: best_t,
-            partner: best_p,
-            partner_changes: best_c,
+            t: best.0,
+            partner: best.1,
+            partner_changes: best.2,
             cross_t,
             cross_dir,
         };
-        self.tree.update(i, best_t.min(cross_t));
+        self.tree.update(i, best.0.min(cross_t));
     }
 
     // ----- event processing -------------------------------------------------
@@ -657,7 +729,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             *c -= 1;
         }
         self.insert(i);
-        self.predict(i);
+        self.predict_after_crossing(i, k, dir & 1 == 1);
     }
 
     fn wall_collision(&mut self, i: usize) {

@@ -45,7 +45,13 @@ impl EventTree {
             let l = self.node[2 * p] as usize;
             let r = self.node[2 * p + 1] as usize;
             // `<=` breaks ties towards the lower index (left subtree).
-            self.node[p] = if self.key[l] <= self.key[r] { l } else { r } as u32;
+            let win = if self.key[l] <= self.key[r] { l } else { r } as u32;
+            let old = self.node[p];
+            self.node[p] = win;
+            // Unchanged winner with unchanged key: nothing above can change.
+            if win == old && old as usize != i {
+                break;
+            }
             p >>= 1;
         }
     }
