@@ -3,8 +3,12 @@
 //! - [`compare_phi`]: χ² between two scaled histograms with their
 //!   batch-means errors, Σ_j (φ_j − φ'_j)²/(σ_j² + σ'_j²) over the bins
 //!   where both hold ≥ `min_count` samples, dof = bins − 1 (both are
-//!   normalised). This is the recommended test: its errors account for the
-//!   correlation between snapshots.
+//!   normalised). Each σ² is floored at the Poisson variance of the pooled φ
+//!   (correlations only increase the variance; the floor protects sparse
+//!   bins from chance-small block variances). This is the recommended test:
+//!   its errors account for the correlation between snapshots. With few
+//!   blocks (< 20) the estimated variances make χ² heavier-tailed than
+//!   χ²_dof: use a stricter level or more blocks.
 //! - [`ks_two_sample`]: two-sample Kolmogorov–Smirnov on raw z samples
 //!   (statistic and p-value from statrs for independent samples). Samples of
 //!   one run are correlated, which makes the nominal p-value far too small;
@@ -40,7 +44,16 @@ pub fn compare_phi(a: &PhiTable, b: &PhiTable, min_count: u64) -> Result<Chi2Tes
         if ra.count < min_count || rb.count < min_count {
             continue;
         }
-        let v = ra.stderr.powi(2) + rb.stderr.powi(2);
+        // Under the null hypothesis both estimate the same φ: floor each
+        // batch-means variance at the Poisson variance of the pooled φ, so
+        // that bins whose block variance is underestimated by chance (sparse
+        // tail bins) do not inflate χ².
+        let dz = ra.z_hi - ra.z_lo;
+        let (na, nb) = (a.samples as f64, b.samples as f64);
+        let pooled = (ra.count + rb.count) as f64 / ((na + nb) * dz);
+        let va = ra.stderr.powi(2).max(pooled / (na * dz));
+        let vb = rb.stderr.powi(2).max(pooled / (nb * dz));
+        let v = va + vb;
         if v > 0.0 {
             chi2 += (ra.phi - rb.phi).powi(2) / v;
             bins += 1;

@@ -27,20 +27,28 @@ pub fn s2(d: f64, x: f64) -> f64 {
     x * x / 2.0 - (d + 2.0) * x / 2.0 + d * (d + 2.0) / 8.0
 }
 
-/// z from the density φ_M(z)(1 + a2 S2(z)) (a3 = 0), by rejection from the
-/// Maxwellian (truncated at z = 60, negligible); needs a2 ≥ 0 (positive density). Exact ⟨z⟩ = d/2.
+/// z from the density φ_M(z)(1 + a2 S2(z)) (a3 = 0), 0 ≤ a2 < 8/(d+2)
+/// (positive density), exactly: with s = d/2 and g_k the Gamma(s + k)
+/// density, φ = c0 g0 + c1 g1 + c2 g2, c0 = 1 + a2 d(d+2)/8,
+/// c1 = −a2 d(d+2)/4, c2 = a2 d(d+2)/8; sample c0 g0 + c2 g2 and reject
+/// with probability |c1| g1/(c0 g0 + c2 g2). Exact ⟨z⟩ = d/2.
 pub fn sonine_z(rng: &mut Rng, d: usize, a2: f64, n: usize) -> Vec<f64> {
+    assert!(a2 >= 0.0);
     let df = d as f64;
-    let bound = 1.0 + a2.abs() * s2(df, 60.0).max((df + 2.0) / 8.0);
-    let shape = Gamma::new(df / 2.0, 1.0).unwrap();
+    let s = df / 2.0;
+    let k = a2 * df * (df + 2.0) / 8.0;
+    let (c0, c1, c2) = (1.0 + k, 2.0 * k, k);
+    let g0 = Gamma::new(s, 1.0).unwrap();
+    let g2 = Gamma::new(s + 2.0, 1.0).unwrap();
     let mut out = Vec::with_capacity(n);
     while out.len() < n {
-        let z: f64 = rng.sample(shape);
-        if z > 60.0 {
-            continue;
-        }
-        let w = 1.0 + a2 * s2(df, z);
-        if rng.random::<f64>() * bound < w {
+        let z: f64 = if rng.random::<f64>() * (c0 + c2) < c0 {
+            rng.sample(g0)
+        } else {
+            rng.sample(g2)
+        };
+        let pos = c0 + c2 * z * z / (s * (s + 1.0));
+        if rng.random::<f64>() * pos >= c1 * z / s {
             out.push(z);
         }
     }
