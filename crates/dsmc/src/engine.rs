@@ -69,6 +69,13 @@ pub struct Clocks {
     pub next_kick: f64,
     /// Time of the last white-noise kick round.
     pub last_kick: f64,
+    /// Mean clock: waiting-time units (of 1/Λ) left for the next candidate
+    /// (1 after every candidate; less after a kick interrupted the wait, so
+    /// that the integrated candidate rate is kept exactly across kicks).
+    pub pending: f64,
+    /// Mean clock: the units that would be left if the run were
+    /// interrupted at the last time limit (used by a kick).
+    pub remaining_at_limit: f64,
 }
 
 mod serde_vec_array {
@@ -189,7 +196,10 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             classes,
             rng,
             sum_w2,
-            clocks: Clocks::default(),
+            clocks: Clocks {
+                pending: 1.0,
+                ..Clocks::default()
+            },
             t_hold: 0.0,
         };
         sim.t_hold = sim.physical_temperature();
@@ -342,8 +352,14 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             };
             if hit_time {
                 if self.clocks.next_kick <= t_limit {
-                    // the state changes at the kick: pending candidates are void
+                    // The state changes at the kick. Poisson clock: the
+                    // pending candidate is void (memoryless). Mean clock: the
+                    // part of the waiting time not yet elapsed carries over,
+                    // measured in units of the new rate.
                     self.clocks.time = self.clocks.next_kick;
+                    if self.cfg.clock == Clock::Mean {
+                        self.clocks.pending = self.clocks.remaining_at_limit;
+                    }
                     self.kick();
                 } else {
                     // reached `until` (time axis). The mean clock keeps the
@@ -471,17 +487,6 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
     }
 
-    #[inline]
-    fn waiting_time(&mut self, rate: f64) -> f64 {
-        match self.cfg.clock {
-            Clock::Mean => 1.0 / rate,
-            Clock::Poisson => {
-                let u: f64 = self.rng.random();
-                -(1.0 - u).ln() / rate
-            }
-        }
-    }
-
     /// Energy bookkeeping for one collision with loss `de_w` (stored units, per mass).
     #[inline]
     fn account(&mut self, de_w: f64) {
@@ -514,14 +519,16 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 let u: f64 = self.rng.random();
                 -(1.0 - u).ln()
             } else {
-                1.0
+                self.clocks.pending
             };
             let dt = e * dt_unit;
             if self.clocks.time + dt > t_limit {
                 // the state is constant until the next candidate: stop here
+                self.clocks.remaining_at_limit = e * (1.0 - (t_limit - self.clocks.time) / dt);
                 hit_time = true;
                 break;
             }
+            self.clocks.pending = 1.0;
             self.clocks.time += dt;
             self.clocks.reduced_time += e * ds_unit;
             self.clocks.candidates += 1;
@@ -578,10 +585,19 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let n = self.w.len();
         let rate = n as f64 * omega / 2.0;
         while self.clocks.collisions < c_limit {
-            let dt = self.waiting_time(rate);
+            let e = match self.cfg.clock {
+                Clock::Mean => self.clocks.pending,
+                Clock::Poisson => {
+                    let u: f64 = self.rng.random();
+                    -(1.0 - u).ln()
+                }
+            };
+            let dt = e / rate;
             if self.clocks.time + dt > t_limit {
+                self.clocks.remaining_at_limit = e * (1.0 - (t_limit - self.clocks.time) / dt);
                 return true;
             }
+            self.clocks.pending = 1.0;
             self.clocks.time += dt;
             self.clocks.reduced_time += dt * self.physical_temperature().sqrt();
             self.clocks.candidates += 1;
