@@ -178,6 +178,201 @@ pub fn imm_tail_exponent(d: usize, r: f64) -> Result<f64, ParameterError> {
     Ok(lo + hi)
 }
 
+/// Gauss–Legendre nodes and weights on [a, b] (Newton iteration on P_n).
+fn gauss_legendre(n: usize, a: f64, b: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(n);
+    let (m, h) = (0.5 * (b + a), 0.5 * (b - a));
+    for i in 0..n {
+        let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        let mut dp = 0.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, x);
+            for k in 2..=n {
+                let k = k as f64;
+                let p2 = ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k;
+                p0 = p1;
+                p1 = p2;
+            }
+            dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
+            let dx = p1 / dp;
+            x -= dx;
+            if dx.abs() < 1e-15 {
+                break;
+            }
+        }
+        out.push((m + h * x, h * 2.0 / ((1.0 - x * x) * dp * dp)));
+    }
+    out
+}
+
+/// Sonine polynomial S2(x) = x²/2 − (d+2)x/2 + d(d+2)/8 (CONVENTIONS.md).
+pub fn sonine_s2(d: usize, x: f64) -> f64 {
+    let d = d as f64;
+    x * x / 2.0 - (d + 2.0) * x / 2.0 + d * (d + 2.0) / 8.0
+}
+
+/// Sonine polynomial S3(x) = −x³/6 + (d+4)x²/4 − (d+2)(d+4)x/8 + d(d+2)(d+4)/48
+/// (the Laguerre polynomial L₃^{(d/2−1)}, same sign convention as S2).
+pub fn sonine_s3(d: usize, x: f64) -> f64 {
+    let d = d as f64;
+    -x * x * x / 6.0 + (d + 4.0) * x * x / 4.0 - (d + 2.0) * (d + 4.0) * x / 8.0
+        + d * (d + 2.0) * (d + 4.0) / 48.0
+}
+
+/// Collisional moments of smooth inelastic hard spheres, linear in the Sonine
+/// coefficients: μ_p = −∫ c₁^p I(f̃, f̃) dc₁ ≈ M_p0 + M_p2 a2 + M_p3 a3 for
+/// f̃ = π^{−d/2} e^{−c²}(1 + a2 S2(c²) + a3 S3(c²)), products of Sonine
+/// coefficients neglected. Returns `[[M_20, M_22, M_23], [M_40, …], [M_60, …]]`.
+///
+/// I is the reduced Boltzmann collision integral with unit prefactor,
+/// I = ∫dc₂∫dσ̂ Θ(g·σ̂)(g·σ̂)[…], velocities in units of v_T = √(2T/m), so
+/// that μ2 is the reduced cooling rate of [`mu2`] (M_20 + M_22 a2 equals it).
+/// The definitions follow Brilliantov & Pöschel, *Kinetic Theory of Granular
+/// Gases* (OUP 2004), ch. 9, and EPL 74, 424 (2006); the integrals are not
+/// copied from there but evaluated here by quadrature over centre-of-mass and
+/// relative velocities (Gauss–Legendre in the radii and polar cosines,
+/// trapezoidal in the azimuth; the integrands are polynomial × Gaussian, so
+/// the result is exact to ~1e-12).
+pub fn collisional_moments_linear(d: usize, r: f64) -> Result<[[f64; 3]; 3], ParameterError> {
+    crate::error::check_dim(d)?;
+    check("restitution", r, |r| r > 0.0 && r <= 1.0, "in (0, 1]")?;
+    let q = 0.5 * (1.0 + r);
+    let rc = gauss_legendre(32, 0.0, 7.0); // |C|, weight e^{−2C²}
+    let rg = gauss_legendre(40, 0.0, 14.0); // |g|, weight e^{−g²/2}
+    let mut m = [[0.0; 3]; 3];
+    let norm = PI.powf(-(d as f64));
+    let mut add = |w: f64, c1: [f64; 3], c2: [f64; 3], gs: f64, sig: [f64; 3]| {
+        let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let x1 = dot(&c1, &c1);
+        let x2 = dot(&c2, &c2);
+        let mut c1p = c1;
+        let mut c2p = c2;
+        for k in 0..3 {
+            c1p[k] -= q * gs * sig[k];
+            c2p[k] += q * gs * sig[k];
+        }
+        let y1 = dot(&c1p, &c1p);
+        let y2 = dot(&c2p, &c2p);
+        let weight = -0.5 * w * norm * (-x1 - x2).exp() * gs;
+        let f = [
+            1.0,
+            sonine_s2(d, x1) + sonine_s2(d, x2),
+            sonine_s3(d, x1) + sonine_s3(d, x2),
+        ];
+        let delta = [
+            y1 + y2 - x1 - x2,
+            y1 * y1 + y2 * y2 - x1 * x1 - x2 * x2,
+            y1 * y1 * y1 + y2 * y2 * y2 - x1 * x1 * x1 - x2 * x2 * x2,
+        ];
+        for (p, dp) in delta.iter().enumerate() {
+            for (k, fk) in f.iter().enumerate() {
+                m[p][k] += weight * fk * dp;
+            }
+        }
+    };
+    if d == 3 {
+        // g along ẑ (factor 4π g²); σ̂ = (√(1−s²), 0, s), s = cos θ ∈ [0, 1]
+        // (azimuth of σ̂ fixed, factor 2π); C = C(√(1−u²)cos φ, √(1−u²) sin φ, u).
+        let us = gauss_legendre(8, -1.0, 1.0);
+        let ss = gauss_legendre(8, 0.0, 1.0);
+        let nphi = 16;
+        for &(cc, wc) in &rc {
+            for &(g, wg) in &rg {
+                for &(u, wu) in &us {
+                    for &(s, ws) in &ss {
+                        let sig = [(1.0 - s * s).sqrt(), 0.0, s];
+                        for j in 0..nphi {
+                            let ph = 2.0 * PI * j as f64 / nphi as f64;
+                            let st = (1.0 - u * u).sqrt();
+                            let c = [cc * st * ph.cos(), cc * st * ph.sin(), cc * u];
+                            let c1 = [c[0], c[1], c[2] + 0.5 * g];
+                            let c2 = [c[0], c[1], c[2] - 0.5 * g];
+                            let w = 4.0
+                                * PI
+                                * g
+                                * g
+                                * wg
+                                * 2.0
+                                * PI
+                                * ws
+                                * cc
+                                * cc
+                                * wc
+                                * wu
+                                * (2.0 * PI / nphi as f64);
+                            add(w, c1, c2, g * s, sig);
+                        }
+                    }
+                }
+            }
+        }
+    } else {
+        // g along x̂ (factor 2π g); σ̂ = (cos θ, sin θ), θ ∈ (−π/2, π/2);
+        // C = C(cos φ, sin φ).
+        let ts = gauss_legendre(12, -0.5 * PI, 0.5 * PI);
+        let nphi = 16;
+        for &(cc, wc) in &rc {
+            for &(g, wg) in &rg {
+                for &(t, wt) in &ts {
+                    let sig = [t.cos(), t.sin(), 0.0];
+                    for j in 0..nphi {
+                        let ph = 2.0 * PI * j as f64 / nphi as f64;
+                        let c = [cc * ph.cos(), cc * ph.sin()];
+                        let c1 = [c[0] + 0.5 * g, c[1], 0.0];
+                        let c2 = [c[0] - 0.5 * g, c[1], 0.0];
+                        let w = 2.0 * PI * g * wg * wt * cc * wc * (2.0 * PI / nphi as f64);
+                        add(w, c1, c2, g * t.cos(), sig);
+                    }
+                }
+            }
+        }
+    }
+    Ok(m)
+}
+
+/// First-order (a2, a3) Sonine solution of the HCS, from the stationarity of
+/// the scaled fourth and sixth moments, μ_p = (p/d) μ2 ⟨c^p⟩ for p = 4, 6, with
+/// ⟨c⁴⟩ = d(d+2)(1 + a2)/4, ⟨c⁶⟩ = d(d+2)(d+4)(1 + 3a2 − a3)/8, the collisional
+/// moments of [`collisional_moments_linear`], and everything linearised in
+/// (a2, a3) — the scheme of Brilliantov & Pöschel, EPL 74, 424 (2006).
+///
+/// Verified (tests): with a3 ≡ 0 the same machinery reproduces
+/// [`a2_hcs_vne`] exactly in d = 2 and 3; M_20 + M_22 a2 reproduces [`mu2`];
+/// μ2's a3 coefficient is M_23/M_20 = 1/64 (BP 2006: μ2 ∝ 1 + 3a2/16 + a3/64);
+/// the μ4, μ6 coefficients agree with an independent Monte Carlo evaluation.
+/// Like vNE it is an approximation: the Sonine series breaks down at strong
+/// dissipation (BP 2006); the DSMC is the exact solver. Cost: ~0.1 s (d = 3).
+///
+/// ```
+/// use granular_kinetics::theory::a2_a3_hcs_sonine;
+/// let (a2, a3) = a2_a3_hcs_sonine(3, 0.5)?;
+/// assert!((a2 - 0.0450).abs() < 2e-4 && (a3 + 0.0177).abs() < 2e-4);
+/// let (a2, _) = a2_a3_hcs_sonine(3, 0.9)?;
+/// assert!((a2 + 0.0157).abs() < 2e-4); // vNE: −0.0146
+/// # Ok::<(), granular_kinetics::ParameterError>(())
+/// ```
+pub fn a2_a3_hcs_sonine(d: usize, r: f64) -> Result<(f64, f64), ParameterError> {
+    let m = collisional_moments_linear(d, r)?;
+    let df = d as f64;
+    let k4 = df + 2.0;
+    let k6 = 3.0 * (df + 2.0) * (df + 4.0) / 4.0;
+    let (m2, m4, m6) = (m[0], m[1], m[2]);
+    // [A B; C D] (a2, a3) = (e, f)
+    let a = m4[1] - k4 * (m2[1] + m2[0]);
+    let b = m4[2] - k4 * m2[2];
+    let e = k4 * m2[0] - m4[0];
+    let c = m6[1] - k6 * (m2[1] + 3.0 * m2[0]);
+    let dd = m6[2] - k6 * (m2[2] - m2[0]);
+    let f = k6 * m2[0] - m6[0];
+    let det = a * dd - b * c;
+    if det == 0.0 || !det.is_finite() {
+        return Err(ParameterError::Inconsistent(format!(
+            "singular (a2, a3) system at r = {r}"
+        )));
+    }
+    Ok(((e * dd - b * f) / det, (a * f - e * c) / det))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -253,5 +448,116 @@ mod tests {
             }
         }
         assert!(imm_tail_exponent(3, 1.0).is_err());
+    }
+    #[test]
+    fn collisional_moments_reproduce_mu2_and_vne() {
+        for d in [2usize, 3] {
+            for r in [0.1, 0.5, 0.8, 0.95] {
+                let m = collisional_moments_linear(d, r).unwrap();
+                // μ2 = M_20 + M_22 a2 is the first-order reduced cooling rate
+                assert_relative_eq!(m[0][0], mu2(d, r, 0.0), max_relative = 1e-10);
+                assert_relative_eq!(m[0][1] / m[0][0], 3.0 / 16.0, max_relative = 1e-9);
+                // BP 2006: the a3 coefficient of μ2 is 1/64
+                assert_relative_eq!(m[0][2] / m[0][0], 1.0 / 64.0, max_relative = 1e-9);
+                // a3 ≡ 0: stationarity of the 4th moment, linearised, is vNE
+                let k4 = d as f64 + 2.0;
+                let a2 = (k4 * m[0][0] - m[1][0]) / (m[1][1] - k4 * (m[0][1] + m[0][0]));
+                assert_relative_eq!(a2, a2_hcs_vne(d, r), max_relative = 1e-9, epsilon = 1e-13);
+            }
+            // elastic: no cooling, Maxwellian is stationary
+            let m = collisional_moments_linear(d, 1.0).unwrap();
+            assert!(m[0][0].abs() < 1e-12 && m[1][0].abs() < 1e-12 && m[2][0].abs() < 1e-11);
+            let (a2, a3) = a2_a3_hcs_sonine(d, 1.0).unwrap();
+            assert!(a2.abs() < 1e-10 && a3.abs() < 1e-10);
+        }
+        assert!(collisional_moments_linear(4, 0.5).is_err());
+        assert!(a2_a3_hcs_sonine(3, 0.0).is_err());
+    }
+
+    #[test]
+    fn higher_collisional_moments_match_monte_carlo() {
+        // Independent check of M_4k, M_6k: Monte Carlo over Maxwellian pairs
+        // with σ̂ uniform on the sphere, weight Θ(g·σ̂)(g·σ̂)|S^{d−1}|.
+        use crate::sampling::unit_vector;
+        use rand::RngExt;
+        use rand_distr::StandardNormal;
+        use rand_xoshiro::rand_core::SeedableRng;
+        let r = 0.5;
+        let q = 0.5 * (1.0 + r);
+        let exact = collisional_moments_linear(3, r).unwrap();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let n = 400_000;
+        let mut acc = [[0.0f64; 3]; 3];
+        let mut acc2 = [[0.0f64; 3]; 3];
+        for _ in 0..n {
+            let mut c1 = [0.0; 3];
+            let mut c2 = [0.0; 3];
+            for k in 0..3 {
+                let a: f64 = rng.sample(StandardNormal);
+                let b: f64 = rng.sample(StandardNormal);
+                c1[k] = a / 2f64.sqrt();
+                c2[k] = b / 2f64.sqrt();
+            }
+            let s: [f64; 3] = unit_vector(&mut rng);
+            let gs: f64 = (0..3).map(|k| (c1[k] - c2[k]) * s[k]).sum();
+            if gs <= 0.0 {
+                continue;
+            }
+            let x1: f64 = c1.iter().map(|x| x * x).sum();
+            let x2: f64 = c2.iter().map(|x| x * x).sum();
+            let mut y1 = 0.0;
+            let mut y2 = 0.0;
+            for k in 0..3 {
+                y1 += (c1[k] - q * gs * s[k]).powi(2);
+                y2 += (c2[k] + q * gs * s[k]).powi(2);
+            }
+            let f = [
+                1.0,
+                sonine_s2(3, x1) + sonine_s2(3, x2),
+                sonine_s3(3, x1) + sonine_s3(3, x2),
+            ];
+            let dl = [
+                y1 + y2 - x1 - x2,
+                y1 * y1 + y2 * y2 - x1 * x1 - x2 * x2,
+                y1.powi(3) + y2.powi(3) - x1.powi(3) - x2.powi(3),
+            ];
+            for p in 0..3 {
+                for k in 0..3 {
+                    let v = -0.5 * 4.0 * PI * gs * f[k] * dl[p];
+                    acc[p][k] += v;
+                    acc2[p][k] += v * v;
+                }
+            }
+        }
+        for p in 1..3 {
+            for k in 0..3 {
+                let mean = acc[p][k] / n as f64;
+                let se = ((acc2[p][k] / n as f64 - mean * mean) / n as f64).sqrt();
+                assert!(
+                    (mean - exact[p][k]).abs() < 4.0 * se,
+                    "M_{}{}: MC {mean} ± {se} vs quadrature {}",
+                    2 * p + 2,
+                    [0, 2, 3][k],
+                    exact[p][k]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a2_a3_solution_is_close_to_vne_for_weak_dissipation() {
+        for d in [2usize, 3] {
+            for r in [0.9, 0.95, 0.99] {
+                let (a2, a3) = a2_a3_hcs_sonine(d, r).unwrap();
+                let v = a2_hcs_vne(d, r);
+                // a3 is of the same order as a2 (BP 2006) and shifts a2 by ≲ 20 %
+                assert!((a2 - v).abs() < 0.2 * v.abs(), "d={d} r={r}: {a2} vs {v}");
+                assert!(a3.abs() < a2.abs(), "d={d} r={r}: a3 {a3}");
+            }
+            // sign change of a2 near r ≈ 0.7 survives
+            let (lo, _) = a2_a3_hcs_sonine(d, 0.6).unwrap();
+            let (hi, _) = a2_a3_hcs_sonine(d, 0.8).unwrap();
+            assert!(lo > 0.0 && hi < 0.0);
+        }
     }
 }
