@@ -24,6 +24,11 @@
 //! // or directly: acc.record(delta_ln_t, sqrt_t_dt, collisions)?;
 //! # Ok::<(), granular_similarity::SimilarityError>(())
 //! ```
+//! From a stream of engine samples carrying the cumulative ln T of the
+//! unscaled gas, the reduced time s = ∫√T dt and the collision count, feed
+//! the differences of consecutive samples:
+//! `acc.record(s1.ln_t − s0.ln_t, s1.reduced_time − s0.reduced_time, s1.collisions − s0.collisions)`.
+//!
 //! Errors are block-jackknife errors of the ratio estimators over blocks of
 //! `collisions_per_block` collisions (honest when a block is much longer
 //! than the correlation time, a few collisions per particle).
@@ -70,6 +75,7 @@ pub struct CoolingRate {
     /// Collisions recorded.
     pub collisions: u64,
     /// Collisions per particle recorded.
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub collisions_per_particle: f64,
     /// Blocks of the jackknife.
     pub blocks: usize,

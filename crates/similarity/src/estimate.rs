@@ -1,6 +1,13 @@
 //! A value with its standard error, the unit of every result of this crate.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// Deserialises an `f64` that may have been written as JSON `null`
+/// (serde_json writes NaN and ±∞ as `null`): `null` becomes NaN. Used on
+/// every result field that can be NaN, so that results round-trip.
+pub fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
 
 /// A measured value with its one-standard-deviation error.
 ///
@@ -9,9 +16,11 @@ use serde::{Deserialize, Serialize};
 /// nominal least squares, …) is documented at each function returning one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
-    /// The estimate.
+    /// The estimate (NaN if undefined; `null` in JSON).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub value: f64,
-    /// Its standard error (one σ).
+    /// Its standard error (one σ; NaN if undefined).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub stderr: f64,
 }
 

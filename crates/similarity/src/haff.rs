@@ -247,9 +247,11 @@ pub struct HaffFit {
     /// T0, the temperature of the fitted law at t = 0.
     pub t0: Estimate,
     /// Cov(A, T0).
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub cov_a_t0: f64,
     /// χ²/dof of the straight-line fit (≈ 1 for honest independent errors;
     /// ≡ 1 by construction for residual-scaled weightings).
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub chi2_per_dof: f64,
     /// Degrees of freedom (points − 2).
     pub dof: usize,
@@ -505,12 +507,11 @@ pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
         a: Estimate::new(2.0 * b1, var_a.sqrt()),
         t0: Estimate::new(1.0 / (b0 * b0), var_t0.sqrt()),
         cov_a_t0: cov,
-        chi2_per_dof: raw.chi2_per_dof()
-            / if weighting == Weighting::Errors {
-                1.0
-            } else {
-                raw.chi2_per_dof()
-            },
+        chi2_per_dof: if weighting == Weighting::Errors {
+            raw.chi2_per_dof()
+        } else {
+            1.0
+        },
         dof: f.dof(),
         t_min: x[0].max(t_min),
         t_max: *x.last().expect("≥ 3 points"),
@@ -544,11 +545,13 @@ pub struct HaffReplicaFit {
     /// Mean T0 over replicas; stderr = scatter/√R.
     pub t0: Estimate,
     /// Covariance of the means of A and T0 (sample covariance/R).
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub cov_a_t0: f64,
     /// Window start used for every replica (the latest automatic start).
     pub t_min: f64,
     /// Scatter of the replica A over their rms single-trace error: ≈ 1 when
     /// the single-trace errors are honest, ≫ 1 when samples are correlated.
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub scatter_over_nominal: f64,
     /// The individual fits.
     pub replicas: Vec<HaffFit>,

@@ -348,6 +348,16 @@ impl ScaledDistribution {
         Ok(())
     }
 
+    /// Adds a snapshot given as an iterator of z values and ends it (e.g.
+    /// `acc.push_z_iter(snapshot.z_values())?` with the DSMC's snapshot view).
+    pub fn push_z_iter<I: IntoIterator<Item = f64>>(&mut self, z: I) -> Result<()> {
+        for x in z {
+            self.add_z(x)?;
+        }
+        self.end_snapshot();
+        Ok(())
+    }
+
     /// Adds a snapshot of velocities (mean flow assumed zero, as in the
     /// engines): T/m = ⟨|v|²⟩/d of this snapshot, z_i = |v_i|²/(2T/m).
     /// Returns T/m. The mass drops out of z.
@@ -531,14 +541,18 @@ pub struct PhiRow {
     pub stderr: f64,
     /// Reduced distribution f̃ = Γ(d/2) φ/z^{d/2−1} at the representative z
     /// (normalised so that the Maxwellian gives e^{−z}).
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub reduced: f64,
     /// Standard error of f̃.
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub reduced_stderr: f64,
     /// The Maxwellian φ_M averaged over the bin (exact incomplete gamma).
     pub maxwell: f64,
     /// φ/φ_M (bin averages).
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub ratio_to_maxwell: f64,
     /// Standard error of φ/φ_M.
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub ratio_stderr: f64,
 }
 
@@ -554,6 +568,7 @@ pub struct PhiTable {
     /// Blocks of the batch means.
     pub blocks: usize,
     /// Largest z seen.
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub z_max: f64,
     /// The bins, in increasing z.
     pub rows: Vec<PhiRow>,

@@ -15,6 +15,7 @@
 //! - [`tail`]: exponential and power-law tail fits, the local slope,
 //!   comparisons with theory and the Maxwellian;
 //! - [`selfsim`]: is φ(z) the same function at different times?
+//! - [`report`]: all of the above for one run, with the theory values, serialisable;
 //! - [`stats`]: straight-line least squares, batch means, jackknife.
 //!
 //! Every estimate is an [`Estimate`] (value and standard error); each
@@ -48,6 +49,7 @@ pub mod error;
 pub mod estimate;
 pub mod haff;
 pub mod histogram;
+pub mod report;
 pub mod selfsim;
 pub mod sonine;
 pub mod stats;
@@ -58,6 +60,7 @@ pub use error::{Result, SimilarityError};
 pub use estimate::Estimate;
 pub use haff::{fit_haff, fit_haff_replicas, HaffFit, HaffOptions, HaffTrace};
 pub use histogram::{BinSpec, PhiRow, PhiTable, ScaledDistribution};
+pub use report::{analyse, AnalysisSpec, ScaledStateAnalysis};
 pub use sonine::{sonine_robust, Sonine};
 pub use stats::BatchMeans;
 pub use tail::{Chi2Test, TailFit, TailWindow};

@@ -129,6 +129,7 @@ pub struct TailFit {
     /// Bins in the fit.
     pub points: usize,
     /// χ²/dof of the fit.
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub chi2_per_dof: f64,
 }
 
@@ -195,6 +196,26 @@ pub fn fit_exponential_tail(t: &PhiTable, w: &TailWindow) -> Result<TailFit> {
         z_max: rows[rows.len() - 1].z,
         points: rows.len(),
         chi2_per_dof: weighted_chi2(&rows, &f, f64::sqrt),
+    })
+}
+
+/// Fits a stretched exponential ln f̃ = c0 − β c^b (c = √z) over the
+/// window and returns β; b = 1 is [`fit_exponential_tail`], b = 3/2 the
+/// white-noise tail exp(−β' c^{3/2}). The automatic z_min is as for b = 1.
+pub fn fit_stretched_tail(t: &PhiTable, w: &TailWindow, b: f64) -> Result<TailFit> {
+    if !(b.is_finite() && b > 0.0) {
+        return Err(invalid(format!("stretching exponent b = {b} must be > 0")));
+    }
+    let (rows, _, _) = select(t, w, |z_end| (0.25 * z_end).max(2.0))?;
+    let x = move |z: f64| z.powf(0.5 * b);
+    let f = fit_rows(&rows, x)?;
+    Ok(TailFit {
+        value: Estimate::new(-f.slope, f.var_slope.sqrt()),
+        intercept: f.intercept_estimate(),
+        z_min: rows[0].z,
+        z_max: rows[rows.len() - 1].z,
+        points: rows.len(),
+        chi2_per_dof: weighted_chi2(&rows, &f, x),
     })
 }
 
@@ -270,8 +291,10 @@ pub struct TailComparison {
     /// Theory β = dβ1/μ2 with the error propagated from μ2.
     pub theory: Estimate,
     /// fitted/theory.
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub ratio: f64,
     /// |fitted − theory| in combined standard errors.
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub sigmas: f64,
 }
 
@@ -294,10 +317,12 @@ pub fn compare_hcs_theory(d: usize, fitted: Estimate, mu2: Estimate) -> TailComp
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Chi2Test {
     /// χ².
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub chi2: f64,
     /// Degrees of freedom.
     pub dof: usize,
     /// P(χ²_dof ≥ chi2).
+    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub p_value: f64,
 }
 
