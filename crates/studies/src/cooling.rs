@@ -319,7 +319,12 @@ fn analyse(study: &CoolingStudy, traces: Vec<Trace>) -> Result<CoolingResult, St
     let opts = HaffOptions {
         start: match study.fit_start {
             Some(t) => FitStart::At(t),
-            None => FitStart::default(),
+            // automatic transient removal needs ≥ 3 points in each of ≥ 4 segments
+            None if npts >= 12 => FitStart::Auto {
+                segments: (npts / 3).min(8),
+                rel_tol: 0.02,
+            },
+            None => FitStart::At(0.0),
         },
         t_max: study.fit_end,
         ..HaffOptions::default()
