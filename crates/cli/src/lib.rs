@@ -46,6 +46,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Free cooling: T(t), a2(t), the Haff fit of A, compared with kinetic theory.
+    #[command(allow_negative_numbers = true)]
     Cool(cool::CoolArgs),
     /// Throughput benchmarks (see `granular bench --help`).
     #[command(subcommand)]
