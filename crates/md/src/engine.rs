@@ -36,6 +36,10 @@ use serde::{Deserialize, Serialize};
 
 const NONE: u32 = u32::MAX;
 const WALL: u32 = u32::MAX - 1;
+/// Square of the grazing cut-off: collisions with |g·σ̂| < 10⁻⁸ |g| at
+/// contact are ignored (their momentum transfer is negligible; resolving them
+/// would hit rounding and could loop without progress).
+const GRAZE2: f64 = 1e-16;
 
 /// Configuration of an MD system (mass m = 1; k_B = 1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -593,12 +597,20 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                         let b = dot(&dr, &dv);
                         if b < 0.0 {
                             let c = norm2(&dr) - self.sigma2;
+                            let v2 = norm2(&dv);
+                            // Grazing guard: |g·σ̂| at contact must exceed
+                            // GRAZE·|g|, far above rounding, so that the
+                            // collision always finds the pair approaching.
+                            let tol = GRAZE2 * v2 * self.sigma2;
                             let dt = if c <= 0.0 {
-                                0.0
+                                if b * b > tol {
+                                    0.0
+                                } else {
+                                    f64::INFINITY
+                                }
                             } else {
-                                let v2 = norm2(&dv);
                                 let disc = b * b - v2 * c;
-                                if disc > 0.0 {
+                                if disc > tol {
                                     c / (-b + disc.sqrt())
                                 } else {
                                     f64::INFINITY
