@@ -25,6 +25,9 @@
 //!   [`HaffErrors::BlockBootstrap`] resamples blocks of residuals of one trace
 //!   (valid for stationary noise with a correlation time shorter than the
 //!   block; it does *not* capture random-walk noise).
+//!   For a single free-cooling trace, whose T^{−1/2} performs a random walk
+//!   about the straight line, use [`HaffErrors::Increments`]: the increments
+//!   estimator with block-jackknife errors.
 //!
 //! # Transient
 //! [`FitStart::Auto`] (default) cuts the trace into segments, fits the local
@@ -201,6 +204,17 @@ pub enum HaffErrors {
     /// of the refitted A and T0. `block_len: None` picks
     /// max(⌈n^{1/3}⌉, ⌈4 τ_int⌉) from the lag-1 autocorrelation ρ of the
     /// residuals, τ_int = (1+ρ)/(2(1−ρ)), capped at n/4.
+    /// Random-walk noise (free-cooling DSMC/MD: fluctuations of T^{−1/2}
+    /// persist, Haff's law has no restoring force): the estimate itself
+    /// changes to the increments estimator A = 2 Σ Δy/Σ Δt over the window
+    /// (the maximum-likelihood slope for independent increments), T0 from
+    /// b0 = mean(y − (A/2) t); standard errors and covariance by the
+    /// delete-one-block jackknife over `blocks` contiguous blocks of
+    /// increments. Honest when increments are independent beyond a block.
+    Increments {
+        /// Number of blocks (≥ 2; ≳ 20 recommended).
+        blocks: usize,
+    },
     BlockBootstrap {
         /// Block length in points (None: automatic).
         block_len: Option<usize>,
@@ -235,6 +249,8 @@ pub enum HaffErrorKind {
     ResidualScaled,
     /// Moving-block bootstrap of residuals (stationary correlated noise).
     BlockBootstrap,
+    /// Increments estimator with block-jackknife errors (random-walk noise).
+    Increments,
     /// Scatter of independent replicas/√R (any noise).
     ReplicaScatter,
 }
@@ -265,7 +281,7 @@ pub struct HaffFit {
     pub weighting: Weighting,
     /// What the standard errors mean.
     pub error_kind: HaffErrorKind,
-    /// Block length of the bootstrap (if used).
+    /// Block length of the bootstrap, or increments per jackknife block (if used).
     pub block_len: Option<usize>,
 }
 
@@ -503,9 +519,63 @@ pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
         error_kind = HaffErrorKind::BlockBootstrap;
         block_used = Some(l);
     }
+    let (mut a_val, mut t0_val) = (2.0 * b1, 1.0 / (b0 * b0));
+    if let HaffErrors::Increments { blocks } = opts.errors {
+        let n = x.len();
+        if blocks < 2 || blocks > n - 1 {
+            return Err(invalid(format!(
+                "increments estimator: blocks = {blocks} must be in [2, {}]",
+                n - 1
+            )));
+        }
+        // block k holds increments i ∈ [k·len, (k+1)·len) and the points i+1;
+        // point 0 goes to block 0. Sums: [ΣΔy, ΣΔt, Σy, Σt, n].
+        let len = (n - 1) / blocks;
+        let mut rows = vec![vec![0.0; 5]; blocks];
+        rows[0][2] += y[0];
+        rows[0][3] += x[0];
+        rows[0][4] += 1.0;
+        for i in 0..n - 1 {
+            let k = (i / len).min(blocks - 1);
+            let r = &mut rows[k];
+            r[0] += y[i + 1] - y[i];
+            r[1] += x[i + 1] - x[i];
+            r[2] += y[i + 1];
+            r[3] += x[i + 1];
+            r[4] += 1.0;
+        }
+        let est = |s: &[f64]| -> (f64, f64) {
+            let half_a = s[0] / s[1];
+            let b0 = (s[2] - half_a * s[3]) / s[4];
+            (2.0 * half_a, 1.0 / (b0 * b0))
+        };
+        let tot: Vec<f64> = (0..5).map(|j| rows.iter().map(|r| r[j]).sum()).collect();
+        let (af, tf) = est(&tot);
+        if !(tf.is_finite() && tf > 0.0) {
+            return Err(invalid("increments estimator: T0 undefined in this window"));
+        }
+        let loo: Vec<(f64, f64)> = rows
+            .iter()
+            .map(|r| {
+                let t: Vec<f64> = (0..5).map(|j| tot[j] - r[j]).collect();
+                est(&t)
+            })
+            .collect();
+        let b = blocks as f64;
+        let ma = loo.iter().map(|l| l.0).sum::<f64>() / b;
+        let mt = loo.iter().map(|l| l.1).sum::<f64>() / b;
+        let k = (b - 1.0) / b;
+        var_a = k * loo.iter().map(|l| (l.0 - ma).powi(2)).sum::<f64>();
+        var_t0 = k * loo.iter().map(|l| (l.1 - mt).powi(2)).sum::<f64>();
+        cov = k * loo.iter().map(|l| (l.0 - ma) * (l.1 - mt)).sum::<f64>();
+        a_val = af;
+        t0_val = tf;
+        error_kind = HaffErrorKind::Increments;
+        block_used = Some(len);
+    }
     Ok(HaffFit {
-        a: Estimate::new(2.0 * b1, var_a.sqrt()),
-        t0: Estimate::new(1.0 / (b0 * b0), var_t0.sqrt()),
+        a: Estimate::new(a_val, var_a.sqrt()),
+        t0: Estimate::new(t0_val, var_t0.sqrt()),
         cov_a_t0: cov,
         chi2_per_dof: if weighting == Weighting::Errors {
             raw.chi2_per_dof()

@@ -246,3 +246,66 @@ fn fit_serialises_to_json() {
     let back: granular_similarity::HaffFit = serde_json::from_str(&s).unwrap();
     assert_eq!(back, f);
 }
+
+/// Haff trace whose T^{−1/2} performs a random walk about the straight line
+/// (as in a free-cooling DSMC run): y_i = y_{i−1} + (A/2)Δt + s√Δt ξ.
+fn random_walk_trace(seed: u64, n: usize, s: f64) -> HaffTrace {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let dt = 20.0 / (n - 1) as f64;
+    let mut y = 1.0 / T0.sqrt();
+    let (mut t, mut temp) = (vec![0.0], vec![1.0 / (y * y)]);
+    for i in 1..n {
+        let g: f64 = rng.sample(StandardNormal);
+        y += 0.5 * A * dt + s * dt.sqrt() * g;
+        t.push(i as f64 * dt);
+        temp.push(1.0 / (y * y));
+    }
+    HaffTrace::new(t, temp).unwrap()
+}
+
+#[test]
+fn random_walk_noise_increments_estimator_is_honest() {
+    let (mut a_ls, mut se_ls, mut a_inc, mut se_inc) = (vec![], vec![], vec![], vec![]);
+    for seed in 0..50 {
+        let tr = random_walk_trace(20_000 + seed, 500, 0.002);
+        let o = HaffOptions {
+            start: FitStart::At(0.0),
+            weighting: Weighting::Uniform,
+            ..Default::default()
+        };
+        let f = fit_haff(&tr, &o).unwrap();
+        let g = fit_haff(
+            &tr,
+            &HaffOptions {
+                errors: HaffErrors::Increments { blocks: 25 },
+                ..o
+            },
+        )
+        .unwrap();
+        assert_eq!(g.error_kind, HaffErrorKind::Increments);
+        a_ls.push(f.a.value);
+        se_ls.push(f.a.stderr);
+        a_inc.push(g.a.value);
+        se_inc.push(g.a.stderr);
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let (m, s) = scatter(&a_inc);
+    let (_, s_ls) = scatter(&a_ls);
+    let honest = s / rms(&se_inc);
+    let naive = s_ls / rms(&se_ls);
+    eprintln!("random walk: increments scatter/reported {honest:.2}, least squares {naive:.2}");
+    assert!((m - A).abs() < 3.0 * s / 50f64.sqrt(), "mean {m}");
+    assert!((0.7..1.4).contains(&honest), "increments errors: {honest}");
+    assert!(
+        naive > 2.0,
+        "least-squares errors should be too small: {naive}"
+    );
+    assert!(fit_haff(
+        &random_walk_trace(1, 50, 0.002),
+        &HaffOptions {
+            errors: HaffErrors::Increments { blocks: 1 },
+            ..Default::default()
+        }
+    )
+    .is_err());
+}
