@@ -199,11 +199,6 @@ pub enum HaffErrors {
     /// Least-squares covariance (see [`Weighting`]); assumes independent points.
     #[default]
     LeastSquares,
-    /// Moving-block bootstrap of the standardised residuals about the fitted
-    /// line, refitted `resamples` times; the standard errors are the scatter
-    /// of the refitted A and T0. `block_len: None` picks
-    /// max(⌈n^{1/3}⌉, ⌈4 τ_int⌉) from the lag-1 autocorrelation ρ of the
-    /// residuals, τ_int = (1+ρ)/(2(1−ρ)), capped at n/4.
     /// Random-walk noise (free-cooling DSMC/MD: fluctuations of T^{−1/2}
     /// persist, Haff's law has no restoring force): the estimate itself
     /// changes to the increments estimator A = 2 Σ Δy/Σ Δt over the window
@@ -215,6 +210,11 @@ pub enum HaffErrors {
         /// Number of blocks (≥ 2; ≳ 20 recommended).
         blocks: usize,
     },
+    /// Moving-block bootstrap of the standardised residuals about the fitted
+    /// line, refitted `resamples` times; the standard errors are the scatter
+    /// of the refitted A and T0. `block_len: None` picks
+    /// max(⌈n^{1/3}⌉, ⌈4 τ_int⌉) from the lag-1 autocorrelation ρ of the
+    /// residuals, τ_int = (1+ρ)/(2(1−ρ)), capped at n/4.
     BlockBootstrap {
         /// Block length in points (None: automatic).
         block_len: Option<usize>,
