@@ -676,3 +676,104 @@ pub fn fit_haff_replicas(traces: &[HaffTrace], opts: &HaffOptions) -> Result<Haf
         replicas: fits,
     })
 }
+
+/// Result of [`fit_exponential_cooling`]: T(t) = T0 e^{−γ t}.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExponentialCoolingFit {
+    /// Cooling rate γ = −d ln T/dt.
+    pub rate: Estimate,
+    /// T0 = T(0) of the fitted law.
+    pub t0: Estimate,
+    /// Start of the window used.
+    pub t_min: f64,
+    /// End of the window used.
+    pub t_max: f64,
+    /// Points in the window.
+    pub points: usize,
+    /// What the standard errors mean (residual-scaled least squares, or the
+    /// increments estimator).
+    pub error_kind: HaffErrorKind,
+}
+
+/// Exponential cooling, ln T = ln T0 − γ t (the inelastic Maxwell model,
+/// CONVENTIONS.md), over [t_min, t_max] (None: whole trace).
+///
+/// `increments_blocks: None` — unweighted least squares in ln T with the
+/// residual-scaled error (independent scatter only). `Some(B)` — the
+/// increments estimator γ = −Σ Δln T/Σ Δt with delete-one-block jackknife
+/// errors over B blocks: honest for the random-walk noise of a single run,
+/// where ln T fluctuations persist.
+pub fn fit_exponential_cooling(
+    trace: &HaffTrace,
+    t_min: Option<f64>,
+    t_max: Option<f64>,
+    increments_blocks: Option<usize>,
+) -> Result<ExponentialCoolingFit> {
+    let lo = t_min.unwrap_or(f64::NEG_INFINITY);
+    let hi = t_max.unwrap_or(f64::INFINITY);
+    if lo.is_nan() || hi.is_nan() || lo >= hi {
+        return Err(invalid(format!("empty window [{lo}, {hi}]")));
+    }
+    let (x, y): (Vec<f64>, Vec<f64>) = trace
+        .time
+        .iter()
+        .zip(&trace.temperature)
+        .filter(|(t, _)| **t >= lo && **t <= hi)
+        .map(|(t, tt)| (*t, tt.ln()))
+        .unzip();
+    let n = x.len();
+    if n < 3 {
+        return Err(insufficient(format!(
+            "window [{lo}, {hi}] holds {n} points, need ≥ 3"
+        )));
+    }
+    let (rate, ln_t0, kind) = match increments_blocks {
+        None => {
+            let f = weighted_line(&x, &y, &vec![1.0; n])?;
+            let f = if f.dof() > 0 {
+                let s = f.chi2_per_dof();
+                f.scaled(s)
+            } else {
+                f
+            };
+            (
+                Estimate::new(-f.slope, f.var_slope.sqrt()),
+                f.intercept_estimate(),
+                HaffErrorKind::ResidualScaled,
+            )
+        }
+        Some(blocks) => {
+            if blocks < 2 || blocks > n - 1 {
+                return Err(invalid(format!(
+                    "increments estimator: blocks = {blocks} must be in [2, {}]",
+                    n - 1
+                )));
+            }
+            let len = (n - 1) / blocks;
+            let mut rows = vec![vec![0.0; 5]; blocks];
+            rows[0][2] += y[0];
+            rows[0][3] += x[0];
+            rows[0][4] += 1.0;
+            for i in 0..n - 1 {
+                let r = &mut rows[(i / len).min(blocks - 1)];
+                r[0] += y[i + 1] - y[i];
+                r[1] += x[i + 1] - x[i];
+                r[2] += y[i + 1];
+                r[3] += x[i + 1];
+                r[4] += 1.0;
+            }
+            let g = crate::stats::jackknife(&rows, |s| -s[0] / s[1])?;
+            let c = crate::stats::jackknife(&rows, |s| (s[2] - s[0] / s[1] * s[3]) / s[4])?;
+            (g, c, HaffErrorKind::Increments)
+        }
+    };
+    let t0 = ln_t0.value.exp();
+    Ok(ExponentialCoolingFit {
+        rate,
+        t0: Estimate::new(t0, t0 * ln_t0.stderr),
+        t_min: x[0],
+        t_max: x[n - 1],
+        points: n,
+        error_kind: kind,
+    })
+}

@@ -309,3 +309,46 @@ fn random_walk_noise_increments_estimator_is_honest() {
     )
     .is_err());
 }
+
+#[test]
+fn exponential_cooling_with_random_walk_noise() {
+    use granular_similarity::haff::fit_exponential_cooling;
+    let gamma = 0.3;
+    let (mut ls, mut ls_se, mut inc, mut inc_se) = (vec![], vec![], vec![], vec![]);
+    for seed in 0..50 {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(30_000 + seed);
+        let n = 400;
+        let dt: f64 = 0.05;
+        let mut lnt = 0.0f64;
+        let (mut t, mut temp) = (vec![], vec![]);
+        for i in 0..n {
+            if i > 0 {
+                let g: f64 = rng.sample(StandardNormal);
+                lnt += -gamma * dt + 0.01 * dt.sqrt() * g;
+            }
+            t.push(i as f64 * dt);
+            temp.push(lnt.exp());
+        }
+        let tr = HaffTrace::new(t, temp).unwrap();
+        let f = fit_exponential_cooling(&tr, None, None, None).unwrap();
+        let g = fit_exponential_cooling(&tr, Some(0.0), None, Some(20)).unwrap();
+        assert_eq!(g.error_kind, HaffErrorKind::Increments);
+        ls.push(f.rate.value);
+        ls_se.push(f.rate.stderr);
+        inc.push(g.rate.value);
+        inc_se.push(g.rate.stderr);
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let (m, s) = scatter(&inc);
+    let (_, sl) = scatter(&ls);
+    assert!((m - gamma).abs() < 3.0 * s / 50f64.sqrt());
+    assert!(
+        (0.7..1.4).contains(&(s / rms(&inc_se))),
+        "{}",
+        s / rms(&inc_se)
+    );
+    assert!(sl / rms(&ls_se) > 2.0);
+    let tr = trace(1, 20, 0.0, 0.0, 0.0);
+    assert!(fit_exponential_cooling(&tr, Some(5.0), Some(1.0), None).is_err());
+    assert!(fit_exponential_cooling(&tr, None, None, Some(1)).is_err());
+}
