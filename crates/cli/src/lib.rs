@@ -10,8 +10,11 @@
 pub mod bench;
 pub mod common;
 pub mod cool;
+pub mod md;
 pub mod output;
+pub mod plot;
 pub mod resources;
+pub mod tail;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -48,6 +51,10 @@ pub enum Command {
     /// Free cooling: T(t), a2(t), the Haff fit of A, compared with kinetic theory.
     #[command(allow_negative_numbers = true)]
     Cool(cool::CoolArgs),
+    /// Scaled HCS / white-noise steady state: a2, a3, A = ζ/√T, ζ/ω and φ(z) deep into the tail.
+    Tail(tail::TailArgs),
+    /// Event-driven MD of inelastic hard disks/spheres: the paper's circle with a thermal wall, or the periodic box.
+    Md(md::MdArgs),
     /// Throughput benchmarks (see `granular bench --help`).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -95,6 +102,8 @@ pub fn main_entry() -> ExitCode {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Cool(a) => cool::run(a),
+        Command::Tail(a) => tail::run(a),
+        Command::Md(a) => md::run(a),
         Command::Bench(b) => bench::run(b),
     }
 }

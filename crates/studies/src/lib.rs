@@ -6,6 +6,7 @@
 //! CLI is a thin layer over them.
 //!
 //! - [`cooling`]: a free-cooling run, its T(t) trace and the Haff fit of A.
+//! - [`hcs`]: the scaled HCS / white-noise steady state: A = ζ/√T, ζ/ω, a2, a3, φ(z) and its tail.
 //!
 //! ```no_run
 //! use granular_studies::cooling::{CoolingStudy, Model};
@@ -20,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod cooling;
+pub mod hcs;
 
 use granular_kinetics::ParameterError;
 use granular_similarity::SimilarityError;

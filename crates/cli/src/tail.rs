@@ -1,0 +1,497 @@
+//! `granular tail`: the scaled HCS (or the white-noise steady state) with the
+//! DSMC engine — a2, a3, A = ζ/√T, ζ/ω, φ(z) deep into the high-energy tail
+//! and its fitted asymptote, compared with kinetic theory. See `TAIL.md`.
+
+use crate::common::{est, num, progress_bar, threads, ClockArg, ModelArg, OutputArgs};
+use crate::output::{write_atomic, write_json};
+use clap::{Args, ValueEnum};
+use granular_kinetics::GasProperties;
+use granular_studies::cooling::Model;
+use granular_studies::hcs::{HcsDrive, HcsResult, HcsStudy};
+use serde_json::{json, Value};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Drive flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DriveArg {
+    /// None: the scaled homogeneous cooling state.
+    None,
+    /// White-noise thermostat.
+    WhiteNoise,
+}
+
+/// Flags of `granular tail`.
+#[derive(Debug, Clone, Args)]
+pub struct TailArgs {
+    /// Spatial dimension (2 = disks, 3 = spheres).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    dim: u8,
+    /// Restitution coefficient r in (0, 1].
+    #[arg(long, default_value_t = 0.5)]
+    restitution: f64,
+    /// Collision model.
+    #[arg(long, value_enum, default_value_t = ModelArg::HardSphere)]
+    model: ModelArg,
+    /// Drive: none (scaled HCS) or white-noise.
+    #[arg(long, value_enum, default_value_t = DriveArg::None)]
+    drive: DriveArg,
+    /// White-noise strength ξ0² (default: the value giving T ≈ 1 by van Noije–Ernst).
+    #[arg(long = "xi0-squared")]
+    xi0_squared: Option<f64>,
+    /// White-noise kick interval in mean free times, in (0, 1].
+    #[arg(long = "kick-interval", default_value_t = 0.25)]
+    kick_interval: f64,
+    /// Particles per replica (≥ 100).
+    #[arg(long, default_value_t = 20_000)]
+    particles: usize,
+    /// Independent replicas (their blocks are merged; results do not depend on --threads).
+    #[arg(long, default_value_t = 4)]
+    replicas: usize,
+    /// Sampled collisions per particle per replica, after the warm-up.
+    #[arg(long, default_value_t = 1000.0)]
+    collisions: f64,
+    /// Warm-up collisions per particle (not sampled).
+    #[arg(long, default_value_t = 50.0)]
+    warmup: f64,
+    /// Collisions per particle between snapshots of z.
+    #[arg(long = "snapshot-interval", default_value_t = 1.0)]
+    snapshot_interval: f64,
+    /// Batch-means blocks per replica.
+    #[arg(long, default_value_t = 16)]
+    blocks: usize,
+    /// Lower end of the tail-fit window in z (default: automatic).
+    #[arg(long = "z-min")]
+    z_min: Option<f64>,
+    /// Upper end of the tail-fit window in z (default: end of the significant bins).
+    #[arg(long = "z-max")]
+    z_max: Option<f64>,
+    /// Packing fraction η; 0 = dilute (χ = 1). Shape quantities do not depend on it.
+    #[arg(long = "packing-fraction", default_value_t = 0.0)]
+    packing_fraction: f64,
+    /// Number density n (ignored when --packing-fraction > 0).
+    #[arg(long, default_value_t = 1.0)]
+    density: f64,
+    /// Particle diameter σ.
+    #[arg(long, default_value_t = 1.0)]
+    diameter: f64,
+    /// Particle mass m.
+    #[arg(long, default_value_t = 1.0)]
+    mass: f64,
+    /// Initial (scaled HCS: held) temperature T0.
+    #[arg(long, default_value_t = 1.0)]
+    temperature: f64,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: all cores). Does not change the result.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Clock of the engine.
+    #[arg(long, value_enum, default_value_t = ClockArg::Mean)]
+    clock: ClockArg,
+    /// Plot ln φ vs √z and ln(φ/φ_M) vs z to FILE.png or FILE.svg.
+    #[arg(long, value_name = "FILE")]
+    plot: Option<PathBuf>,
+    #[command(flatten)]
+    out: OutputArgs,
+}
+
+impl TailArgs {
+    fn study(&self) -> anyhow::Result<HcsStudy> {
+        if self.packing_fraction.is_nan() || self.packing_fraction < 0.0 {
+            return Err(crate::usage(format!(
+                "invalid packing-fraction = {}: must be in [0, close packing)",
+                self.packing_fraction
+            )));
+        }
+        let gas = GasProperties::from_inputs(
+            self.dim as usize,
+            self.density,
+            self.packing_fraction,
+            self.diameter,
+            self.mass,
+        )?;
+        let drive = match self.drive {
+            DriveArg::None => {
+                if self.xi0_squared.is_some() {
+                    return Err(crate::usage(
+                        "--xi0-squared needs --drive white-noise".to_string(),
+                    ));
+                }
+                HcsDrive::Scaled
+            }
+            DriveArg::WhiteNoise => HcsDrive::WhiteNoise {
+                xi0_sq: self.xi0_squared,
+                kick_interval: self.kick_interval,
+            },
+        };
+        let mut study = HcsStudy::new(
+            self.dim as usize,
+            self.restitution,
+            match self.model {
+                ModelArg::HardSphere => Model::HardSphere,
+                ModelArg::Maxwell => Model::Maxwell,
+            },
+            drive,
+        )?;
+        study.gas = gas;
+        study.temperature = self.temperature;
+        study.particles = self.particles;
+        study.replicas = self.replicas;
+        study.threads = threads(self.threads)?;
+        study.collisions = self.collisions;
+        study.warmup = self.warmup;
+        study.snapshot_interval = self.snapshot_interval;
+        study.blocks_per_replica = self.blocks;
+        study.z_min = self.z_min;
+        study.z_max = self.z_max;
+        study.clock = self.clock.into();
+        study.seed = self.seed;
+        study.validate()?;
+        crate::resources::check_memory(
+            (self.particles as f64)
+                * (self.replicas.min(study.threads) as f64)
+                * 8.0
+                * self.dim as f64,
+        )?;
+        Ok(study)
+    }
+}
+
+/// Runs `granular tail`.
+pub fn run(args: TailArgs) -> anyhow::Result<()> {
+    let study = args.study()?;
+    args.out.check()?;
+    if let Some(p) = &args.plot {
+        crate::plot::check_path(p)?;
+    }
+    let pb = progress_bar(args.out.quiet, "tail");
+    let start = Instant::now();
+    let result = study.run_with_progress(&|f| pb.set_position((f * 1000.0) as u64))?;
+    pb.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    print_summary(&study, &result, wall);
+    if let Some(p) = &args.out.json {
+        write_json(p, &document(&study, &result, wall))?;
+    }
+    if let Some(p) = &args.out.csv {
+        write_atomic(p, csv_table(&result)?.as_bytes())?;
+    }
+    if let Some(p) = &args.plot {
+        let note = crate::plot::plot_tail(p, &study, &result)?;
+        if let Some(n) = note {
+            eprintln!("note: {n}");
+        }
+    }
+    Ok(())
+}
+
+fn model_name(m: Model) -> &'static str {
+    match m {
+        Model::HardSphere => "hard-sphere",
+        Model::Maxwell => "maxwell",
+    }
+}
+
+/// The `parameters` block: every input, seed included (enough to rerun).
+fn parameters(s: &HcsStudy) -> Value {
+    let (drive, kick) = match s.drive {
+        HcsDrive::Scaled => ("none", None),
+        HcsDrive::WhiteNoise { kick_interval, .. } => ("white-noise", Some(kick_interval)),
+    };
+    json!({
+        "dim": s.gas.dim(),
+        "restitution": s.restitution,
+        "model": model_name(s.model),
+        "drive": drive,
+        "xi0_squared": num(s.xi0_sq()),
+        "kick_interval": kick,
+        "particles": s.particles,
+        "replicas": s.replicas,
+        "collisions": s.collisions,
+        "warmup": s.warmup,
+        "snapshot_interval": s.snapshot_interval,
+        "blocks_per_replica": s.blocks_per_replica,
+        "z_min": s.z_min,
+        "z_max": s.z_max,
+        "packing_fraction": s.gas.packing_fraction(),
+        "density": s.gas.density(),
+        "diameter": s.gas.diameter(),
+        "mass": s.gas.mass(),
+        "chi": s.gas.chi(),
+        "temperature": s.temperature,
+        "bins": {
+            "sqrt_z_width": s.bins.sqrt_z_width(),
+            "z_log": s.bins.z_log(),
+            "bins_per_decade": s.bins.bins_per_decade(),
+        },
+        "clock": match s.clock { granular_dsmc::Clock::Mean => "mean", granular_dsmc::Clock::Poisson => "poisson" },
+        "seed": s.seed,
+    })
+}
+
+/// The JSON document (public interface, documented in TAIL.md).
+pub fn document(s: &HcsStudy, r: &HcsResult, wall: f64) -> Value {
+    let nan = granular_similarity::Estimate::new(f64::NAN, f64::NAN);
+    let tail = match &r.tail {
+        Some(t) => json!({
+            "kind": t.kind,
+            "z_min": num(t.fit.z_min),
+            "z_max": num(t.fit.z_max),
+            "points": t.fit.points,
+            "chi2_per_dof": num(t.fit.chi2_per_dof),
+            "intercept": est(t.fit.intercept),
+            "slope": est(t.slope),
+            "exponent": est(t.exponent),
+            "slope_3_2": est(t.slope_3_2),
+        }),
+        None => json!({
+            "kind": Value::Null,
+            "z_min": Value::Null,
+            "z_max": Value::Null,
+            "slope": est(nan),
+            "exponent": est(nan),
+            "error": r.tail_error,
+        }),
+    };
+    let t = &r.theory;
+    json!({
+        "command": "tail",
+        "version": env!("CARGO_PKG_VERSION"),
+        "parameters": parameters(s),
+        "samples": {
+            "collisions": r.samples.collisions,
+            "collisions_per_particle": r.samples.collisions_per_particle,
+            "snapshots": r.samples.snapshots,
+            "z_values": r.samples.samples,
+            "blocks": r.samples.blocks,
+            "candidates": r.samples.candidates,
+        },
+        "a2": est(r.a2),
+        "a3": est(r.a3),
+        "a2_moments": est(r.a2_moments),
+        "sonine_method": match r.sonine.method {
+            granular_similarity::sonine::SonineMethod::Moments => json!({"kind": "moments"}),
+            granular_similarity::sonine::SonineMethod::HillTail { z_cut } => json!({"kind": "hill-tail", "z_cut": num(z_cut)}),
+        },
+        "haff_a": est(r.haff_a),
+        "haff_a_reduced": est(r.haff_a_reduced),
+        "zeta_over_omega": est(r.zeta_over_omega),
+        "omega_over_sqrt_t": est(r.cooling.omega_over_sqrt_t),
+        "temperature": est(r.temperature),
+        "zeta_t": est(r.zeta_t),
+        "injection": est(r.injection),
+        "tail": tail,
+        "depth": match r.depth {
+            Some((z, phi)) => json!({"max_rel_error": 0.1, "z": z, "phi": phi}),
+            None => json!({"max_rel_error": 0.1, "z": Value::Null, "phi": Value::Null}),
+        },
+        "local_slope": r.local_slopes.iter().map(|l| json!({
+            "z": l.z, "slope": num(l.slope.value), "stderr": num(l.slope.stderr),
+        })).collect::<Vec<_>>(),
+        "phi": r.phi.rows.iter().filter(|p| p.count > 0).map(|p| json!({
+            "z": p.z,
+            "phi": p.phi,
+            "stderr": p.stderr,
+            "z_lo": p.z_lo,
+            "z_hi": p.z_hi,
+            "count": p.count,
+            "reduced": num(p.reduced),
+            "maxwell": num(p.maxwell),
+            "ratio_to_maxwell": num(p.ratio_to_maxwell),
+            "ratio_stderr": num(p.ratio_stderr),
+        })).collect::<Vec<_>>(),
+        "theory": {
+            "a2_vne": num(t.a2_vne),
+            "a2_alt": num(t.a2_alt),
+            "a2": num(t.a2),
+            "haff_a": num(t.haff_a),
+            "haff_a_vne": num(t.haff_a_vne),
+            "zeta_over_omega": num(t.zeta_over_omega),
+            "tail_slope": num(t.tail_slope),
+            "tail_slope_first_order": num(t.tail_slope_first_order),
+            "tail_exponent": num(t.tail_exponent),
+            "temperature": num(t.temperature),
+            "mu2_measured": est(t.mu2_measured),
+        },
+        "timing": {
+            "wall_seconds": wall,
+            "collisions_per_second": r.samples.collisions as f64 / wall,
+            "z_values_per_second": r.samples.samples as f64 / wall,
+            "histogram_cpu_seconds": r.sampling_seconds,
+            "histogram_samples_per_cpu_second": r.samples.samples as f64 / r.sampling_seconds,
+        },
+    })
+}
+
+fn csv_table(r: &HcsResult) -> anyhow::Result<String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "z_lo",
+        "z_hi",
+        "z",
+        "count",
+        "phi",
+        "stderr",
+        "reduced",
+        "reduced_stderr",
+        "maxwell",
+        "ratio_to_maxwell",
+        "ratio_stderr",
+    ])?;
+    for p in r.phi.rows.iter().filter(|p| p.count > 0) {
+        w.serialize((
+            p.z_lo,
+            p.z_hi,
+            p.z,
+            p.count,
+            p.phi,
+            p.stderr,
+            p.reduced,
+            p.reduced_stderr,
+            p.maxwell,
+            p.ratio_to_maxwell,
+            p.ratio_stderr,
+        ))?;
+    }
+    Ok(String::from_utf8(w.into_inner()?)?)
+}
+
+fn pm(e: granular_similarity::Estimate) -> String {
+    format!("{:.6} ± {:.6}", e.value, e.stderr)
+}
+
+fn sig(e: granular_similarity::Estimate, x: f64) -> String {
+    if x.is_finite() && e.stderr > 0.0 {
+        format!("{:+.2} σ", (e.value - x) / e.stderr)
+    } else {
+        "–".into()
+    }
+}
+
+fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
+    let d = s.gas.dim();
+    let t = &r.theory;
+    let white = matches!(s.drive, HcsDrive::WhiteNoise { .. });
+    println!(
+        "granular tail: d = {d}, r = {}, {}, {}, N = {} × {} replicas, η = {:.4} (χ = {:.4})",
+        s.restitution,
+        match s.model {
+            Model::HardSphere => "hard spheres",
+            Model::Maxwell => "Maxwell model",
+        },
+        if white {
+            "white-noise drive"
+        } else {
+            "scaled HCS"
+        },
+        s.particles,
+        s.replicas,
+        s.gas.packing_fraction(),
+        s.gas.chi(),
+    );
+    println!(
+        "  sampled {:.0} collisions per particle ({} collisions), {} snapshots, {:.3e} values of z, {} blocks",
+        r.samples.collisions_per_particle,
+        r.samples.collisions,
+        r.samples.snapshots,
+        r.samples.samples as f64,
+        r.samples.blocks
+    );
+    println!(
+        "  a2 = {}   (theory {:.5}: {}{})",
+        pm(r.a2),
+        t.a2,
+        sig(r.a2, t.a2),
+        if t.a2_alt.is_finite() {
+            format!("; alternative linearisation {:.5}", t.a2_alt)
+        } else {
+            String::new()
+        }
+    );
+    println!("  a3 = {}", pm(r.a3));
+    println!(
+        "  ζ/ω = {}   (theory with measured a2 {:.6}: {})",
+        pm(r.zeta_over_omega),
+        t.zeta_over_omega,
+        sig(r.zeta_over_omega, t.zeta_over_omega)
+    );
+    if r.haff_a.value.is_finite() {
+        println!(
+            "  A = ζ/√T = {}   (theory with measured a2 {:.6}: {}; with vNE a2 {:.6}); Â = A/(nχσ^(d−1)) = {}",
+            pm(r.haff_a),
+            t.haff_a,
+            sig(r.haff_a, t.haff_a),
+            t.haff_a_vne,
+            pm(r.haff_a_reduced)
+        );
+    }
+    if white {
+        println!(
+            "  T = {}   (theory {:.6}); ζT = {} vs m ξ0² = {:.6} ({})",
+            pm(r.temperature),
+            t.temperature,
+            pm(r.zeta_t),
+            s.gas.mass() * r.xi0_sq,
+            sig(r.zeta_t, s.gas.mass() * r.xi0_sq)
+        );
+    }
+    match &r.tail {
+        Some(tf) => {
+            if s.model == Model::Maxwell {
+                println!(
+                    "  tail: f̃ ~ c^−(d+a) over z ∈ [{:.3}, {:.3}]: a = {}   (exact {:.5}: {}), χ²/dof = {:.2}",
+                    tf.fit.z_min,
+                    tf.fit.z_max,
+                    pm(tf.exponent),
+                    t.tail_exponent,
+                    sig(tf.exponent, t.tail_exponent),
+                    tf.fit.chi2_per_dof
+                );
+            } else {
+                println!(
+                    "  tail: ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}   (theory dβ1/μ2 {:.4} measured μ2, {:.4} first order), χ²/dof = {:.2}",
+                    tf.fit.z_min,
+                    tf.fit.z_max,
+                    pm(tf.slope),
+                    t.tail_slope,
+                    t.tail_slope_first_order,
+                    tf.fit.chi2_per_dof
+                );
+                if white {
+                    println!(
+                        "        ln f̃ ≈ c0 − β'c^(3/2): β' = {}   (theory {:.4})",
+                        pm(tf.slope_3_2),
+                        t.tail_slope
+                    );
+                }
+            }
+        }
+        None => println!(
+            "  tail: no fit ({})",
+            r.tail_error.as_deref().unwrap_or("?")
+        ),
+    }
+    if let Some(last) = r.local_slopes.last() {
+        println!(
+            "  local slope −d ln f̃/d√z at z = {:.2}: {}",
+            last.z,
+            pm(last.slope)
+        );
+    }
+    match r.depth {
+        Some((z, phi)) => println!(
+            "  depth: φ = {phi:.3e} resolved to 10 % at z = {z:.2} (largest z seen {:.2})",
+            r.phi.z_max
+        ),
+        None => println!("  depth: no bin resolved to 10 %"),
+    }
+    println!(
+        "  {:.2} s wall, {:.2e} collisions/s, {:.2e} z-values/s into the histograms ({:.2e} per CPU second of sampling)",
+        wall,
+        r.samples.collisions as f64 / wall,
+        r.samples.samples as f64 / wall,
+        r.samples.samples as f64 / r.sampling_seconds
+    );
+}

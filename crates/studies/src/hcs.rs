@@ -1,0 +1,919 @@
+//! The scaled homogeneous cooling state (HCS) and the white-noise driven
+//! steady state: Sonine coefficients, the cooling rate, Haff's A = ζ/√T and
+//! the scaled distribution φ(z) deep into the high-energy tail, all with
+//! standard errors.
+//!
+//! # What a run does
+//! Every replica (independent random stream, [`granular_dsmc::run_replicas`])
+//! warms up for `warmup` collisions per particle, then takes a snapshot of z =
+//! E/T every `snapshot_interval` collisions per particle for `collisions`
+//! collisions per particle, feeding
+//!
+//! - a [`ScaledDistribution`] (φ(z), a2, a3; batch means over blocks of
+//!   `collisions / blocks_per_replica` collisions per particle),
+//! - a [`CoolingAccumulator`]: in the scaled HCS the rescaling removes the
+//!   cooling from the velocities but the engine keeps it in ln T, so ζ/ω =
+//!   −Δln T/Δτ and A = ζ/√T = −Δln T/Δs (s = ∫√T dt) exactly, without a fit;
+//!   with white noise, Δln T is the collisional part, −ΔE_diss/((d/2)T);
+//! - block sums of T and of the dissipated/injected energy (white noise:
+//!   the steady temperature and the energy balance m ξ0² = ζT).
+//!
+//! The per-replica accumulators are merged in replica order, so results are
+//! bit-identical for any number of threads. Blocks of different replicas are
+//! independent, so the errors are batch-means/jackknife errors over
+//! `replicas × blocks_per_replica` blocks.
+//!
+//! # Units
+//! Those of the gas (default n = σ = m = 1, dilute χ = 1). A is in units of
+//! 1/(√T·time); the reduced Â = A/(nχσ^{d−1}) is reported alongside.
+//!
+//! # Library use
+//! [`estimate`] is the one-call API ("A(r), a2 and φ for this d, r, model,
+//! drive and precision"); [`HcsStudy`] exposes every knob.
+//! ```no_run
+//! use granular_studies::hcs::{estimate, HcsDrive, Precision};
+//! use granular_studies::cooling::Model;
+//! let res = estimate(3, 0.9, Model::HardSphere, HcsDrive::Scaled, Precision::Quick)?;
+//! let a = res.haff_a; // A = ζ/√T with its standard error
+//! assert!((a.value - res.theory.haff_a).abs() < 5.0 * a.stderr + 1e-3);
+//! assert!(res.a2.stderr > 0.0 && !res.phi.rows.is_empty());
+//! # Ok::<(), granular_studies::StudyError>(())
+//! ```
+
+use crate::cooling::Model;
+use crate::StudyError;
+use granular_dsmc::{run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Sample, Snapshot};
+use granular_kinetics::error::check;
+use granular_kinetics::{theory, GasProperties, ParameterError};
+use granular_similarity::cooling::{mu2_from_reduced_haff_a, CoolingRate};
+use granular_similarity::histogram::PhiTable;
+use granular_similarity::sonine::{sonine, sonine_robust, Sonine};
+use granular_similarity::stats::{jackknife, weighted_line};
+use granular_similarity::tail::{
+    fit_exponential_tail, fit_power_tail, local_slope, LocalSlope, TailFit, TailWindow,
+};
+use granular_similarity::SimilarityError;
+use granular_similarity::{BinSpec, CoolingAccumulator, Estimate, ScaledDistribution};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// The drive of a steady-state study.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum HcsDrive {
+    /// The scaled HCS: free cooling with the velocities rescaled to T0 (an
+    /// exact symmetry of the hard-sphere HCS).
+    Scaled,
+    /// White-noise thermostat with strength ξ0² (None: the value giving a
+    /// steady temperature T ≈ T0 by the van Noije–Ernst theory) and kicks
+    /// every `kick_interval` mean free times (a splitting parameter; the
+    /// splitting error is O(kick_interval)).
+    WhiteNoise {
+        /// ξ0² (velocity² per unit time per component); None: automatic.
+        xi0_sq: Option<f64>,
+        /// Kick interval in mean free times, in (0, 1].
+        kick_interval: f64,
+    },
+}
+
+impl HcsDrive {
+    /// White noise with the automatic ξ0² and kicks every 0.25 mean free times.
+    pub fn white_noise() -> Self {
+        HcsDrive::WhiteNoise {
+            xi0_sq: None,
+            kick_interval: 0.25,
+        }
+    }
+}
+
+/// A steady-state study: every input, validated by [`HcsStudy::validate`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HcsStudy {
+    /// Gas properties.
+    pub gas: GasProperties,
+    /// Restitution coefficient r.
+    pub restitution: f64,
+    /// Collision model (the Maxwell model runs at ω0(T0)).
+    pub model: Model,
+    /// Drive.
+    pub drive: HcsDrive,
+    /// Initial (and, scaled HCS, held) temperature T0.
+    pub temperature: f64,
+    /// Particles per replica.
+    pub particles: usize,
+    /// Independent replicas.
+    pub replicas: usize,
+    /// Worker threads (results do not depend on it).
+    pub threads: usize,
+    /// Warm-up collisions per particle before sampling.
+    pub warmup: f64,
+    /// Sampled collisions per particle per replica (after the warm-up).
+    pub collisions: f64,
+    /// Collisions per particle between snapshots.
+    pub snapshot_interval: f64,
+    /// Batch-means blocks per replica (≥ 2; block length
+    /// `collisions / blocks_per_replica`, at least one snapshot).
+    pub blocks_per_replica: usize,
+    /// Histogram bins.
+    pub bins: BinSpec,
+    /// Lower end of the tail-fit window in z (None: automatic).
+    pub z_min: Option<f64>,
+    /// Upper end of the tail-fit window in z (None: automatic).
+    pub z_max: Option<f64>,
+    /// Half width in √z of the local-slope windows.
+    pub local_slope_half_width: f64,
+    /// Engine clock.
+    pub clock: Clock,
+    /// Master seed.
+    pub seed: u64,
+}
+
+/// How much work [`estimate`] spends (wall times on 2 cores, 3D hard spheres).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Precision {
+    /// 10⁴ particles × 4 replicas × 400 collisions per particle (a few s).
+    Quick,
+    /// The `granular tail` default: 2·10⁴ particles × 4 replicas × 2000
+    /// collisions per particle (≈ 30–60 s).
+    Standard,
+    /// 5·10⁴ particles × 8 replicas × 4000 collisions per particle (minutes).
+    Deep,
+    /// Explicit sizes.
+    Custom {
+        /// Particles per replica.
+        particles: usize,
+        /// Replicas.
+        replicas: usize,
+        /// Sampled collisions per particle per replica.
+        collisions: f64,
+    },
+}
+
+impl Precision {
+    fn sizes(&self) -> (usize, usize, f64) {
+        match *self {
+            Precision::Quick => (10_000, 4, 400.0),
+            Precision::Standard => (20_000, 4, 2000.0),
+            Precision::Deep => (50_000, 8, 4000.0),
+            Precision::Custom {
+                particles,
+                replicas,
+                collisions,
+            } => (particles, replicas, collisions),
+        }
+    }
+}
+
+/// Estimates A(r) = ζ/√T, ζ/ω, a2, a3, φ(z) and its tail for dimension `dim`,
+/// restitution `r`, collision `model` and `drive` (dilute gas, n = σ = m = 1,
+/// T0 = 1, seed 1, all cores — the result does not depend on the thread
+/// count). Returns values with standard errors; never prints.
+///
+/// Errors: [`StudyError::Parameter`] for invalid inputs (naming the
+/// parameter), [`StudyError::Analysis`] if the data do not support an
+/// estimate (e.g. too few blocks).
+pub fn estimate(
+    dim: usize,
+    r: f64,
+    model: Model,
+    drive: HcsDrive,
+    precision: Precision,
+) -> Result<HcsResult, StudyError> {
+    let mut s = HcsStudy::new(dim, r, model, drive)?;
+    let (n, k, c) = precision.sizes();
+    s.particles = n;
+    s.replicas = k;
+    s.collisions = c;
+    s.threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    s.run()
+}
+
+/// Counts of what was sampled.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SampleCounts {
+    /// Accepted collisions during sampling, all replicas.
+    pub collisions: u64,
+    /// Sampled collisions per particle, summed over replicas.
+    pub collisions_per_particle: f64,
+    /// Snapshots, all replicas.
+    pub snapshots: u64,
+    /// Values of z in the histogram.
+    pub samples: u64,
+    /// Candidate pairs during sampling, all replicas.
+    pub candidates: u64,
+    /// Batch-means blocks of the histogram.
+    pub blocks: usize,
+}
+
+/// The fitted high-energy tail.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TailResult {
+    /// "exponential" (hard spheres: ln f̃ ≈ c0 − β√z) or "power-law"
+    /// (Maxwell model: f̃ ~ c^{−(d+a)}).
+    pub kind: String,
+    /// The fit (window, χ²/dof, intercept).
+    pub fit: TailFit,
+    /// β of ln f̃ ≈ c0 − β√z (NaN for the Maxwell model).
+    pub slope: Estimate,
+    /// a of f̃ ~ c^{−(d+a)} (NaN for hard spheres).
+    pub exponent: Estimate,
+    /// White noise only: β' of ln f̃ ≈ c0 − β' z^{3/4} (= c^{3/2}) over the
+    /// same window (NaN otherwise).
+    pub slope_3_2: Estimate,
+}
+
+/// Theory values for comparison (CONVENTIONS.md; NaN where none applies).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HcsTheory {
+    /// van Noije–Ernst a2 (HCS or white noise); Maxwell model: the exact a2.
+    pub a2_vne: f64,
+    /// The alternative linearisation a2_vNE/(1 + a2_vNE) (HCS hard spheres).
+    pub a2_alt: f64,
+    /// The best theory a2: exact for the Maxwell HCS, van Noije–Ernst otherwise.
+    pub a2: f64,
+    /// Haff's A with the measured a2 (hard spheres).
+    pub haff_a: f64,
+    /// Haff's A with the van Noije–Ernst a2 (hard spheres).
+    pub haff_a_vne: f64,
+    /// ζ/ω: (1−r²)(1+3a2/16)/(d(1−a2/16)) with the measured a2 (hard
+    /// spheres); (1−r²)/(2d) exactly (Maxwell model).
+    pub zeta_over_omega: f64,
+    /// Tail slope β = dβ1/μ2 with the measured μ2 (hard-sphere HCS), or
+    /// white noise β' = (2/3)√(2dβ1/μ2).
+    pub tail_slope: f64,
+    /// The same with the first-order μ2 and the van Noije–Ernst a2.
+    pub tail_slope_first_order: f64,
+    /// Maxwell-model HCS: the exact power-law exponent a (root of λ_s = sλ1).
+    pub tail_exponent: f64,
+    /// White noise: the steady temperature (m ξ0²/A)^{2/3} with the measured a2.
+    pub temperature: f64,
+    /// μ2 = (d/2)ζ/(nχσ^{d−1}v_T) from the measured A (hard spheres).
+    pub mu2_measured: Estimate,
+}
+
+/// Result of a steady-state study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HcsResult {
+    /// What was sampled.
+    pub samples: SampleCounts,
+    /// a2 (block jackknife; Maxwell model: robust Hill-tail estimator).
+    pub a2: Estimate,
+    /// a3 (same estimator as a2; NaN if the tail has no third moment).
+    pub a3: Estimate,
+    /// The full Sonine result (estimator, tail index).
+    pub sonine: Sonine,
+    /// Plain-moment a2 (equal to `a2` for hard spheres).
+    pub a2_moments: Estimate,
+    /// Haff's A = ζ/√T (hard spheres; NaN for the Maxwell model, whose ζ ∝ ω
+    /// is independent of T).
+    pub haff_a: Estimate,
+    /// Reduced Â = A/(nχσ^{d−1}) (m = 1 units).
+    pub haff_a_reduced: Estimate,
+    /// ζ/ω: cooling per collision per particle.
+    pub zeta_over_omega: Estimate,
+    /// The full cooling-rate result.
+    pub cooling: CoolingRate,
+    /// Temperature: the steady T (white noise) or the held T0 (scaled HCS,
+    /// stderr 0).
+    pub temperature: Estimate,
+    /// White noise: ζT measured from the dissipated energy, (2/d)·dE_diss/dt
+    /// per particle (equals m ξ0² in the steady state); NaN otherwise.
+    pub zeta_t: Estimate,
+    /// White noise: energy injected per particle per unit time divided by
+    /// (d/2) (equals m ξ0² by construction); NaN otherwise.
+    pub injection: Estimate,
+    /// White noise: the ξ0² used (NaN otherwise).
+    pub xi0_sq: f64,
+    /// φ(z) with batch-means errors (and f̃, φ/φ_M).
+    pub phi: PhiTable,
+    /// The tail fit, if the data support one.
+    pub tail: Option<TailResult>,
+    /// Why there is no tail fit (if there is none).
+    pub tail_error: Option<String>,
+    /// Local slopes −d ln f̃/d√z.
+    pub local_slopes: Vec<LocalSlope>,
+    /// (z, φ) of the smallest φ resolved with ≤ 10 % relative error.
+    pub depth: Option<(f64, f64)>,
+    /// Theory values.
+    pub theory: HcsTheory,
+    /// CPU seconds spent in the histograms and moment sums (all replicas).
+    pub sampling_seconds: f64,
+}
+
+impl HcsStudy {
+    /// Defaults for `dim`, `r`, `model`, `drive`: dilute n = σ = m = 1, T0 = 1,
+    /// 2·10⁴ particles × 4 replicas, 50 warm-up and 2000 sampled collisions per
+    /// particle, a snapshot every collision per particle, 16 blocks per
+    /// replica, default bins, automatic tail window, 1 thread, seed 1.
+    pub fn new(dim: usize, r: f64, model: Model, drive: HcsDrive) -> Result<Self, StudyError> {
+        let s = Self {
+            gas: GasProperties::dilute(dim, 1.0, 1.0, 1.0)?,
+            restitution: r,
+            model,
+            drive,
+            temperature: 1.0,
+            particles: 20_000,
+            replicas: 4,
+            threads: 1,
+            warmup: 50.0,
+            collisions: 2000.0,
+            snapshot_interval: 1.0,
+            blocks_per_replica: 16,
+            bins: BinSpec::default(),
+            z_min: None,
+            z_max: None,
+            local_slope_half_width: 0.5,
+            clock: Clock::Mean,
+            seed: 1,
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
+    fn omega(&self) -> f64 {
+        theory::omega0(&self.gas, self.temperature)
+    }
+
+    /// The white-noise strength ξ0² used (NaN for the scaled HCS): the given
+    /// one, or ξ0² = ζ(T0)T0/m with the theory a2 (steady T ≈ T0).
+    pub fn xi0_sq(&self) -> f64 {
+        match self.drive {
+            HcsDrive::Scaled => f64::NAN,
+            HcsDrive::WhiteNoise {
+                xi0_sq: Some(x), ..
+            } => x,
+            HcsDrive::WhiteNoise { xi0_sq: None, .. } => {
+                let d = self.gas.dim();
+                let r = self.restitution;
+                let zeta = match self.model {
+                    Model::HardSphere => theory::zeta(
+                        &self.gas,
+                        r,
+                        self.temperature,
+                        theory::a2_white_noise_vne(d, r),
+                    ),
+                    Model::Maxwell => (1.0 - r * r) * self.omega() / (2.0 * d as f64),
+                };
+                let x = zeta * self.temperature / self.gas.mass();
+                if x > 0.0 {
+                    x
+                } else {
+                    // elastic: no dissipation; any noise heats the gas
+                    1e-3 * self.omega() * self.temperature / self.gas.mass()
+                }
+            }
+        }
+    }
+
+    /// The engine configuration.
+    pub fn config(&self) -> Result<Config, ParameterError> {
+        let kernel = match self.model {
+            Model::HardSphere => Kernel::HardSphere,
+            Model::Maxwell => Kernel::Maxwell {
+                frequency: self.omega(),
+            },
+        };
+        let drive = match self.drive {
+            HcsDrive::Scaled => Drive::Scaled,
+            HcsDrive::WhiteNoise { kick_interval, .. } => Drive::WhiteNoise {
+                xi0_sq: self.xi0_sq(),
+                kick_interval,
+            },
+        };
+        Config::new(
+            self.gas,
+            self.restitution,
+            kernel,
+            drive,
+            Init::Maxwell {
+                temperature: self.temperature,
+            },
+            self.particles,
+            self.clock,
+            self.seed,
+        )
+    }
+
+    /// Checks every input; errors name the parameter and the allowed range.
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        check(
+            "temperature",
+            self.temperature,
+            |x| x > 0.0,
+            "finite and > 0",
+        )?;
+        if let HcsDrive::WhiteNoise {
+            xi0_sq: Some(x), ..
+        } = self.drive
+        {
+            check("xi0-squared", x, |x| x > 0.0, "finite and > 0")?;
+        }
+        self.config()?;
+        if self.particles < 100 {
+            return Err(ParameterError::out_of_range(
+                "particles",
+                self.particles,
+                ">= 100",
+            ));
+        }
+        if self.replicas == 0 || self.replicas > 4096 {
+            return Err(ParameterError::out_of_range(
+                "replicas",
+                self.replicas,
+                "in [1, 4096]",
+            ));
+        }
+        if self.threads == 0 || self.threads > 1024 {
+            return Err(ParameterError::out_of_range(
+                "threads",
+                self.threads,
+                "in [1, 1024]",
+            ));
+        }
+        check(
+            "warmup",
+            self.warmup,
+            |x| (0.0..=1e9).contains(&x),
+            "in [0, 1e9] collisions per particle",
+        )?;
+        check(
+            "collisions",
+            self.collisions,
+            |x| x > 0.0 && x <= 1e9,
+            "in (0, 1e9] collisions per particle",
+        )?;
+        check(
+            "snapshot-interval",
+            self.snapshot_interval,
+            |x| x >= 1e-3 && x <= self.collisions,
+            "in [0.001, collisions] collisions per particle",
+        )?;
+        if self.blocks_per_replica < 2 || self.blocks_per_replica > 100_000 {
+            return Err(ParameterError::out_of_range(
+                "blocks",
+                self.blocks_per_replica,
+                "in [2, 100000]",
+            ));
+        }
+        let snaps = self.snapshots_per_replica();
+        if snaps < 2 * self.blocks_per_replica.max(2) {
+            return Err(ParameterError::Inconsistent(format!(
+                "collisions / snapshot-interval = {snaps} snapshots per replica: need >= 2 per block × {} blocks",
+                self.blocks_per_replica
+            )));
+        }
+        if snaps > 100_000_000 {
+            return Err(ParameterError::out_of_range(
+                "snapshot-interval",
+                self.snapshot_interval,
+                "such that collisions/snapshot-interval <= 1e8",
+            ));
+        }
+        for (name, v) in [("z-min", self.z_min), ("z-max", self.z_max)] {
+            if let Some(v) = v {
+                check(name, v, |x| x >= 0.0, "finite and >= 0")?;
+            }
+        }
+        if let (Some(a), Some(b)) = (self.z_min, self.z_max) {
+            if b <= a {
+                return Err(ParameterError::Inconsistent(format!(
+                    "z-max ({b}) must be greater than z-min ({a})"
+                )));
+            }
+        }
+        check(
+            "local-slope-half-width",
+            self.local_slope_half_width,
+            |x| x > 0.0,
+            "finite and > 0",
+        )?;
+        Ok(())
+    }
+
+    /// Snapshots per replica (the first at the end of the warm-up included).
+    pub fn snapshots_per_replica(&self) -> usize {
+        (self.collisions / self.snapshot_interval).floor() as usize + 1
+    }
+
+    /// Snapshots per batch-means block.
+    pub fn snapshots_per_block(&self) -> usize {
+        (self.snapshots_per_replica() / self.blocks_per_replica).max(1)
+    }
+
+    /// Runs the study.
+    pub fn run(&self) -> Result<HcsResult, StudyError> {
+        self.run_with_progress(&|_| {})
+    }
+
+    /// Runs the study, calling `progress(fraction)` (0 to 1, from any thread)
+    /// after every snapshot of every replica.
+    pub fn run_with_progress(
+        &self,
+        progress: &(dyn Fn(f64) + Sync),
+    ) -> Result<HcsResult, StudyError> {
+        self.validate()?;
+        let reps = match self.gas.dim() {
+            2 => self.run_dim::<2>(progress)?,
+            _ => self.run_dim::<3>(progress)?,
+        };
+        self.analyse(reps)
+    }
+
+    fn run_dim<const D: usize>(
+        &self,
+        progress: &(dyn Fn(f64) + Sync),
+    ) -> Result<Vec<ReplicaData>, StudyError> {
+        let cfg = self.config()?;
+        let k = self.snapshots_per_replica();
+        let points: Vec<f64> = (0..k)
+            .map(|i| self.warmup + i as f64 * self.snapshot_interval)
+            .collect();
+        let done = AtomicUsize::new(0);
+        // warm-up counted as its share of the collisions
+        let warm_units = (self.warmup / self.snapshot_interval).ceil() as usize;
+        let total = ((k + warm_units) * self.replicas) as f64;
+        let spb = self.snapshots_per_block();
+        let results = run_replicas::<D, _, _>(&cfg, self.replicas, self.threads, |_, mut sim| {
+            let mut acc = ReplicaAcc::new(self, spb)?;
+            sim.advance(Axis::CollisionsPerParticle, self.warmup);
+            let k0 = done.fetch_add(warm_units, Ordering::Relaxed) + warm_units;
+            progress(k0 as f64 / total);
+            let mut obs = |s: &Sample, snap: &Snapshot<'_, D>| {
+                acc.observe(s, snap.z_values());
+                let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                progress(k as f64 / total);
+            };
+            sim.run(Axis::CollisionsPerParticle, &points, &mut obs);
+            acc.finish()
+        })?;
+        results
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(StudyError::from)
+    }
+
+    fn analyse(&self, reps: Vec<ReplicaData>) -> Result<HcsResult, StudyError> {
+        let d = self.gas.dim();
+        let df = d as f64;
+        let r = self.restitution;
+        let mut it = reps.into_iter();
+        let first = it.next().expect("at least one replica");
+        let mut hist = first.hist;
+        let mut cool = first.cool;
+        let mut blocks = first.blocks;
+        let mut counts = first.counts;
+        let mut sampling_seconds = first.seconds;
+        for rep in it {
+            hist.merge(rep.hist)?;
+            cool.merge(rep.cool)?;
+            blocks.extend(rep.blocks);
+            counts.collisions += rep.counts.collisions;
+            counts.candidates += rep.counts.candidates;
+            counts.collisions_per_particle += rep.counts.collisions_per_particle;
+            sampling_seconds += rep.seconds;
+        }
+        counts.snapshots = hist.snapshots();
+        counts.samples = hist.samples();
+        let plain = sonine(&hist)?;
+        let son = match self.model {
+            Model::HardSphere => plain.clone(),
+            Model::Maxwell => sonine_robust(&hist, None)?,
+        };
+        counts.blocks = son.blocks;
+        let cooling = cool.estimate()?;
+        let phi = hist.phi()?;
+        let white = matches!(self.drive, HcsDrive::WhiteNoise { .. });
+        let nan = Estimate::new(f64::NAN, f64::NAN);
+        let k = self.gas.rate_prefactor();
+        let (haff_a, haff_a_reduced) = match self.model {
+            Model::HardSphere => (
+                cooling.haff_a,
+                Estimate::new(cooling.haff_a.value / k, cooling.haff_a.stderr / k),
+            ),
+            Model::Maxwell => (nan, nan),
+        };
+        // temperature and energy balance from the block sums
+        // rows: [snapshots, ΣT, Δt, E_diss, E_inj]
+        let rows: Vec<Vec<f64>> = blocks.iter().map(|b| b.to_vec()).collect();
+        let (temperature, zeta_t, injection) = if white && rows.len() >= 2 {
+            let t = jackknife(&rows, |s| s[1] / s[0])?;
+            let zt = jackknife(&rows, |s| 2.0 / df * s[3] / s[2])?;
+            let inj = jackknife(&rows, |s| 2.0 / df * s[4] / s[2])?;
+            (t, zt, inj)
+        } else if white {
+            (nan, nan, nan)
+        } else {
+            (Estimate::new(self.temperature, 0.0), nan, nan)
+        };
+        // tail
+        let window = TailWindow {
+            z_min: self.z_min,
+            z_max: self.z_max,
+            ..TailWindow::default()
+        };
+        let fit = match self.model {
+            Model::HardSphere => fit_exponential_tail(&phi, &window),
+            Model::Maxwell => fit_power_tail(&phi, &window),
+        };
+        let (tail, tail_error) = match fit {
+            Ok(f) => {
+                let (kind, slope, exponent) = match self.model {
+                    Model::HardSphere => ("exponential", f.value, nan),
+                    Model::Maxwell => ("power-law", nan, f.value),
+                };
+                let slope_3_2 = if white {
+                    fit_three_halves(&phi, &window, f.z_min, f.z_max).unwrap_or(nan)
+                } else {
+                    nan
+                };
+                (
+                    Some(TailResult {
+                        kind: kind.into(),
+                        fit: f,
+                        slope,
+                        exponent,
+                        slope_3_2,
+                    }),
+                    None,
+                )
+            }
+            Err(e) => (None, Some(e.to_string())),
+        };
+        let local_slopes = local_slope(
+            &phi,
+            self.local_slope_half_width,
+            &TailWindow {
+                z_min: None,
+                z_max: None,
+                ..TailWindow::default()
+            },
+        )?;
+        let depth = phi.depth(0.1);
+        // theory
+        let a2m = son.a2.value;
+        let theory = match self.model {
+            Model::HardSphere => {
+                let a2_vne = if white {
+                    theory::a2_white_noise_vne(d, r)
+                } else {
+                    theory::a2_hcs_vne(d, r)
+                };
+                let mu2 = mu2_from_reduced_haff_a(d, haff_a_reduced);
+                let mu2_first = theory::mu2(d, r, a2_vne);
+                let beta = |m: f64| {
+                    if white {
+                        theory::tail_beta_white_noise(d, m)
+                    } else {
+                        theory::tail_beta_hcs(d, m)
+                    }
+                };
+                HcsTheory {
+                    a2_vne,
+                    a2_alt: if white {
+                        f64::NAN
+                    } else {
+                        theory::a2_hcs_alt(d, r)
+                    },
+                    a2: a2_vne,
+                    haff_a: theory::haff_a(&self.gas, r, a2m),
+                    haff_a_vne: theory::haff_a(&self.gas, r, a2_vne),
+                    zeta_over_omega: theory::zeta_over_omega(d, r, a2m),
+                    tail_slope: if r < 1.0 { beta(mu2.value) } else { f64::NAN },
+                    tail_slope_first_order: if r < 1.0 { beta(mu2_first) } else { f64::NAN },
+                    tail_exponent: f64::NAN,
+                    temperature: if white {
+                        theory::white_noise_temperature(&self.gas, r, self.xi0_sq(), a2m)
+                    } else {
+                        f64::NAN
+                    },
+                    mu2_measured: mu2,
+                }
+            }
+            Model::Maxwell => {
+                let exact = if white {
+                    f64::NAN
+                } else {
+                    theory::imm_a2(d, r)
+                };
+                let zo = (1.0 - r * r) / (2.0 * df);
+                HcsTheory {
+                    a2_vne: exact,
+                    a2_alt: f64::NAN,
+                    a2: exact,
+                    haff_a: f64::NAN,
+                    haff_a_vne: f64::NAN,
+                    zeta_over_omega: zo,
+                    tail_slope: f64::NAN,
+                    tail_slope_first_order: f64::NAN,
+                    tail_exponent: if white || r >= 1.0 {
+                        f64::NAN
+                    } else {
+                        theory::imm_tail_exponent(d, r).unwrap_or(f64::NAN)
+                    },
+                    temperature: if white {
+                        self.gas.mass() * self.xi0_sq() / (zo * self.omega())
+                    } else {
+                        f64::NAN
+                    },
+                    mu2_measured: nan,
+                }
+            }
+        };
+        Ok(HcsResult {
+            samples: counts,
+            a2: son.a2,
+            a3: son.a3,
+            sonine: son,
+            a2_moments: plain.a2,
+            haff_a,
+            haff_a_reduced,
+            zeta_over_omega: cooling.zeta_over_omega,
+            cooling,
+            temperature,
+            zeta_t,
+            injection,
+            xi0_sq: self.xi0_sq(),
+            phi,
+            tail,
+            tail_error,
+            local_slopes,
+            depth,
+            theory,
+            sampling_seconds,
+        })
+    }
+}
+
+/// ln f̃ = c0 − β' z^{3/4} over the significant bins of [z_min, z_max].
+fn fit_three_halves(
+    phi: &PhiTable,
+    w: &TailWindow,
+    z_min: f64,
+    z_max: f64,
+) -> Result<Estimate, SimilarityError> {
+    let rows: Vec<_> = phi
+        .rows
+        .iter()
+        .filter(|r| {
+            r.z >= z_min
+                && r.z <= z_max
+                && r.count >= w.min_count
+                && r.phi > 0.0
+                && r.stderr > 0.0
+                && r.stderr <= w.max_rel * r.phi
+        })
+        .collect();
+    let x: Vec<f64> = rows.iter().map(|r| r.z.powf(0.75)).collect();
+    let y: Vec<f64> = rows.iter().map(|r| r.reduced.ln()).collect();
+    let wt: Vec<f64> = rows
+        .iter()
+        .map(|r| (r.reduced / r.reduced_stderr).powi(2))
+        .collect();
+    let f = weighted_line(&x, &y, &wt)?;
+    let c = f.chi2_per_dof();
+    let f = if c.is_finite() && c > 1.0 {
+        f.scaled(c)
+    } else {
+        f
+    };
+    Ok(Estimate::new(-f.slope, f.var_slope.sqrt()))
+}
+
+/// What one replica hands back.
+struct ReplicaData {
+    hist: ScaledDistribution,
+    cool: CoolingAccumulator,
+    /// [snapshots, ΣT, Δt, E_diss, E_inj] per block.
+    blocks: Vec<[f64; 5]>,
+    counts: SampleCounts,
+    seconds: f64,
+}
+
+/// The per-replica observer state.
+struct ReplicaAcc {
+    dim: usize,
+    scaled: bool,
+    hist: ScaledDistribution,
+    cool: CoolingAccumulator,
+    blocks: Vec<[f64; 5]>,
+    current: [f64; 5],
+    snaps_per_block: usize,
+    prev: Option<Sample>,
+    first: Option<Sample>,
+    err: Option<SimilarityError>,
+    seconds: f64,
+    particles: usize,
+}
+
+impl ReplicaAcc {
+    fn new(s: &HcsStudy, snaps_per_block: usize) -> Result<Self, SimilarityError> {
+        let d = s.gas.dim();
+        let coll_per_block = ((snaps_per_block as f64 * s.snapshot_interval * s.particles as f64
+            / 2.0)
+            .round() as u64)
+            .max(1);
+        Ok(Self {
+            dim: d,
+            scaled: s.drive == HcsDrive::Scaled,
+            hist: ScaledDistribution::new(d, s.bins, snaps_per_block)?,
+            cool: CoolingAccumulator::new(d, s.particles, coll_per_block)?,
+            blocks: Vec::new(),
+            current: [0.0; 5],
+            snaps_per_block,
+            prev: None,
+            first: None,
+            err: None,
+            seconds: 0.0,
+            particles: s.particles,
+        })
+    }
+
+    fn observe(&mut self, s: &Sample, z: impl Iterator<Item = f64>) {
+        if self.err.is_some() {
+            return;
+        }
+        let t0 = Instant::now();
+        if let Err(e) = self.observe_inner(s, z) {
+            self.err = Some(e);
+        }
+        self.seconds += t0.elapsed().as_secs_f64();
+    }
+
+    fn observe_inner(
+        &mut self,
+        s: &Sample,
+        z: impl Iterator<Item = f64>,
+    ) -> Result<(), SimilarityError> {
+        for x in z {
+            self.hist.add_z(x)?;
+        }
+        self.hist.end_snapshot();
+        if let Some(p) = self.prev {
+            let dc = s.collisions - p.collisions;
+            let dt = s.time - p.time;
+            if self.scaled {
+                self.cool.record_interval(
+                    s.ln_temperature - p.ln_temperature,
+                    s.reduced_time - p.reduced_time,
+                    dt,
+                    dc,
+                )?;
+            } else {
+                let tbar = 0.5 * (s.temperature + p.temperature);
+                let de = s.energy_dissipated - p.energy_dissipated;
+                self.cool.record_interval(
+                    -de / (0.5 * self.dim as f64 * tbar),
+                    tbar.sqrt() * dt,
+                    dt,
+                    dc,
+                )?;
+            }
+            self.current[2] += dt;
+            self.current[3] += s.energy_dissipated - p.energy_dissipated;
+            self.current[4] += s.energy_injected - p.energy_injected;
+        } else {
+            self.first = Some(*s);
+        }
+        self.current[0] += 1.0;
+        self.current[1] += s.temperature;
+        if self.current[0] as usize >= self.snaps_per_block {
+            self.blocks.push(std::mem::take(&mut self.current));
+        }
+        self.prev = Some(*s);
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<ReplicaData, SimilarityError> {
+        if let Some(e) = self.err {
+            return Err(e);
+        }
+        if self.current[0] > 0.0 && self.current[2] > 0.0 {
+            self.blocks.push(self.current);
+        }
+        let (first, last) = match (self.first, self.prev) {
+            (Some(a), Some(b)) => (a, b),
+            _ => {
+                return Err(SimilarityError::InsufficientData(
+                    "no snapshots were taken".into(),
+                ))
+            }
+        };
+        let collisions = last.collisions - first.collisions;
+        Ok(ReplicaData {
+            hist: self.hist,
+            cool: self.cool,
+            blocks: self.blocks,
+            counts: SampleCounts {
+                collisions,
+                collisions_per_particle: 2.0 * collisions as f64 / self.particles as f64,
+                snapshots: 0,
+                samples: 0,
+                candidates: last.candidates - first.candidates,
+                blocks: 0,
+            },
+            seconds: self.seconds,
+        })
+    }
+}

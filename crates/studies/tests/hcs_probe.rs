@@ -1,0 +1,79 @@
+//! Manual probes (not part of the suite): `cargo test --release -p granular-studies --test hcs_probe -- --ignored --nocapture`.
+use granular_studies::cooling::Model;
+use granular_studies::hcs::{HcsDrive, HcsStudy};
+use std::time::Instant;
+
+fn env(name: &str, default: f64) -> f64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+#[test]
+#[ignore]
+fn probe() {
+    let d = env("D", 3.0) as usize;
+    let r = env("R", 0.5);
+    let model = if env("MAXWELL", 0.0) > 0.0 {
+        Model::Maxwell
+    } else {
+        Model::HardSphere
+    };
+    let drive = if env("WN", 0.0) > 0.0 {
+        HcsDrive::white_noise()
+    } else {
+        HcsDrive::Scaled
+    };
+    let mut s = HcsStudy::new(d, r, model, drive).unwrap();
+    s.particles = env("N", 20000.0) as usize;
+    s.replicas = env("REPS", 2.0) as usize;
+    s.threads = env("THREADS", 2.0) as usize;
+    s.collisions = env("C", 200.0);
+    s.warmup = env("W", 50.0);
+    s.snapshot_interval = env("DT", 1.0);
+    s.seed = env("SEED", 1.0) as u64;
+    let t = Instant::now();
+    let res = s.run().unwrap();
+    let wall = t.elapsed().as_secs_f64();
+    println!("wall {wall:.2}s, collisions {} ({:.3e}/s), samples {} , sampling cpu {:.2}s ({:.3e} samples/s)",
+        res.samples.collisions, res.samples.collisions as f64 / wall, res.samples.samples,
+        res.sampling_seconds, res.samples.samples as f64 / res.sampling_seconds);
+    println!(
+        "a2 {:?} a3 {:?} theory vne {} alt {}",
+        res.a2, res.a3, res.theory.a2_vne, res.theory.a2_alt
+    );
+    println!(
+        "A {:?} theory(meas a2) {}  zeta/omega {:?} theory {}",
+        res.haff_a, res.theory.haff_a, res.zeta_over_omega, res.theory.zeta_over_omega
+    );
+    println!(
+        "T {:?} zetaT {:?} inj {:?} xi0^2 {}",
+        res.temperature, res.zeta_t, res.injection, res.xi0_sq
+    );
+    println!(
+        "tail {:?}",
+        res.tail.as_ref().map(|t| (
+            t.slope,
+            t.exponent,
+            t.slope_3_2,
+            t.fit.z_min,
+            t.fit.z_max,
+            t.fit.chi2_per_dof
+        ))
+    );
+    println!(
+        "tail theory slope {} first {} exponent {} ; err {:?}",
+        res.theory.tail_slope,
+        res.theory.tail_slope_first_order,
+        res.theory.tail_exponent,
+        res.tail_error
+    );
+    println!("depth {:?}; blocks {}", res.depth, res.samples.blocks);
+    for ls in res.local_slopes.iter().step_by(10) {
+        println!(
+            "  z {:8.3} slope {:.4} ± {:.4}",
+            ls.z, ls.slope.value, ls.slope.stderr
+        );
+    }
+}
