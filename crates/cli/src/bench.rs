@@ -14,6 +14,8 @@ use std::time::Instant;
 pub enum BenchCommand {
     /// DSMC collision throughput (scaled HCS, one replica per thread).
     Dsmc(BenchDsmcArgs),
+    /// Event-driven MD collision throughput (periodic box, one core).
+    Md(crate::md::BenchMdArgs),
 }
 
 /// Flags of `granular bench dsmc`.
@@ -49,6 +51,7 @@ pub struct BenchDsmcArgs {
 pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Dsmc(a) => bench_dsmc(a),
+        BenchCommand::Md(a) => crate::md::bench(a),
     }
 }
 

@@ -10,6 +10,7 @@
 pub mod bench;
 pub mod common;
 pub mod cool;
+pub mod md;
 pub mod output;
 pub mod plot;
 pub mod resources;
@@ -52,6 +53,8 @@ pub enum Command {
     Cool(cool::CoolArgs),
     /// Scaled HCS / white-noise steady state: a2, a3, A = ζ/√T, ζ/ω and φ(z) deep into the tail.
     Tail(tail::TailArgs),
+    /// Event-driven MD of inelastic hard disks/spheres: the paper's circle with a thermal wall, or the periodic box.
+    Md(md::MdArgs),
     /// Throughput benchmarks (see `granular bench --help`).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -100,6 +103,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Cool(a) => cool::run(a),
         Command::Tail(a) => tail::run(a),
+        Command::Md(a) => md::run(a),
         Command::Bench(b) => bench::run(b),
     }
 }

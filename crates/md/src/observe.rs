@@ -377,6 +377,7 @@ pub struct RadialProfile {
     rmax: f64,
     dim: usize,
     radius: f64,
+    t_min: f64,
 }
 
 impl RadialProfile {
@@ -390,7 +391,20 @@ impl RadialProfile {
             rmax: 0.0,
             dim: 0,
             radius: 0.0,
+            t_min: f64::NEG_INFINITY,
         }
+    }
+
+    /// Averages only samples at times ≥ `t_min` (e.g. the second half of a
+    /// run that approaches a steady state).
+    pub fn starting_at(mut self, t_min: f64) -> Self {
+        self.t_min = t_min;
+        self
+    }
+
+    /// Number of samples averaged.
+    pub fn samples(&self) -> usize {
+        self.samples
     }
 
     /// The averaged profile (empty if no sample in a sphere was observed).
@@ -423,7 +437,7 @@ impl<const D: usize> Observer<D> for RadialProfile {
         let Container::Sphere { radius } = v.container else {
             return;
         };
-        if v.kind != ObservationKind::Sample {
+        if v.kind != ObservationKind::Sample || v.time < self.t_min {
             return;
         }
         self.rmax = radius - v.radius;

@@ -1,0 +1,634 @@
+//! `granular md`: event-driven MD of inelastic hard disks/spheres (the
+//! paper's experiments), and `granular bench md`.
+
+use crate::common::{est, num, OutputArgs};
+use crate::output::{check_writable, write_atomic, write_json};
+use crate::usage;
+use clap::{Args, ValueEnum};
+use granular_kinetics::{theory, ConstantRestitution, GasProperties};
+use granular_md::observe::{
+    self, collision_concentration, pressure_estimate, CollisionWindow, Observer, RadialProfile,
+    RunPlan, TemperatureTrace, View,
+};
+use granular_md::{Container, Counters, InitialVelocities, MdConfig, MdError, Simulation, Wall};
+use granular_similarity::haff::HaffErrors;
+use granular_similarity::{fit_haff, HaffOptions, HaffTrace};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Container flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ContainerArg {
+    /// Periodic square/cube (homogeneous cooling state).
+    Box,
+    /// Circle (d = 2) or sphere (d = 3) with a wall (the paper).
+    Circle,
+}
+
+/// Wall flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum WallArg {
+    /// Specular reflection.
+    Elastic,
+    /// Diffuse reflection with the Maxwellian flux at --wall-temperature (the paper's wall).
+    Thermal,
+}
+
+/// Initial velocities flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MdInitArg {
+    /// Uniform in [−1, 1]^d (the paper; T0 = 1/3).
+    Uniform,
+    /// Maxwellian at --temperature.
+    Maxwell,
+}
+
+/// Flags of `granular md`. Defaults: the paper's 5000 disks of radius 1 in a
+/// circle of radius 130 (η = 50/169), r = 0.999, elastic wall, uniform start.
+#[derive(Debug, Clone, Args)]
+pub struct MdArgs {
+    /// Spatial dimension (2 = disks, 3 = spheres).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    dim: u8,
+    /// Container.
+    #[arg(long, value_enum, default_value_t = ContainerArg::Circle)]
+    container: ContainerArg,
+    /// Wall of the circle/sphere (ignored in the box).
+    #[arg(long, value_enum, default_value_t = WallArg::Elastic)]
+    wall: WallArg,
+    /// Temperature of the thermal wall.
+    #[arg(long = "wall-temperature", default_value_t = 1.0)]
+    wall_temperature: f64,
+    /// Number of particles.
+    #[arg(long, default_value_t = 5000)]
+    particles: usize,
+    /// Packing fraction η = N (a/R)^d (circle) or N v_p/L^d (box); default 50/169.
+    #[arg(long = "packing-fraction", conflicts_with = "container_radius")]
+    packing_fraction: Option<f64>,
+    /// Radius R of the circle/sphere (instead of --packing-fraction); default 130 for 5000 disks of radius 1.
+    #[arg(long = "container-radius")]
+    container_radius: Option<f64>,
+    /// Particle radius a (σ = 2a).
+    #[arg(long, default_value_t = 1.0)]
+    radius: f64,
+    /// Restitution coefficient r in (0, 1].
+    #[arg(long, default_value_t = 0.999)]
+    restitution: f64,
+    /// TC time t_c (Luding & McNamara 1998): collisions within t_c of a previous one are elastic; 0 = off.
+    #[arg(long, default_value_t = 1e-5)]
+    tc: f64,
+    /// Initial velocities.
+    #[arg(long, value_enum, default_value_t = MdInitArg::Uniform)]
+    init: MdInitArg,
+    /// Initial temperature (--init maxwell).
+    #[arg(long, default_value_t = 1.0 / 3.0)]
+    temperature: f64,
+    /// End time (samples log-spaced over three decades); default 10⁴ if --collisions is not given.
+    #[arg(long = "t-end")]
+    t_end: Option<f64>,
+    /// Stop after this many collisions per particle (alone: samples equally spaced in collisions; with --t-end: a cap).
+    #[arg(long)]
+    collisions: Option<f64>,
+    /// Number of samples of T(t) (plus t = 0).
+    #[arg(long, default_value_t = 100)]
+    samples: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Snapshot image FILE.png or FILE.svg, gray-coded by collisions in the last window.
+    #[arg(long, value_name = "FILE")]
+    snapshot: Option<PathBuf>,
+    /// Sliding window of the per-particle collision counters, in collisions per particle.
+    #[arg(long = "snapshot-window", default_value_t = 100.0)]
+    snapshot_window: f64,
+    /// Fraction of most-colliding particles for the collision concentration.
+    #[arg(long = "top-fraction", default_value_t = 0.05)]
+    top_fraction: f64,
+    /// Shells of the radial density/temperature profile (circle), averaged over the second half of the run.
+    #[arg(long = "profile-bins", default_value_t = 20)]
+    profile_bins: usize,
+    /// Collapse threshold on the collision rate per particle in units of √(T/m)/σ.
+    #[arg(long = "collapse-threshold", default_value_t = 1e6)]
+    collapse_threshold: f64,
+    #[command(flatten)]
+    out: OutputArgs,
+}
+
+/// Records (t, T, counters) at every sample, for the pressure estimate.
+#[derive(Default)]
+struct Readings(Vec<(f64, f64, Counters)>);
+
+impl<const D: usize> Observer<D> for Readings {
+    fn observe(&mut self, v: &View<'_, D>) {
+        if v.kind == observe::ObservationKind::Sample {
+            self.0.push((v.time, v.temperature, v.counters));
+        }
+    }
+}
+
+fn positive(flag: &str, x: f64) -> anyhow::Result<f64> {
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(usage(format!(
+            "invalid --{flag} {x}: must be finite and > 0"
+        )))
+    }
+}
+
+/// Maps engine errors to CLI errors (parameter errors → exit code 2).
+fn md_err(e: MdError) -> anyhow::Error {
+    match e {
+        MdError::Parameter(p) => anyhow::Error::new(p),
+        MdError::Placement { .. } => usage(e.to_string()),
+        other => anyhow::Error::new(other),
+    }
+}
+
+impl MdArgs {
+    fn config<const D: usize>(&self) -> anyhow::Result<MdConfig<D>> {
+        if self.particles == 0 {
+            return Err(usage("invalid --particles 0: must be >= 1"));
+        }
+        let a = positive("radius", self.radius)?;
+        let container = match self.container {
+            ContainerArg::Circle => match (self.container_radius, self.packing_fraction) {
+                (Some(r), _) => Container::sphere(positive("container-radius", r)?)?,
+                (None, Some(eta)) => Container::sphere_for_packing(self.particles, a, eta)?,
+                (None, None) => Container::sphere_for_packing(self.particles, a, 50.0 / 169.0)?,
+            },
+            ContainerArg::Box => {
+                if self.container_radius.is_some() {
+                    return Err(usage(
+                        "--container-radius applies to --container circle; use --packing-fraction for the box",
+                    ));
+                }
+                let eta = self.packing_fraction.unwrap_or(50.0 / 169.0);
+                Container::box_for_packing(self.particles, a, eta)?
+            }
+        };
+        let wall = match self.wall {
+            WallArg::Elastic => Wall::Elastic,
+            WallArg::Thermal => Wall::thermal(self.wall_temperature)?,
+        };
+        let velocities = match self.init {
+            MdInitArg::Uniform => InitialVelocities::Uniform { v0: 1.0 },
+            MdInitArg::Maxwell => InitialVelocities::Maxwell {
+                temperature: positive("temperature", self.temperature)?,
+            },
+        };
+        let cfg = MdConfig::new(self.particles, a, container)
+            .with_wall(wall)
+            .with_tc(self.tc)
+            .with_velocities(velocities)
+            .with_seed(self.seed)
+            .with_collapse_threshold(self.collapse_threshold);
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    fn check(&self) -> anyhow::Result<()> {
+        if let Some(t) = self.t_end {
+            positive("t-end", t)?;
+        }
+        if let Some(c) = self.collisions {
+            positive("collisions", c)?;
+        }
+        if self.samples == 0 {
+            return Err(usage("invalid --samples 0: must be >= 1"));
+        }
+        positive("snapshot-window", self.snapshot_window)?;
+        if !(self.top_fraction > 0.0 && self.top_fraction <= 1.0) {
+            return Err(usage(format!(
+                "invalid --top-fraction {}: must be in (0, 1]",
+                self.top_fraction
+            )));
+        }
+        if self.profile_bins == 0 {
+            return Err(usage("invalid --profile-bins 0: must be >= 1"));
+        }
+        if let Some(p) = &self.snapshot {
+            granular_md::snapshot::ImageFormat::from_path(p)
+                .map_err(|e| usage(format!("--snapshot: {e}")))?;
+            check_writable("snapshot", p)?;
+        }
+        self.out.check()?;
+        Ok(())
+    }
+}
+
+/// Runs `granular md`.
+pub fn run(args: MdArgs) -> anyhow::Result<()> {
+    args.check()?;
+    match args.dim {
+        2 => run_dim::<2>(&args),
+        _ => run_dim::<3>(&args),
+    }
+}
+
+fn run_dim<const D: usize>(args: &MdArgs) -> anyhow::Result<()> {
+    let cfg = args.config::<D>()?;
+    let restitution = ConstantRestitution::new(args.restitution)?;
+    crate::resources::check_memory(args.particles as f64 * 400.0)?;
+    let start = Instant::now();
+    let mut sim = Simulation::new(cfg, restitution).map_err(md_err)?;
+    let n = args.particles;
+    let (targets, max_collisions, t_end) = match (args.t_end, args.collisions) {
+        (t, None) => {
+            let t = t.unwrap_or(1e4);
+            (observe::log_times(t, args.samples, 3.0), u64::MAX, t)
+        }
+        (Some(t), Some(c)) => (
+            observe::log_times(t, args.samples, 3.0),
+            (c * n as f64 / 2.0).round() as u64,
+            t,
+        ),
+        (None, Some(c)) => (
+            observe::linear_collisions((c * n as f64 / 2.0).round() as u64, args.samples),
+            u64::MAX,
+            f64::INFINITY,
+        ),
+    };
+    let plan = RunPlan {
+        targets,
+        max_collisions,
+        checkpoint_every: Some(args.snapshot_window / 8.0),
+    };
+    let mut trace = TemperatureTrace::default();
+    let mut window = CollisionWindow::new(args.snapshot_window);
+    let profile_from = if t_end.is_finite() { 0.5 * t_end } else { 0.0 };
+    let mut profile = RadialProfile::new(args.profile_bins).starting_at(profile_from);
+    let mut readings = Readings::default();
+    let outcome = observe::run(
+        &mut sim,
+        &plan,
+        &mut [&mut trace, &mut window, &mut profile, &mut readings],
+    )
+    .map_err(md_err)?;
+    let wall_seconds = start.elapsed().as_secs_f64();
+
+    // Haff fit of T^{-1/2} linear in t (similarity crate; increments
+    // estimator with block-jackknife errors, honest for one cooling trace).
+    let fit = haff_fit(&trace, cfg.wall);
+    let gas = GasProperties::enskog(
+        D,
+        cfg.container.packing_fraction(n, cfg.radius),
+        2.0 * cfg.radius,
+        1.0,
+    )
+    .ok();
+    let a2 = theory::a2_hcs_vne(D, args.restitution);
+    let haff_theory = gas.map(|g| theory::haff_a(&g, args.restitution, a2));
+
+    let (share, window_span, window_counts) = match window.window_counts() {
+        Some((c, span)) => (
+            collision_concentration(&c, args.top_fraction),
+            span,
+            Some(c),
+        ),
+        None => (f64::NAN, 0.0, None),
+    };
+    if let Some(p) = &args.snapshot {
+        let weights: Vec<f64> = match &window_counts {
+            Some(c) => c.iter().map(|&x| x as f64).collect(),
+            None => vec![0.0; n],
+        };
+        write_snapshot(p, &sim, &weights)?;
+    }
+    let pressure = pressure_second_half(&readings, &cfg.container, n);
+    let collapse = outcome.collapse.as_ref().map(|e| e.to_string());
+    let doc = json!({
+        "command": "md",
+        "version": env!("CARGO_PKG_VERSION"),
+        "parameters": parameters(args, &cfg),
+        "collisions": sim.counters().collisions,
+        "events": sim.counters().events,
+        "time": sim.time(),
+        "collisions_per_particle": sim.collisions_per_particle(),
+        "temperature": sim.temperature(),
+        "counters": sim.counters(),
+        "trace": trace.samples.iter().map(|s| json!({
+            "t": s.t,
+            "temperature": s.temperature,
+            "collisions_per_particle": s.collisions_per_particle,
+        })).collect::<Vec<_>>(),
+        "fit": fit_json(&fit, haff_theory, gas.as_ref()),
+        "collision_concentration": {
+            "top_fraction": args.top_fraction,
+            "share": num(share),
+            "window_collisions_per_particle": window_span,
+        },
+        "collapse": {
+            "detected": collapse.is_some(),
+            "message": collapse,
+            "time": outcome.collapse.as_ref().map(|_| sim.time()),
+        },
+        "radial_profile": profile.profile().iter().map(|b| json!({
+            "r_inner": b.r_inner, "r_outer": b.r_outer,
+            "density": num(b.density), "packing_fraction": num(b.packing_fraction),
+            "temperature": num(b.temperature),
+        })).collect::<Vec<_>>(),
+        "pressure": pressure,
+        "capped": outcome.capped,
+        "wall_seconds": wall_seconds,
+        "collisions_per_second": sim.counters().collisions as f64 / wall_seconds,
+        "bytes_per_particle": sim.bytes_per_particle(),
+    });
+    print_summary(&doc);
+    if let Some(p) = &args.out.json {
+        write_json(p, &doc)?;
+    }
+    if let Some(p) = &args.out.csv {
+        write_atomic(p, csv_trace(&trace)?.as_bytes())?;
+    }
+    if let Some(msg) = collapse {
+        eprintln!("warning: {msg}");
+    }
+    Ok(())
+}
+
+fn haff_fit(trace: &TemperatureTrace, wall: Wall) -> Result<granular_similarity::HaffFit, String> {
+    if matches!(wall, Wall::Thermal { .. }) {
+        return Err("thermal wall: driven, Haff's law does not apply".into());
+    }
+    let pts: Vec<_> = trace
+        .samples
+        .iter()
+        .filter(|s| s.temperature > 0.0)
+        .collect();
+    let t: Vec<f64> = pts.iter().map(|s| s.t).collect();
+    let temp: Vec<f64> = pts.iter().map(|s| s.temperature).collect();
+    let tr = HaffTrace::new(t, temp).map_err(|e| e.to_string())?;
+    let blocks = (tr.len() / 5).clamp(2, 20);
+    let opts = HaffOptions {
+        errors: HaffErrors::Increments { blocks },
+        ..Default::default()
+    };
+    fit_haff(&tr, &opts)
+        .or_else(|_| fit_haff(&tr, &HaffOptions::default()))
+        .map_err(|e| e.to_string())
+}
+
+fn fit_json(
+    fit: &Result<granular_similarity::HaffFit, String>,
+    theory_a: Option<f64>,
+    gas: Option<&GasProperties>,
+) -> Value {
+    let theory = json!({
+        "haff_a_enskog": theory_a.map(num),
+        "rate_prefactor": gas.map(|g| g.rate_prefactor()),
+        "note": "Enskog A = √π(1−r²)nχσ(1+3a2/16) (d = 2), (4√π/3)(1−r²)nχσ²(1+3a2/16) (d = 3), a2 van Noije–Ernst; n, χ of the mean packing fraction",
+    });
+    match fit {
+        Ok(f) => json!({
+            "haff_a": est(f.a),
+            "t0": est(f.t0),
+            "haff_a_reduced": gas.map(|g| est(granular_similarity::Estimate::new(
+                f.a.value / g.rate_prefactor(), f.a.stderr / g.rate_prefactor()))),
+            "t_min": f.t_min,
+            "t_max": f.t_max,
+            "points": f.points,
+            "error_kind": f.error_kind,
+            "theory": theory,
+        }),
+        Err(e) => json!({ "haff_a": Value::Null, "error": e, "theory": theory }),
+    }
+}
+
+fn pressure_second_half<const D: usize>(r: &Readings, c: &Container<D>, n: usize) -> Value {
+    if r.0.len() < 3 {
+        return Value::Null;
+    }
+    let (t0, temp0, c0) = r.0[r.0.len() / 2];
+    let (t1, temp1, c1) = *r.0.last().unwrap();
+    if t1 <= t0 {
+        return Value::Null;
+    }
+    let p = pressure_estimate(c, n, (t0, &c0, temp0), (t1, &c1, temp1));
+    json!({
+        "t_from": t0, "t_to": t1,
+        "collision_frequency": num(p.collision_frequency),
+        "pressure": num(p.pressure),
+        "compressibility": num(p.compressibility),
+        "wall_pressure": num(p.wall_pressure),
+    })
+}
+
+fn parameters<const D: usize>(a: &MdArgs, cfg: &MdConfig<D>) -> Value {
+    let (container, size) = match cfg.container {
+        Container::PeriodicBox { side } => ("box", json!({ "box_side": side })),
+        Container::Sphere { radius } => ("circle", json!({ "container_radius": radius })),
+    };
+    json!({
+        "dim": D,
+        "container": container,
+        "container_size": size,
+        "wall": match cfg.wall { Wall::Elastic => "elastic", Wall::Thermal { .. } => "thermal" },
+        "wall_temperature": match cfg.wall { Wall::Thermal { temperature } => Some(temperature), _ => None },
+        "particles": cfg.particles,
+        "packing_fraction": cfg.container.packing_fraction(cfg.particles, cfg.radius),
+        "radius": cfg.radius,
+        "mass": 1.0,
+        "restitution": a.restitution,
+        "tc": cfg.tc,
+        "init": match a.init { MdInitArg::Uniform => "uniform", MdInitArg::Maxwell => "maxwell" },
+        "temperature": match a.init { MdInitArg::Maxwell => Some(a.temperature), _ => None },
+        "t_end": a.t_end,
+        "collisions": a.collisions,
+        "samples": a.samples,
+        "seed": a.seed,
+        "snapshot_window": a.snapshot_window,
+        "top_fraction": a.top_fraction,
+        "profile_bins": a.profile_bins,
+        "collapse_threshold": cfg.collapse_threshold,
+    })
+}
+
+fn write_snapshot<const D: usize>(
+    path: &Path,
+    sim: &Simulation<D, ConstantRestitution>,
+    weights: &[f64],
+) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("png")
+        .to_string();
+    let tmp = tempfile::Builder::new()
+        .prefix(".granular-")
+        .suffix(&format!(".{ext}"))
+        .tempfile_in(dir)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    granular_md::snapshot::render_snapshot(
+        tmp.path(),
+        &sim.positions(),
+        weights,
+        &sim.config().container,
+        sim.config().radius,
+    )?;
+    tmp.persist(path)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {}", path.display(), e.error))?;
+    Ok(())
+}
+
+fn csv_trace(t: &TemperatureTrace) -> anyhow::Result<String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "t",
+        "temperature",
+        "collisions_per_particle",
+        "collisions",
+        "events",
+    ])?;
+    for s in &t.samples {
+        w.write_record([
+            s.t.to_string(),
+            s.temperature.to_string(),
+            s.collisions_per_particle.to_string(),
+            s.collisions.to_string(),
+            s.events.to_string(),
+        ])?;
+    }
+    Ok(String::from_utf8(w.into_inner()?)?)
+}
+
+fn print_summary(doc: &Value) {
+    let p = &doc["parameters"];
+    println!(
+        "granular md: d = {}, N = {}, {} ({} wall), η = {:.4}, r = {}, t_c = {}",
+        p["dim"],
+        p["particles"],
+        p["container"],
+        p["wall"],
+        p["packing_fraction"].as_f64().unwrap_or(f64::NAN),
+        p["restitution"],
+        p["tc"]
+    );
+    println!(
+        "  t = {:.4e}, T = {:.4e}, {} collisions ({:.1} per particle), {} events, {:.3e} collisions/s",
+        doc["time"].as_f64().unwrap_or(f64::NAN),
+        doc["temperature"].as_f64().unwrap_or(f64::NAN),
+        doc["collisions"],
+        doc["collisions_per_particle"].as_f64().unwrap_or(f64::NAN),
+        doc["events"],
+        doc["collisions_per_second"].as_f64().unwrap_or(f64::NAN),
+    );
+    let f = &doc["fit"];
+    if let Some(a) = f["haff_a"]["value"].as_f64() {
+        println!(
+            "  Haff fit: A = {:.5e} ± {:.1e} (Enskog theory {}), T0 = {:.4}",
+            a,
+            f["haff_a"]["stderr"].as_f64().unwrap_or(f64::NAN),
+            f["theory"]["haff_a_enskog"],
+            f["t0"]["value"].as_f64().unwrap_or(f64::NAN),
+        );
+    }
+    let c = &doc["collision_concentration"];
+    println!(
+        "  top {} of the particles carry {} of the collisions (window {:.1} collisions per particle)",
+        c["top_fraction"], c["share"],
+        c["window_collisions_per_particle"].as_f64().unwrap_or(0.0)
+    );
+    if doc["collapse"]["detected"].as_bool() == Some(true) {
+        println!("  collapse detected: {}", doc["collapse"]["message"]);
+    }
+}
+
+/// Flags of `granular bench md`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchMdArgs {
+    /// Spatial dimension.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    dim: u8,
+    /// Particle numbers, comma separated; default 32000 (3D) or 5000,20000 (2D).
+    #[arg(long, value_delimiter = ',')]
+    particles: Option<Vec<usize>>,
+    /// Packing fraction; default 0.3 (3D) or 50/169 (2D).
+    #[arg(long = "packing-fraction")]
+    packing_fraction: Option<f64>,
+    /// Restitution coefficient (r < 1: TC on with t_c = 10⁻⁶, T rescaled to 1 after the warm-up).
+    #[arg(long, default_value_t = 1.0)]
+    restitution: f64,
+    /// Timed pair collisions (after a warm-up of 5 collisions per particle).
+    #[arg(long = "collisions", default_value_t = 5_000_000)]
+    collisions: u64,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write the results as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+/// Runs `granular bench md`.
+pub fn bench(a: BenchMdArgs) -> anyhow::Result<()> {
+    if let Some(p) = &a.json {
+        check_writable("json", p)?;
+    }
+    if a.collisions == 0 {
+        return Err(usage("invalid --collisions 0: must be >= 1"));
+    }
+    let particles = a.particles.clone().unwrap_or_else(|| {
+        if a.dim == 3 {
+            vec![32000]
+        } else {
+            vec![5000, 20000]
+        }
+    });
+    let eta = a
+        .packing_fraction
+        .unwrap_or(if a.dim == 3 { 0.3 } else { 50.0 / 169.0 });
+    println!(
+        "granular bench md: d = {}, η = {eta:.4}, r = {}, periodic box, one core, {} timed collisions",
+        a.dim, a.restitution, a.collisions
+    );
+    println!(
+        "{:>9} {:>14} {:>14} {:>10} {:>8}",
+        "N", "coll/s", "events/s", "ns/coll", "B/part"
+    );
+    let mut results = Vec::new();
+    for &n in &particles {
+        crate::resources::check_memory(n as f64 * 400.0)?;
+        let r = match a.dim {
+            2 => granular_md::bench::throughput::<2>(
+                n,
+                eta,
+                a.restitution,
+                5.0,
+                a.collisions,
+                a.seed,
+            ),
+            _ => granular_md::bench::throughput::<3>(
+                n,
+                eta,
+                a.restitution,
+                5.0,
+                a.collisions,
+                a.seed,
+            ),
+        }
+        .map_err(md_err)?;
+        println!(
+            "{:>9} {:>14.4e} {:>14.4e} {:>10.1} {:>8.1}",
+            n,
+            r.collisions_per_second,
+            r.events_per_second,
+            1e9 / r.collisions_per_second,
+            r.bytes_per_particle
+        );
+        results.push(serde_json::to_value(r)?);
+    }
+    if let Some(p) = &a.json {
+        let mut doc = results.first().cloned().unwrap_or(json!({}));
+        doc["command"] = json!("bench md");
+        doc["version"] = json!(env!("CARGO_PKG_VERSION"));
+        doc["results"] = Value::Array(results);
+        write_json(p, &doc)?;
+    }
+    Ok(())
+}
