@@ -1,12 +1,14 @@
 //! The DSMC engine: an exact sequential jump chain with a true majorant.
 
-use crate::classes::{class_of, uniform_index, SpeedClasses};
 use crate::config::{Clock, Config, Drive, Init, Kernel};
+use crate::majorant::{Majorant, Selector};
 use crate::observe::{Moments, Observer, Sample, Snapshot};
-use granular_kinetics::sampling::{hard_sphere_normal, maxwellian, uniform_cube, unit_vector};
+use granular_kinetics::sampling::{hard_sphere_impulse, maxwellian, uniform_cube, unit_vector};
 use granular_kinetics::vector::{norm2, sub};
-use granular_kinetics::{collide, theory, ConstantRestitution, ParameterError, Restitution};
-use rand::{Rng, RngExt};
+use granular_kinetics::{
+    apply_impulse, collide, theory, ConstantRestitution, ParameterError, Restitution,
+};
+use rand::RngExt;
 use rand_distr::StandardNormal;
 use rand_xoshiro::rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -42,9 +44,11 @@ pub struct EngineState<const D: usize> {
     pub velocities: Vec<[f64; D]>,
     /// Physical velocity = stored · 2^exp2.
     pub exp2: i32,
-    /// Top speed-class bound (dynamic).
-    pub top_bound: f64,
-    /// The random stream.
+    /// The majorant (speed bounds).
+    pub majorant: Majorant,
+    /// The candidate selector (its stream and look-ahead ring).
+    pub selector: Selector,
+    /// The random stream of acceptance tests' partners: collision geometry and kicks.
     pub rng: Xoshiro256PlusPlus,
     /// Counters and clocks.
     pub clocks: Clocks,
@@ -116,7 +120,8 @@ pub struct Simulation<const D: usize, R: Restitution = ConstantRestitution> {
     restitution: R,
     w: Vec<[f64; D]>,
     exp2: i32,
-    classes: Option<SpeedClasses>,
+    majorant: Majorant,
+    selector: Selector,
     rng: Xoshiro256PlusPlus,
     sum_w2: f64,
     clocks: Clocks,
@@ -183,17 +188,16 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 *x *= f;
             }
         }
-        let classes = match cfg.kernel {
-            Kernel::HardSphere => Some(SpeedClasses::build(&mut w)),
-            Kernel::Maxwell { .. } => None,
-        };
+        let majorant = Majorant::of(&w);
+        let selector = Selector::new(&rng, n);
         let sum_w2 = w.iter().map(norm2).sum();
         let mut sim = Self {
             cfg: *cfg,
             restitution,
             w,
             exp2,
-            classes,
+            majorant,
+            selector,
             rng,
             sum_w2,
             clocks: Clocks {
@@ -219,22 +223,20 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 "checkpoint particle count differs from its configuration".into(),
             ));
         }
-        let mut w = state.velocities;
-        let classes = match cfg.kernel {
-            Kernel::HardSphere => {
-                let mut c = SpeedClasses::build(&mut w);
-                c.set_top_bound(state.top_bound);
-                Some(c)
-            }
-            Kernel::Maxwell { .. } => None,
-        };
+        let w = state.velocities;
+        if !state.majorant.bounds(&w) || !state.selector.fits(w.len()) {
+            return Err(ParameterError::Inconsistent(
+                "checkpoint state is inconsistent (majorant or selector)".into(),
+            ));
+        }
         let sum_w2 = w.iter().map(norm2).sum();
         Ok(Self {
             cfg: *cfg,
             restitution,
             w,
             exp2: state.exp2,
-            classes,
+            majorant: state.majorant,
+            selector: state.selector,
             rng: state.rng,
             sum_w2,
             clocks: state.clocks,
@@ -249,7 +251,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         EngineState {
             velocities: self.w.clone(),
             exp2: self.exp2,
-            top_bound: self.classes.as_ref().map_or(0.0, |c| c.top_bound()),
+            majorant: self.majorant,
+            selector: self.selector.clone(),
             rng: self.rng.clone(),
             clocks: self.clocks,
         }
@@ -270,8 +273,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         &self.clocks
     }
 
-    /// Bytes of heap memory held per particle (the velocity array only: the
-    /// speed classes use O(1) memory).
+    /// Bytes of heap memory held per particle (the velocity array; the
+    /// majorant and the selector use O(1) memory).
     pub fn bytes_per_particle(&self) -> f64 {
         (self.w.capacity() * std::mem::size_of::<[f64; D]>()) as f64 / self.w.len() as f64
     }
@@ -279,7 +282,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// Physical energy per stored w² unit: 4^exp2 (exact).
     #[inline(always)]
     fn energy_unit(&self) -> f64 {
-        f64::from_bits(((1023 + 2 * self.exp2 as i64) as u64) << 52)
+        4f64.powi(self.exp2)
     }
 
     /// T of the unscaled gas, from the tracked Σ|w|² (O(1)).
@@ -402,12 +405,12 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         let (m2w, m4w, m6w) = (s2 / n, s4 / n, s6 / n);
         let m = self.cfg.gas.mass();
-        let t_unscaled = m * m2w * 4f64.powi(self.exp2) / D as f64;
+        // in logs: the unscaled T of a long scaled run is far below f64's range
+        let t_w = m * m2w / D as f64;
+        let ln_t = t_w.ln() + 2.0 * self.exp2 as f64 * std::f64::consts::LN_2;
+        let t_unscaled = t_w * 4f64.powi(self.exp2);
         let (temperature, vscale) = match self.cfg.drive {
-            Drive::Scaled => (
-                self.t_hold,
-                (self.t_hold / t_unscaled).sqrt() * 2f64.powi(self.exp2),
-            ),
+            Drive::Scaled => (self.t_hold, (self.t_hold / t_w).sqrt()),
             _ => (t_unscaled, 2f64.powi(self.exp2)),
         };
         let s2v = vscale * vscale;
@@ -422,7 +425,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             collisions: self.clocks.collisions,
             candidates: self.clocks.candidates,
             temperature,
-            ln_temperature: t_unscaled.ln(),
+            ln_temperature: ln_t,
             reduced_time: self.clocks.reduced_time,
             moments,
             a2: moments.a2(D),
@@ -447,43 +450,50 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         let e = if t < 0.25 { 1 } else { -1 };
         let f = 2f64.powi(e);
+        // Remove the residual mean flow (rounding, ~1e-16 of the speeds)
+        // before amplifying: momentum is conserved while T decays, so an
+        // unremoved flow would grow like 1/√T relative to the thermal
+        // speeds. Collisions depend on relative velocities only (Galilean
+        // invariance), so this is exact.
+        let n = self.w.len() as f64;
+        let mut mean = [0.0; D];
+        for v in &self.w {
+            for k in 0..D {
+                mean[k] += v[k];
+            }
+        }
         for v in self.w.iter_mut() {
-            for x in v.iter_mut() {
-                *x *= f;
+            for k in 0..D {
+                v[k] = (v[k] - mean[k] / n) * f;
             }
         }
         self.exp2 -= e;
         self.resum();
     }
 
-    /// Recomputes Σ|w|² exactly and the class weights from the counts
-    /// (removes rounding drift; deterministic).
+    /// Recomputes Σ|w|² exactly (removes rounding drift; deterministic).
     fn resync(&mut self) {
         self.sum_w2 = self.w.iter().map(norm2).sum();
-        if let Some(c) = self.classes.as_mut() {
-            c.refresh();
-        }
     }
 
-    /// Recomputes Σ|w|² and the class structure from the velocities.
+    /// Recomputes Σ|w|² and the majorant from the velocities.
     fn resum(&mut self) {
         self.sum_w2 = self.w.iter().map(norm2).sum();
-        if let Some(c) = self.classes.as_mut() {
-            let top = c.top_bound();
-            *c = SpeedClasses::build(&mut self.w);
-            c.set_top_bound(top.max(c.top_bound()));
-        }
+        self.majorant = Majorant::of(&self.w);
     }
 
-    /// Scale factor from w-rates to the reported time: the scaled drive
-    /// reports the time of a gas held at T_s.
+    /// Reported time per unit of the candidate rate in stored units (w):
+    /// dt = units/Λ_w. Physical time: 2^−exp2 (Λ_phys = Λ_w 2^exp2). The
+    /// scaled drive reports the time of a gas held at T_s (hard spheres:
+    /// rates ∝ √T, so the unit is √(T_w/T_s), independent of exp2).
     #[inline]
-    fn time_factor(&self) -> f64 {
+    fn time_unit(&self) -> f64 {
         match (self.cfg.drive, self.cfg.kernel) {
             (Drive::Scaled, Kernel::HardSphere) => {
-                (self.physical_temperature() / self.t_hold).sqrt()
+                let t_w = self.cfg.gas.mass() * self.sum_w2 / (self.w.len() * D) as f64;
+                (t_w / self.t_hold).sqrt()
             }
-            _ => 1.0,
+            _ => 2f64.powi(-self.exp2),
         }
     }
 
@@ -502,18 +512,23 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
 
     /// The hard-sphere chain until the next candidate would lie beyond
     /// `t_limit` (returns true) or `c_limit` collisions (returns false).
+    ///
+    /// Candidates are uniform pairs (from the look-ahead [`Selector`]); the
+    /// pair rate λ|g| is thinned against the true bound G = b1 + b2 ≥ |g_ij|
+    /// of the [`Majorant`]; the candidate rate is Λ = λ G N(N−1)/2.
     fn hard_sphere_chain(&mut self, t_limit: f64, c_limit: u64) -> bool {
         let n = self.w.len();
-        let pref = self.cfg.gas.rate_prefactor() * theory::beta1(D);
+        // λ N(N−1)/2 = nχσ^{d−1} β1 N/2 per unit of G
+        let pref = self.cfg.gas.rate_prefactor() * theory::beta1(D) * n as f64 / 2.0;
         let sqrt_m_over_nd = (self.cfg.gas.mass() / (n * D) as f64).sqrt();
-        let mut classes = self.classes.take().expect("hard-sphere classes");
         let poisson = self.cfg.clock == Clock::Poisson;
+        let recompute_every = (n as u64 / 2).max(1);
         // Per-candidate increments, constant between accepted collisions:
         // dt (reported time) and ds = √T dt (scale invariant: √T_w dt_w).
-        let mut rate_w = pref * classes.total_weight();
-        let mut dt_unit = self.time_factor() / (rate_w * 2f64.powi(self.exp2));
+        let mut g_max = self.majorant.bound();
+        let mut rate_w = pref * g_max;
+        let mut dt_unit = self.time_unit() / rate_w;
         let mut ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
-        let mut hit_time = false;
         while self.clocks.collisions < c_limit {
             let e = if poisson {
                 let u: f64 = self.rng.random();
@@ -525,59 +540,40 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             if self.clocks.time + dt > t_limit {
                 // the state is constant until the next candidate: stop here
                 self.clocks.remaining_at_limit = e * (1.0 - (t_limit - self.clocks.time) / dt);
-                hit_time = true;
-                break;
+                return true;
             }
             self.clocks.pending = 1.0;
             self.clocks.time += dt;
             self.clocks.reduced_time += e * ds_unit;
             self.clocks.candidates += 1;
-            let u1: f64 = self.rng.random();
-            let r2 = self.rng.next_u64();
-            let r3 = self.rng.next_u64();
-            let u4: f64 = self.rng.random();
-            let mut j = uniform_index(r3, n - 1);
-            let (i, ki) = classes.sample(u1, r2);
-            if j >= i {
-                j += 1;
-            }
+            let (i, j, u) = self.selector.next(&self.w);
             let g = sub(&self.w[i], &self.w[j]);
-            let kj = class_of(norm2(&self.w[j]));
             let g2 = norm2(&g);
-            let b = (classes.bound(ki) + classes.bound(kj)) * u4;
+            let b = u * g_max;
             if b * b >= g2 {
                 continue;
             }
-            // accepted: the pair collides at exactly its true rate ∝ |g|
-            let inv = 1.0 / g2.sqrt();
-            let gh = g.map(|x| x * inv);
-            let nrm = hard_sphere_normal(&gh, &mut self.rng);
-            let (a, bslice) = if i < j {
-                let (lo, hi) = self.w.split_at_mut(j);
-                (&mut lo[i], &mut hi[0])
-            } else {
-                let (lo, hi) = self.w.split_at_mut(i);
-                (&mut hi[0], &mut lo[j])
-            };
-            let out = collide(a, bslice, &nrm, &self.restitution);
+            // accepted: the pair collides at exactly its true rate λ|g|
+            let p = hard_sphere_impulse(&g, &mut self.rng);
+            let (wi, wj) = pair_mut(&mut self.w, i, j);
+            let out = apply_impulse(wi, wj, &p, &self.restitution);
+            self.majorant.include(norm2(wi));
+            self.majorant.include(norm2(wj));
             self.clocks.collisions += 1;
             self.account(out.energy_loss_per_mass);
-            let mut jj = j;
-            let _ = classes.update(&mut self.w, i, ki, &mut jj);
-            let mut dummy = usize::MAX;
-            classes.update(&mut self.w, jj, kj, &mut dummy);
             let t = self.sum_w2 / (n * D) as f64;
             if !(0.25..=4.0).contains(&t) {
-                self.classes = Some(classes);
                 self.maybe_rescale();
-                classes = self.classes.take().expect("classes");
+            } else if self.clocks.collisions % recompute_every == 0 {
+                // tighten the bound (it only grows between recomputations)
+                self.majorant = Majorant::of(&self.w);
             }
-            rate_w = pref * classes.total_weight();
-            dt_unit = self.time_factor() / (rate_w * 2f64.powi(self.exp2));
+            g_max = self.majorant.bound();
+            rate_w = pref * g_max;
+            dt_unit = self.time_unit() / rate_w;
             ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
         }
-        self.classes = Some(classes);
-        hit_time
+        false
     }
 
     /// The Maxwell-model chain: every pair at the same rate, σ̂ uniform.
@@ -601,19 +597,9 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             self.clocks.time += dt;
             self.clocks.reduced_time += dt * self.physical_temperature().sqrt();
             self.clocks.candidates += 1;
-            let i = uniform_index(self.rng.next_u64(), n);
-            let mut j = uniform_index(self.rng.next_u64(), n - 1);
-            if j >= i {
-                j += 1;
-            }
+            let (i, j, _) = self.selector.next(&self.w);
             let nrm: [f64; D] = unit_vector(&mut self.rng);
-            let (a, b) = if i < j {
-                let (lo, hi) = self.w.split_at_mut(j);
-                (&mut lo[i], &mut hi[0])
-            } else {
-                let (lo, hi) = self.w.split_at_mut(i);
-                (&mut hi[0], &mut lo[j])
-            };
+            let (a, b) = pair_mut(&mut self.w, i, j);
             let out = collide(a, b, &nrm, &self.restitution);
             self.clocks.collisions += 1;
             self.account(out.energy_loss_per_mass);
@@ -660,6 +646,19 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             0.5 * m * (self.sum_w2 - before) * 4f64.powi(self.exp2) / n as f64;
         self.maybe_rescale();
         self.clocks.next_kick = self.kick_interval_time();
+    }
+}
+
+/// Two distinct elements of a slice, mutably.
+#[inline(always)]
+fn pair_mut<T>(w: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+    debug_assert!(i != j);
+    if i < j {
+        let (lo, hi) = w.split_at_mut(j);
+        (&mut lo[i], &mut hi[0])
+    } else {
+        let (lo, hi) = w.split_at_mut(i);
+        (&mut hi[0], &mut lo[j])
     }
 }
 

@@ -295,3 +295,31 @@ fn replicas_independent_of_thread_count() {
     assert_eq!(a, b);
     assert_ne!(a[0], a[1], "replicas must use different streams");
 }
+
+/// A long scaled-HCS run (T of the unscaled gas falls by e⁻⁵⁰⁰): the
+/// residual mean flow from rounding must not grow relative to the thermal
+/// speeds (it is removed at every power-of-two rescaling), so the acceptance
+/// stays at its Maxwellian-like value and the cooling rate stays right.
+#[test]
+fn long_scaled_run_stays_healthy() {
+    let c = cfg(
+        3,
+        0.5,
+        Kernel::HardSphere,
+        Drive::Scaled,
+        Init::Maxwell { temperature: 1.0 },
+        1_000,
+        21,
+    );
+    let mut sim = Simulation::<3>::new(&c, 0).unwrap();
+    let mut tr = Trace::default();
+    sim.run(Axis::CollisionsPerParticle, &[2900.0, 3000.0], &mut tr);
+    let (a, b) = (&tr.samples[0], &tr.samples[1]);
+    assert!(b.ln_temperature < -500.0, "ln T = {}", b.ln_temperature);
+    let acc = (b.collisions - a.collisions) as f64 / (b.candidates - a.candidates) as f64;
+    assert!(acc > 0.1, "acceptance collapsed to {acc}");
+    let zo = -(b.ln_temperature - a.ln_temperature)
+        / (b.collisions_per_particle - a.collisions_per_particle);
+    let th = theory::zeta_over_omega(3, 0.5, b.a2);
+    assert!((zo / th - 1.0).abs() < 0.05, "ζ/ω = {zo}, theory {th}");
+}

@@ -36,14 +36,38 @@ pub fn collide<const D: usize, R: Restitution>(
 ) -> CollisionOutcome {
     let g = sub(v1, v2);
     let gn = dot(&g, n);
-    let r = restitution.coefficient(gn.abs());
-    let k = 0.5 * (1.0 + r) * gn;
-    axpy(v1, -k, n);
-    axpy(v2, k, n);
+    let mut p = *n;
+    for x in p.iter_mut() {
+        *x *= gn;
+    }
+    let mut out = apply_impulse(v1, v2, &p, restitution);
+    out.normal_velocity = gn;
+    out
+}
+
+/// Applies the collision rule given the normal part of the relative velocity,
+/// `p = (g·σ̂)σ̂`: v1 −= ((1+r)/2) p, v2 += ((1+r)/2) p. Engines that sample p
+/// directly (see [`crate::sampling::hard_sphere_impulse`]) use this form.
+/// The returned `normal_velocity` is |g·σ̂| = |p|.
+#[inline(always)]
+pub fn apply_impulse<const D: usize, R: Restitution>(
+    v1: &mut Vector<D>,
+    v2: &mut Vector<D>,
+    p: &Vector<D>,
+    restitution: &R,
+) -> CollisionOutcome {
+    let p2 = dot(p, p);
+    let r = match restitution.constant() {
+        Some(r) => r,
+        None => restitution.coefficient(p2.sqrt()),
+    };
+    let k = 0.5 * (1.0 + r);
+    axpy(v1, -k, p);
+    axpy(v2, k, p);
     CollisionOutcome {
-        normal_velocity: gn,
+        normal_velocity: p2.sqrt(),
         restitution: r,
-        energy_loss_per_mass: 0.25 * (1.0 - r * r) * gn * gn,
+        energy_loss_per_mass: 0.25 * (1.0 - r * r) * p2,
     }
 }
 

@@ -79,6 +79,36 @@ pub fn hard_sphere_normal<const D: usize, R: Rng + ?Sized>(
     out
 }
 
+/// The normal part p = (g·σ̂)σ̂ of the relative velocity `g` of a hard-sphere
+/// collision, with σ̂ drawn from the hard-sphere scattering law (density
+/// ∝ (ĝ·σ̂)Θ(ĝ·σ̂)), without building σ̂ explicitly.
+///
+/// d = 3: elastic hard-sphere scattering is isotropic, g − 2(g·σ̂)σ̂ = |g|ω̂
+/// with ω̂ uniform on the sphere, hence p = (g − |g|ω̂)/2 exactly.
+/// d = 2: with sin θ = 2U − 1 (see [`hard_sphere_normal`]) and g⊥ the rotation
+/// of g by π/2, p = cos²θ g + cos θ sin θ g⊥.
+#[inline]
+pub fn hard_sphere_impulse<const D: usize, R: Rng + ?Sized>(
+    g: &Vector<D>,
+    rng: &mut R,
+) -> Vector<D> {
+    let mut p = [0.0; D];
+    if D == 2 {
+        let s = 2.0 * rng.random::<f64>() - 1.0;
+        let c2 = 1.0 - s * s;
+        let cs = s * c2.max(0.0).sqrt();
+        p[0] = c2 * g[0] - cs * g[1];
+        p[1] = c2 * g[1] + cs * g[0];
+    } else {
+        let gl = crate::vector::norm2(g).sqrt();
+        let w: Vector<D> = unit_vector(rng);
+        for k in 0..D {
+            p[k] = 0.5 * (g[k] - gl * w[k]);
+        }
+    }
+    p
+}
+
 /// Two unit vectors completing the unit vector `n` to an orthonormal frame
 /// (Duff et al. 2017, "Building an orthonormal basis, revisited").
 #[inline]
@@ -135,6 +165,34 @@ mod tests {
             s2 += c * c;
         }
         (s1 / n as f64, s2 / n as f64)
+    }
+
+    fn impulse_moments<const D: usize>(g: [f64; D]) -> (f64, f64) {
+        // ⟨(g·σ̂)⟩/|g| and ⟨(g·σ̂)²⟩/|g|² from p, with |p| = g·σ̂ ≥ 0
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+        let n = 200_000;
+        let gl = norm2(&g).sqrt();
+        let (mut s1, mut s2) = (0.0, 0.0);
+        for _ in 0..n {
+            let p = hard_sphere_impulse(&g, &mut rng);
+            // p ∥ σ̂ and (g − p)·p = 0 (p is the projection of g on σ̂)
+            let gp = dot(&g, &p);
+            assert!((gp - norm2(&p)).abs() < 1e-12 * gl * gl);
+            let c = norm2(&p).sqrt() / gl;
+            s1 += c;
+            s2 += c * c;
+        }
+        (s1 / n as f64, s2 / n as f64)
+    }
+
+    #[test]
+    fn hard_sphere_impulse_follows_the_scattering_law() {
+        let (m1, m2) = impulse_moments([0.6, 0.8]);
+        assert!((m1 - std::f64::consts::PI / 4.0).abs() < 4.0 * 0.2 / 447.0);
+        assert!((m2 - 2.0 / 3.0).abs() < 4.0 * 0.25 / 447.0);
+        let (m1, m2) = impulse_moments([0.48, -0.6, 0.64]);
+        assert!((m1 - 2.0 / 3.0).abs() < 4.0 * 0.24 / 447.0);
+        assert!((m2 - 0.5).abs() < 4.0 * 0.29 / 447.0);
     }
 
     #[test]
