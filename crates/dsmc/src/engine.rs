@@ -529,23 +529,42 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let mut rate_w = pref * g_max;
         let mut dt_unit = self.time_unit() / rate_w;
         let mut ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
+        // Mean clock: the k-th next candidate lies at t_c + (p + k − 1)·dt with
+        // t_c the time of the last event and p the pending units; times are
+        // computed from the count at events only (no per-candidate sums).
+        let mut t_c = self.clocks.time;
+        let mut s_c = self.clocks.reduced_time;
+        let mut k: u64 = 0;
+        let mut k_max = Self::allowed(t_c, t_limit, dt_unit, self.clocks.pending);
         while self.clocks.collisions < c_limit {
-            let e = if poisson {
+            if poisson {
                 let u: f64 = self.rng.random();
-                -(1.0 - u).ln()
+                let e = -(1.0 - u).ln();
+                let dt = e * dt_unit;
+                if self.clocks.time + dt > t_limit {
+                    return true;
+                }
+                self.clocks.time += dt;
+                self.clocks.reduced_time += e * ds_unit;
+                self.clocks.candidates += 1;
             } else {
-                self.clocks.pending
-            };
-            let dt = e * dt_unit;
-            if self.clocks.time + dt > t_limit {
-                // the state is constant until the next candidate: stop here
-                self.clocks.remaining_at_limit = e * (1.0 - (t_limit - self.clocks.time) / dt);
-                return true;
+                if k == k_max {
+                    // the next candidate lies beyond t_limit: stop here, with
+                    // the clock at the last candidate executed
+                    let units = self.clocks.pending + k as f64;
+                    // units left of the pending wait at t_limit (for a kick)
+                    self.clocks.remaining_at_limit =
+                        (units - (t_limit - t_c) / dt_unit).clamp(0.0, 1.0);
+                    if k > 0 {
+                        self.clocks.time = t_c + (units - 1.0) * dt_unit;
+                        self.clocks.reduced_time = s_c + (units - 1.0) * ds_unit;
+                        self.clocks.pending = 1.0;
+                        self.clocks.candidates += k;
+                    }
+                    return true;
+                }
+                k += 1;
             }
-            self.clocks.pending = 1.0;
-            self.clocks.time += dt;
-            self.clocks.reduced_time += e * ds_unit;
-            self.clocks.candidates += 1;
             let (i, j, u) = self.selector.next(&self.w);
             let g = sub(&self.w[i], &self.w[j]);
             let g2 = norm2(&g);
@@ -554,6 +573,13 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 continue;
             }
             // accepted: the pair collides at exactly its true rate λ|g|
+            if !poisson {
+                let units = self.clocks.pending + (k - 1) as f64;
+                self.clocks.time = t_c + units * dt_unit;
+                self.clocks.reduced_time = s_c + units * ds_unit;
+                self.clocks.candidates += k;
+                self.clocks.pending = 1.0;
+            }
             let p = hard_sphere_impulse(&g, &mut self.rng);
             let (wi, wj) = pair_mut(&mut self.w, i, j);
             let out = apply_impulse(wi, wj, &p, &self.restitution);
@@ -572,8 +598,30 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             rate_w = pref * g_max;
             dt_unit = self.time_unit() / rate_w;
             ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
+            t_c = self.clocks.time;
+            s_c = self.clocks.reduced_time;
+            k = 0;
+            k_max = Self::allowed(t_c, t_limit, dt_unit, 1.0);
         }
+        // the loop only ends right after an accepted collision (k = 0)
         false
+    }
+
+    /// Number of candidates of the mean clock that fit before `t_limit`:
+    /// the largest k with t_c + (p + k − 1)·dt ≤ t_limit.
+    #[inline]
+    fn allowed(t_c: f64, t_limit: f64, dt: f64, p: f64) -> u64 {
+        if t_limit == f64::INFINITY {
+            return u64::MAX;
+        }
+        let x = ((t_limit - t_c) / dt - p + 1.0).floor();
+        if x <= 0.0 {
+            0
+        } else if x >= u64::MAX as f64 {
+            u64::MAX
+        } else {
+            x as u64
+        }
     }
 
     /// The Maxwell-model chain: every pair at the same rate, σ̂ uniform.

@@ -82,28 +82,36 @@ const AHEAD: usize = 16;
 /// velocities, so that the memory latency of random access overlaps with
 /// the work on earlier candidates. The sequence of candidates is a function
 /// of the stream alone, hence exactly reproducible.
+///
+/// Indices are exactly uniform: both come from one 64-bit draw split into two
+/// 32-bit halves, each mapped by Lemire's multiply–shift with rejection
+/// (exact; a rejection has probability < n/2³²). n must be below 2³².
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Selector {
     rng: Xoshiro256PlusPlus,
-    n: usize,
-    ring_i: Vec<usize>,
-    ring_j: Vec<usize>,
-    ring_u: Vec<f64>,
+    n: u32,
+    ring_i: [u32; AHEAD],
+    ring_j: [u32; AHEAD],
+    ring_u: [f64; AHEAD],
     head: usize,
 }
 
 impl Selector {
-    /// A selector for `n` particles whose stream is `base` advanced by a long
-    /// jump (2¹⁹² steps: disjoint from the engine's own stream).
+    /// A selector for `n` particles (2 ≤ n < 2³²) whose stream is `base`
+    /// advanced by a long jump (2¹⁹² steps: disjoint from the engine's own stream).
     pub fn new(base: &Xoshiro256PlusPlus, n: usize) -> Self {
+        assert!(
+            (2..1usize << 32).contains(&n),
+            "selector needs 2 <= n < 2^32"
+        );
         let mut rng = base.clone();
         rng.long_jump();
         let mut s = Self {
             rng,
-            n,
-            ring_i: vec![0; AHEAD],
-            ring_j: vec![0; AHEAD],
-            ring_u: vec![0.0; AHEAD],
+            n: n as u32,
+            ring_i: [0; AHEAD],
+            ring_j: [0; AHEAD],
+            ring_u: [0.0; AHEAD],
             head: 0,
         };
         for k in 0..AHEAD {
@@ -112,10 +120,27 @@ impl Selector {
         s
     }
 
+    /// Exact uniform index in [0, m) from 32 random bits `x`, drawing fresh
+    /// bits from the stream on the (rare) rejection (Lemire 2019).
+    #[inline(always)]
+    fn index(&mut self, mut x: u32, m: u32) -> u32 {
+        let mut prod = x as u64 * m as u64;
+        if (prod as u32) < m {
+            let threshold = m.wrapping_neg() % m;
+            while (prod as u32) < threshold {
+                x = self.rng.next_u32();
+                prod = x as u64 * m as u64;
+            }
+        }
+        (prod >> 32) as u32
+    }
+
     #[inline(always)]
     fn fill(&mut self, k: usize) {
-        let i = uniform_index(self.rng.next_u64(), self.n);
-        let mut j = uniform_index(self.rng.next_u64(), self.n - 1);
+        let r = self.rng.next_u64();
+        let n = self.n;
+        let i = self.index(r as u32, n);
+        let mut j = self.index((r >> 32) as u32, n - 1);
         if j >= i {
             j += 1;
         }
@@ -128,27 +153,28 @@ impl Selector {
     /// velocities of the candidate `AHEAD` steps later.
     #[inline(always)]
     pub fn next<const D: usize>(&mut self, w: &[[f64; D]]) -> (usize, usize, f64) {
-        let k = self.head;
-        let out = (self.ring_i[k], self.ring_j[k], self.ring_u[k]);
+        let k = self.head & (AHEAD - 1);
+        let out = (
+            self.ring_i[k] as usize,
+            self.ring_j[k] as usize,
+            self.ring_u[k],
+        );
         self.fill(k);
-        prefetch(&w[self.ring_i[k]]);
-        prefetch(&w[self.ring_j[k]]);
+        prefetch(w, self.ring_i[k] as usize);
+        prefetch(w, self.ring_j[k] as usize);
         self.head = (k + 1) & (AHEAD - 1);
         out
     }
 
     /// True if the selector was built for `n` particles.
     pub fn fits(&self, n: usize) -> bool {
-        self.n == n
-            && self.ring_i.len() == AHEAD
-            && self.ring_j.len() == AHEAD
-            && self.ring_u.len() == AHEAD
+        self.n as usize == n
             && self.head < AHEAD
             && self
                 .ring_i
                 .iter()
                 .zip(&self.ring_j)
-                .all(|(&i, &j)| i < n && j < n && i != j)
+                .all(|(&i, &j)| i < self.n && j < self.n && i != j)
     }
 }
 
@@ -159,20 +185,21 @@ pub fn uniform_index(r: u64, n: usize) -> usize {
     ((r as u128 * n as u128) >> 64) as usize
 }
 
-/// A cache prefetch hint (no effect on results).
+/// A cache prefetch hint for `w[i]` (no effect on results).
 #[inline(always)]
-fn prefetch<T>(p: &T) {
+fn prefetch<T>(w: &[T], i: usize) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: `_mm_prefetch` is a hint that never faults and does not access
-    // memory architecturally; `p` is a valid reference anyway.
+    // memory architecturally; the address is computed with wrapping
+    // arithmetic and never dereferenced.
     unsafe {
         core::arch::x86_64::_mm_prefetch(
-            (p as *const T).cast::<i8>(),
+            w.as_ptr().wrapping_add(i).cast::<i8>(),
             core::arch::x86_64::_MM_HINT_T0,
         );
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
+    let _ = (w, i);
 }
 
 #[cfg(test)]
