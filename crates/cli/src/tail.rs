@@ -306,6 +306,7 @@ pub fn document(s: &HcsStudy, r: &HcsResult, wall: f64) -> Value {
             "a2_vne": num(t.a2_vne),
             "a2_alt": num(t.a2_alt),
             "a2": num(t.a2),
+            "a3": num(t.a3),
             "haff_a": num(t.haff_a),
             "haff_a_vne": num(t.haff_a_vne),
             "zeta_over_omega": num(t.zeta_over_omega),
@@ -410,7 +411,16 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
             String::new()
         }
     );
-    println!("  a3 = {}", pm(r.a3));
+    if t.a3.is_finite() {
+        println!(
+            "  a3 = {}   (theory {:.5}: {})",
+            pm(r.a3),
+            t.a3,
+            sig(r.a3, t.a3)
+        );
+    } else {
+        println!("  a3 = {}", pm(r.a3));
+    }
     println!(
         "  ζ/ω = {}   (theory with measured a2 {:.6}: {})",
         pm(r.zeta_over_omega),

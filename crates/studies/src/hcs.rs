@@ -231,8 +231,12 @@ pub struct HcsTheory {
     pub a2_vne: f64,
     /// The alternative linearisation a2_vNE/(1 + a2_vNE) (HCS hard spheres).
     pub a2_alt: f64,
-    /// The best theory a2: exact for the Maxwell HCS, van Noije–Ernst otherwise.
+    /// The best theory a2: exact for the Maxwell HCS; for the hard-sphere
+    /// HCS the first-order (a2, a3) Sonine solution from μ4 and μ6
+    /// ([`theory::a2_a3_hcs_sonine`]); van Noije–Ernst for white noise.
     pub a2: f64,
+    /// Hard-sphere HCS: a3 of the (a2, a3) Sonine solution (NaN otherwise).
+    pub a3: f64,
     /// Haff's A with the measured a2 (hard spheres).
     pub haff_a: f64,
     /// Haff's A with the van Noije–Ernst a2 (hard spheres).
@@ -669,6 +673,11 @@ impl HcsStudy {
                         theory::tail_beta_hcs(d, m)
                     }
                 };
+                let (a2_best, a3_best) = if white {
+                    (a2_vne, f64::NAN)
+                } else {
+                    theory::a2_a3_hcs_sonine(d, r)?
+                };
                 HcsTheory {
                     a2_vne,
                     a2_alt: if white {
@@ -676,7 +685,8 @@ impl HcsStudy {
                     } else {
                         theory::a2_hcs_alt(d, r)
                     },
-                    a2: a2_vne,
+                    a2: a2_best,
+                    a3: a3_best,
                     haff_a: theory::haff_a(&self.gas, r, a2m),
                     haff_a_vne: theory::haff_a(&self.gas, r, a2_vne),
                     zeta_over_omega: theory::zeta_over_omega(d, r, a2m),
@@ -702,6 +712,7 @@ impl HcsStudy {
                     a2_vne: exact,
                     a2_alt: f64::NAN,
                     a2: exact,
+                    a3: f64::NAN,
                     haff_a: f64::NAN,
                     haff_a_vne: f64::NAN,
                     zeta_over_omega: zo,

@@ -70,10 +70,62 @@ fn probe() {
         res.tail_error
     );
     println!("depth {:?}; blocks {}", res.depth, res.samples.blocks);
+    if model == Model::Maxwell {
+        use granular_similarity::tail::{fit_power_tail, TailWindow};
+        let mut z0 = 4.0;
+        while z0 < res.phi.z_max {
+            let w = TailWindow {
+                z_min: Some(z0),
+                z_max: Some(4.0 * z0),
+                ..TailWindow::default()
+            };
+            if let Ok(f) = fit_power_tail(&res.phi, &w) {
+                println!(
+                    "  power fit z in [{z0}, {}]: a = {:.3} ± {:.3} ({} pts, chi2/dof {:.2})",
+                    4.0 * z0,
+                    f.value.value,
+                    f.value.stderr,
+                    f.points,
+                    f.chi2_per_dof
+                );
+            }
+            z0 *= 2.0;
+        }
+        println!("  Hill {:?}", res.sonine.tail_exponent);
+    }
     for ls in res.local_slopes.iter().step_by(10) {
         println!(
             "  z {:8.3} slope {:.4} ± {:.4}",
             ls.z, ls.slope.value, ls.slope.stderr
         );
+    }
+}
+
+#[test]
+#[ignore]
+fn imm_numbers() {
+    for d in [2, 3] {
+        for r in [0.1, 0.5, 0.8] {
+            println!(
+                "d {d} r {r}: a2 {:.5} tail a {:.4}",
+                granular_kinetics::theory::imm_a2(d, r),
+                granular_kinetics::theory::imm_tail_exponent(d, r).unwrap()
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn sonine_numbers() {
+    for d in [2, 3] {
+        for r in [0.1, 0.5, 0.8, 0.9] {
+            let (a2, a3) = granular_kinetics::theory::a2_a3_hcs_sonine(d, r).unwrap();
+            println!(
+                "d {d} r {r}: vne {:.5} alt {:.5} (a2,a3) = ({a2:.5}, {a3:.5})",
+                granular_kinetics::theory::a2_hcs_vne(d, r),
+                granular_kinetics::theory::a2_hcs_alt(d, r)
+            );
+        }
     }
 }
