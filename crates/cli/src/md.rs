@@ -47,6 +47,7 @@ pub enum MdInitArg {
 /// Flags of `granular md`. Defaults: the paper's 5000 disks of radius 1 in a
 /// circle of radius 130 (η = 50/169), r = 0.999, elastic wall, uniform start.
 #[derive(Debug, Clone, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct MdArgs {
     /// Spatial dimension (2 = disks, 3 = spheres).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]

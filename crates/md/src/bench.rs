@@ -67,6 +67,7 @@ pub fn throughput<const D: usize>(
     sim.advance_collisions(c0.collisions + collisions)?;
     let seconds = t1.elapsed().as_secs_f64();
     let c1 = *sim.counters();
+    LAST.with(|l| l.set(Some(c1)));
     let dc = c1.collisions - c0.collisions;
     let de = c1.events - c0.events;
     Ok(BenchReport {
@@ -82,4 +83,13 @@ pub fn throughput<const D: usize>(
         bytes_per_particle: sim.bytes_per_particle(),
         setup_seconds,
     })
+}
+
+thread_local! {
+    static LAST: std::cell::Cell<Option<crate::engine::Counters>> = const { std::cell::Cell::new(None) };
+}
+
+/// The final counters of the last [`throughput`] run on this thread (for diagnostics).
+pub fn last_counters() -> Option<crate::engine::Counters> {
+    LAST.with(|l| l.get())
 }

@@ -40,6 +40,9 @@ const WALL: u32 = u32::MAX - 1;
 /// contact are ignored (their momentum transfer is negligible; resolving them
 /// would hit rounding and could loop without progress).
 const GRAZE2: f64 = 1e-16;
+/// Particles are renumbered in cell order every this many collapse windows
+/// (10 max(N, 1000) events each).
+const RESORT_WINDOWS: u64 = 2;
 
 /// Configuration of an MD system (mass m = 1; k_B = 1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -196,8 +199,9 @@ pub struct Counters {
     pub wall_energy: f64,
 }
 
+/// One cache line per particle (the pair scan reads one line per partner).
 #[derive(Debug, Clone, Copy)]
-#[repr(C)]
+#[repr(C, align(64))]
 struct Particle<const D: usize> {
     pos: Vector<D>,
     vel: Vector<D>,
@@ -218,6 +222,12 @@ struct Predicted {
     cross_t: f64,
     /// Cell crossing direction: 2·dim + (1 if upwards).
     cross_dir: u32,
+}
+
+/// `v[k] ← v[order[k]]`.
+fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+    let old = std::mem::take(v);
+    *v = order.iter().map(|&o| old[o as usize]).collect();
 }
 
 /// An elastic restitution (r = 1), used by the TC model.
@@ -258,7 +268,12 @@ pub struct Simulation<const D: usize, R: Restitution> {
     wall_r: f64,
     periodic: bool,
     now: f64,
+    /// Particle data in internal (cell-sorted) order.
     p: Vec<Particle<D>>,
+    /// External id of internal particle i.
+    id: Vec<u32>,
+    /// Internal index of external particle id.
+    slot: Vec<u32>,
     ncoll: Vec<u64>,
     last: Vec<f64>,
     // cells
@@ -375,6 +390,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                     changes: 0,
                 })
                 .collect(),
+            id: (0..n as u32).collect(),
+            slot: (0..n as u32).collect(),
             ncoll: vec![0; n],
             last: vec![f64::NEG_INFINITY; n],
             nc,
@@ -410,10 +427,50 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             sim.cell[i] = c;
             sim.insert(i);
         }
-        for i in 0..n {
-            sim.predict(i);
-        }
+        sim.resort(true);
         Ok(sim)
+    }
+
+    /// Renumbers the particles internally in cell order (lexicographic in
+    /// the cell coordinates), so that the neighbour scans read nearby memory,
+    /// then rebuilds the cell lists and the event tree; stored events are
+    /// remapped (`predict_all`: predicted afresh, at construction). External ids are unchanged. Deterministic.
+    fn resort(&mut self, predict_all: bool) {
+        let n = self.p.len();
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        let keys: Vec<usize> = (0..n).map(|i| self.lin(&self.cell[i])).collect();
+        order.sort_by_key(|&i| (keys[i as usize], i));
+        let mut new_of = vec![0u32; n];
+        for (new, &old) in order.iter().enumerate() {
+            new_of[old as usize] = new as u32;
+        }
+        permute(&mut self.p, &order);
+        permute(&mut self.ncoll, &order);
+        permute(&mut self.last, &order);
+        permute(&mut self.cell, &order);
+        permute(&mut self.ev, &order);
+        permute(&mut self.id, &order);
+        for (i, &e) in self.id.iter().enumerate() {
+            self.slot[e as usize] = i as u32;
+        }
+        for e in self.ev.iter_mut() {
+            if e.partner != NONE && e.partner != WALL {
+                e.partner = new_of[e.partner as usize];
+            }
+        }
+        self.head.iter_mut().for_each(|h| *h = NONE);
+        for i in (0..n).rev() {
+            self.insert(i);
+        }
+        self.tree = EventTree::new(n);
+        for i in 0..n {
+            if predict_all {
+                self.predict(i);
+            } else {
+                let e = self.ev[i];
+                self.tree.update(i, e.t.min(e.cross_t));
+            }
+        }
     }
 
     // ----- cell lists -------------------------------------------------------
@@ -594,34 +651,28 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                             dv[k] = pj.vel[k] - pi.vel[k];
                             dr[k] = pj.pos[k] + pj.vel[k] * dtj + shift[k];
                         }
+                        // Branch-free candidate test (the outcome of b < 0 is
+                        // unpredictable): receding pairs and misses get ∞.
                         let b = dot(&dr, &dv);
-                        if b < 0.0 {
-                            let c = norm2(&dr) - self.sigma2;
-                            let v2 = norm2(&dv);
-                            // Grazing guard: |g·σ̂| at contact must exceed
-                            // GRAZE·|g|, far above rounding, so that the
-                            // collision always finds the pair approaching.
-                            let tol = GRAZE2 * v2 * self.sigma2;
-                            let dt = if c <= 0.0 {
-                                if b * b > tol {
-                                    0.0
-                                } else {
-                                    f64::INFINITY
-                                }
-                            } else {
-                                let disc = b * b - v2 * c;
-                                if disc > tol {
-                                    c / (-b + disc.sqrt())
-                                } else {
-                                    f64::INFINITY
-                                }
-                            };
-                            let t = now + dt;
-                            if t < bt {
-                                bt = t;
-                                bp = j;
-                                bc = pj.changes;
-                            }
+                        let c = norm2(&dr) - self.sigma2;
+                        let v2 = norm2(&dv);
+                        // Grazing guard: |g·σ̂| at contact must exceed
+                        // GRAZE·|g|, far above rounding, so that the
+                        // collision always finds the pair approaching.
+                        let tol = GRAZE2 * v2 * self.sigma2;
+                        let disc = b * b - v2 * c;
+                        // c ≤ 0 (overlap by rounding) gives dt ≤ 0: collide now.
+                        let dt = (c / (-b + disc.max(0.0).sqrt())).max(0.0);
+                        // (disc ≥ b² when overlapping: require b² > tol as well.)
+                        let t = if b < 0.0 && disc.min(b * b) > tol {
+                            now + dt
+                        } else {
+                            f64::INFINITY
+                        };
+                        if t < bt {
+                            bt = t;
+                            bp = j;
+                            bc = pj.changes;
                         }
                     }
                     // SAFETY: as above.
@@ -717,6 +768,9 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             self.check_collapse()?;
             #[cfg(debug_assertions)]
             self.check_invariants()?;
+            if self.counters.events % (RESORT_WINDOWS * self.window) == 0 {
+                self.resort(false);
+            }
         }
         Ok(true)
     }
@@ -843,11 +897,16 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let t = self.temperature();
         self.win_t0 = self.now;
         self.win_coll0 = self.counters.collisions;
-        if dc == 0 || t <= 0.0 {
+        // A whole window of events without any advance of time is a stall
+        // (collapse, or a numerical no-progress loop): never hang.
+        let rate = if dt <= 0.0 {
+            f64::INFINITY
+        } else if dc == 0 || t <= 0.0 {
             return Ok(());
-        }
-        let omega = 2.0 * dc as f64 / self.p.len() as f64 / dt;
-        let rate = omega * self.sigma / t.sqrt();
+        } else {
+            let omega = 2.0 * dc as f64 / self.p.len() as f64 / dt;
+            omega * self.sigma / t.sqrt()
+        };
         if rate.is_nan() || rate > self.cfg.collapse_threshold {
             let e = MdError::Collapse {
                 time: self.now,
@@ -939,9 +998,9 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     pub fn collisions_per_particle(&self) -> f64 {
         2.0 * self.counters.collisions as f64 / self.p.len() as f64
     }
-    /// Cumulative number of pair collisions of every particle.
-    pub fn particle_collisions(&self) -> &[u64] {
-        &self.ncoll
+    /// Cumulative number of pair collisions of every particle (by id).
+    pub fn particle_collisions(&self) -> Vec<u64> {
+        self.slot.iter().map(|&s| self.ncoll[s as usize]).collect()
     }
     /// The collapse error, if collapse was detected.
     pub fn collapse(&self) -> Option<&MdError> {
@@ -949,16 +1008,16 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     }
     /// Velocity of particle `i` (current: velocities change only at events).
     pub fn velocity(&self, i: usize) -> Vector<D> {
-        self.p[i].vel
+        self.p[self.slot[i] as usize].vel
     }
-    /// All velocities.
+    /// All velocities (by id).
     pub fn velocities(&self) -> Vec<Vector<D>> {
-        self.p.iter().map(|p| p.vel).collect()
+        self.slot.iter().map(|&s| self.p[s as usize].vel).collect()
     }
     /// Position of particle `i` at the current time (periodic box: in
     /// [0, L)^d up to one cell width of lag near the faces).
     pub fn position(&self, i: usize) -> Vector<D> {
-        let p = &self.p[i];
+        let p = &self.p[self.slot[i] as usize];
         let dt = self.now - p.time;
         let mut x = p.pos;
         for k in 0..D {
@@ -1046,7 +1105,10 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let tol = 1e-9;
         for i in 0..n {
             if !self.periodic && norm2(&pos[i]).sqrt() > self.wall_r * (1.0 + tol) + tol {
-                return Err(MdError::Escaped { i, time: self.now });
+                return Err(MdError::Escaped {
+                    i: self.id[i] as usize,
+                    time: self.now,
+                });
             }
         }
         // Brute force over neighbour cells is enough: cells hold their particles.
@@ -1084,8 +1146,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                         let d = norm2(&dr).sqrt();
                         if d < self.sigma * (1.0 - tol) {
                             return Err(MdError::Overlap {
-                                i,
-                                j: ju,
+                                i: self.id[i] as usize,
+                                j: self.id[ju] as usize,
                                 time: self.now,
                                 distance: d,
                                 sigma: self.sigma,

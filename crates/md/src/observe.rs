@@ -132,6 +132,7 @@ pub fn run<const D: usize, R: Restitution>(
             vel.clear();
             pos.extend((0..sim.len()).map(|i| sim.position(i)));
             vel.extend((0..sim.len()).map(|i| sim.velocity(i)));
+            let pc = sim.particle_collisions();
             let view = View {
                 kind,
                 time: sim.time(),
@@ -139,7 +140,7 @@ pub fn run<const D: usize, R: Restitution>(
                 collisions_per_particle: sim.collisions_per_particle(),
                 positions: &pos,
                 velocities: &vel,
-                particle_collisions: sim.particle_collisions(),
+                particle_collisions: &pc,
                 counters: *sim.counters(),
                 container: sim.config().container,
                 radius: sim.config().radius,
