@@ -13,10 +13,6 @@ fn main() {
     }
     .unwrap();
     println!("{rep:?}");
-    let cnt = if dim == 2 {
-        granular_md::bench::last_counters()
-    } else {
-        granular_md::bench::last_counters()
-    };
+    let cnt = granular_md::bench::last_counters();
     println!("{cnt:?}");
 }
