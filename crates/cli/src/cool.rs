@@ -1,13 +1,18 @@
 //! `granular cool`: a free-cooling run, its T(t) trace and Haff's law.
 
+use crate::checkpoint;
 use crate::common::{
     est, num, progress_bar, threads, ClockArg, GasArgs, InitArg, ModelArg, OutputArgs,
 };
 use crate::output::{write_atomic, write_json};
 use clap::Args;
 use granular_dsmc::Init;
-use granular_studies::cooling::{CoolingResult, CoolingStudy, Model, Stop};
+use granular_studies::cooling::{
+    CoolingCheckpoint, CoolingResult, CoolingRun, CoolingStudy, Model, Stop,
+};
+use serde::{Deserialize, Serialize};
 use serde_json::json;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Flags of `granular cool`.
@@ -62,7 +67,34 @@ pub struct CoolArgs {
     clock: ClockArg,
     #[command(flatten)]
     out: OutputArgs,
+    /// Write a checkpoint to FILE periodically and on Ctrl-C; continue with `granular resume FILE`.
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Seconds of wall-clock time between checkpoints (default 300 with --checkpoint).
+    #[arg(long = "checkpoint-every", value_name = "SECONDS")]
+    checkpoint_every: Option<f64>,
 }
+
+/// Where a cooling run writes its outputs; stored in its checkpoints so that
+/// `granular resume` writes the same files.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CoolOutputs {
+    json: Option<PathBuf>,
+    csv: Option<PathBuf>,
+    quiet: bool,
+    checkpoint: Option<PathBuf>,
+    checkpoint_every: f64,
+}
+
+/// The payload of a `cool` checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct CoolCheckpoint {
+    outputs: CoolOutputs,
+    run: CoolingCheckpoint,
+}
+
+/// Default checkpoint file when a run is interrupted without --checkpoint.
+const DEFAULT_CHECKPOINT: &str = "granular-cool.checkpoint";
 
 impl CoolArgs {
     fn study(&self) -> anyhow::Result<CoolingStudy> {
@@ -111,16 +143,96 @@ impl CoolArgs {
 pub fn run(args: CoolArgs) -> anyhow::Result<()> {
     let study = args.study()?;
     args.out.check()?;
-    let pb = progress_bar(args.out.quiet, "cool");
+    let every = match (args.checkpoint.is_some(), args.checkpoint_every) {
+        (_, Some(x)) if !(x.is_finite() && x > 0.0) => {
+            return Err(crate::usage(format!(
+                "invalid checkpoint-every = {x}: must be finite and > 0 seconds"
+            )))
+        }
+        (false, Some(_)) => return Err(crate::usage("--checkpoint-every needs --checkpoint FILE")),
+        (_, Some(x)) => x,
+        (_, None) => 300.0,
+    };
+    if let Some(p) = &args.checkpoint {
+        crate::output::check_writable("checkpoint", p)?;
+    }
+    let outputs = CoolOutputs {
+        json: args.out.json.clone(),
+        csv: args.out.csv.clone(),
+        quiet: args.out.quiet,
+        checkpoint: args.checkpoint.clone(),
+        checkpoint_every: every,
+    };
+    drive(CoolingRun::new(&study)?, outputs)
+}
+
+/// Continues a `cool` run from a checkpoint payload on `threads` threads.
+pub fn resume(path: &Path, body: &[u8], threads: usize) -> anyhow::Result<()> {
+    let cp: CoolCheckpoint = checkpoint::decode(path, body)?;
+    let mut outputs = cp.outputs;
+    if outputs.checkpoint.is_none() {
+        outputs.checkpoint = Some(path.to_path_buf());
+    }
+    drive(CoolingRun::resume(cp.run, threads)?, outputs)
+}
+
+fn save(run: &CoolingRun, outputs: &CoolOutputs, path: &Path) -> anyhow::Result<()> {
+    checkpoint::write(
+        path,
+        "cool",
+        &CoolCheckpoint {
+            outputs: outputs.clone(),
+            run: run.checkpoint(),
+        },
+    )
+}
+
+/// Runs sample point by sample point, with periodic checkpoints and a final
+/// checkpoint plus partial results on SIGINT/SIGTERM.
+fn drive(mut run: CoolingRun, outputs: CoolOutputs) -> anyhow::Result<()> {
+    checkpoint::install_interrupt_handler();
+    let pb = progress_bar(outputs.quiet, "cool");
     let start = Instant::now();
-    let result = study.run_with_progress(&|f| pb.set_position((f * 1000.0) as u64))?;
+    let mut schedule = checkpoint::Schedule::every(outputs.checkpoint_every);
+    while !run.step()? {
+        pb.set_position((run.fraction_done() * 1000.0) as u64);
+        if checkpoint::interrupted() {
+            pb.finish_and_clear();
+            let path = outputs
+                .checkpoint
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(DEFAULT_CHECKPOINT));
+            save(&run, &outputs, &path)?;
+            let mut msg = format!(
+                "interrupted at {:.0} % of the sample points; checkpoint written to {} \
+                 (continue with `granular resume {}`)",
+                100.0 * run.fraction_done(),
+                path.display(),
+                path.display()
+            );
+            if let (Some(p), Ok(r)) = (&outputs.json, run.result()) {
+                let mut doc = document(run.study(), &r, start.elapsed().as_secs_f64());
+                doc["partial"] = json!(true);
+                write_json(p, &doc)?;
+                msg.push_str(&format!("; partial results in {}", p.display()));
+            }
+            return Err(anyhow::Error::new(checkpoint::Interrupted(msg)));
+        }
+        if let Some(p) = &outputs.checkpoint {
+            if schedule.due() {
+                save(&run, &outputs, p)?;
+            }
+        }
+    }
     pb.finish_and_clear();
+    let study = *run.study();
+    let result = run.finish()?;
     let wall = start.elapsed().as_secs_f64();
     print_summary(&study, &result, wall);
-    if let Some(p) = &args.out.json {
+    if let Some(p) = &outputs.json {
         write_json(p, &document(&study, &result, wall))?;
     }
-    if let Some(p) = &args.out.csv {
+    if let Some(p) = &outputs.csv {
         write_atomic(p, csv_table(&result)?.as_bytes())?;
     }
     Ok(())
@@ -176,6 +288,7 @@ fn document(s: &CoolingStudy, r: &CoolingResult, wall: f64) -> serde_json::Value
             "a2": num(r.theory.a2),
             "cooling_rate": num(r.theory.cooling_rate),
         },
+        "partial": false,
         "samples": { "collisions": r.collisions, "candidates": r.candidates },
         "trace": r.trace.iter().map(|p| json!({
             "t": p.t,

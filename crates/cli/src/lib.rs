@@ -8,6 +8,7 @@
 //! `ParameterError`, or a [`UsageError`]); 1 any other failure.
 
 pub mod bench;
+pub mod checkpoint;
 pub mod common;
 pub mod cool;
 pub mod md;
@@ -55,9 +56,34 @@ pub enum Command {
     Tail(tail::TailArgs),
     /// Event-driven MD of inelastic hard disks/spheres: the paper's circle with a thermal wall, or the periodic box.
     Md(md::MdArgs),
+    /// Continue a checkpointed run (written by --checkpoint or on Ctrl-C).
+    Resume(ResumeArgs),
     /// Throughput benchmarks (see `granular bench --help`).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+}
+
+/// Flags of `granular resume`.
+#[derive(Debug, clap::Args)]
+pub struct ResumeArgs {
+    /// The checkpoint file.
+    pub file: std::path::PathBuf,
+    /// Worker threads (default: all cores). Does not change the result.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Continues the run stored in a checkpoint.
+fn resume(a: ResumeArgs) -> anyhow::Result<()> {
+    let threads = common::threads(a.threads)?;
+    let (command, body) = checkpoint::read_raw(&a.file)?;
+    match command.as_str() {
+        "cool" => cool::resume(&a.file, &body, threads),
+        other => Err(usage(format!(
+            "checkpoint {} is of command `{other}`, which cannot be resumed by this build",
+            a.file.display()
+        ))),
+    }
 }
 
 /// True if the error is the user's input (exit code 2).
@@ -92,6 +118,10 @@ pub fn main_entry() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
+            if let Some(i) = err.downcast_ref::<checkpoint::Interrupted>() {
+                eprintln!("{i}");
+                return ExitCode::from(checkpoint::INTERRUPTED_EXIT);
+            }
             eprintln!("error: {err:#}");
             ExitCode::from(if is_usage_error(&err) { 2 } else { 1 })
         }
@@ -102,6 +132,7 @@ pub fn main_entry() -> ExitCode {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Cool(a) => cool::run(a),
+        Command::Resume(a) => resume(a),
         Command::Tail(a) => tail::run(a),
         Command::Md(a) => md::run(a),
         Command::Bench(b) => bench::run(b),

@@ -14,6 +14,9 @@ use rand_xoshiro::rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
+/// "Never" for event times: finite, so that engine states serialise to JSON.
+const NEVER: f64 = f64::MAX;
+
 /// The axis along which sample points and stopping points are given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -303,7 +306,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 };
                 self.clocks.time + kick_interval / omega
             }
-            _ => f64::INFINITY,
+            _ => NEVER,
         }
     }
 
@@ -611,7 +614,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// the largest k with t_c + (p + k − 1)·dt ≤ t_limit.
     #[inline]
     fn allowed(t_c: f64, t_limit: f64, dt: f64, p: f64) -> u64 {
-        if t_limit == f64::INFINITY {
+        if t_limit >= NEVER {
             return u64::MAX;
         }
         let x = ((t_limit - t_c) / dt - p + 1.0).floor();
@@ -662,7 +665,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// so that each particle still receives ξ0²Δt per component.
     fn kick(&mut self) {
         let Drive::WhiteNoise { xi0_sq, .. } = self.cfg.drive else {
-            self.clocks.next_kick = f64::INFINITY;
+            self.clocks.next_kick = NEVER;
             return;
         };
         let n = self.w.len();

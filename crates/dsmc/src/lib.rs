@@ -82,4 +82,4 @@ pub mod replicas;
 pub use config::{Clock, Config, Drive, Init, Kernel};
 pub use engine::{replica_rng, Axis, Clocks, EngineState, Simulation};
 pub use observe::{Moments, Observer, Sample, Snapshot, Trace};
-pub use replicas::run_replicas;
+pub use replicas::{run_replicas, Ensemble};

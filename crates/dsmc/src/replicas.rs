@@ -1,7 +1,8 @@
 //! Independent replicas of one run, in parallel, merged deterministically.
 
 use crate::config::Config;
-use crate::engine::Simulation;
+use crate::engine::{Axis, EngineState, Simulation};
+use crate::observe::Observer;
 use granular_kinetics::ParameterError;
 use rayon::prelude::*;
 
@@ -35,4 +36,95 @@ where
             .map(|k| Simulation::<D>::new(cfg, k).map(|sim| job(k, sim)))
             .collect()
     })
+}
+
+/// A set of replicas advanced together, sample point by sample point, on a
+/// fixed thread pool: the unit of checkpointing. Replica k uses stream k, so
+/// results do not depend on the number of threads.
+pub struct Ensemble<const D: usize> {
+    sims: Vec<Simulation<D>>,
+    pool: rayon::ThreadPool,
+}
+
+impl<const D: usize> Ensemble<D> {
+    /// `replicas` fresh replicas of `cfg` on `threads` threads.
+    pub fn new(cfg: &Config, replicas: usize, threads: usize) -> Result<Self, ParameterError> {
+        let sims = (0..replicas.max(1))
+            .map(|k| Simulation::<D>::new(cfg, k))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::with_sims(sims, replicas, threads)
+    }
+
+    /// Replicas restored from checkpointed states `(state, held temperature)`.
+    pub fn from_states(
+        cfg: &Config,
+        states: Vec<(EngineState<D>, f64)>,
+        threads: usize,
+    ) -> Result<Self, ParameterError> {
+        let n = states.len();
+        let sims = states
+            .into_iter()
+            .map(|(s, t)| Simulation::from_state(cfg, cfg.restitution, s, t))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::with_sims(sims, n, threads)
+    }
+
+    fn with_sims(
+        sims: Vec<Simulation<D>>,
+        replicas: usize,
+        threads: usize,
+    ) -> Result<Self, ParameterError> {
+        if replicas == 0 {
+            return Err(ParameterError::out_of_range("replicas", 0, ">= 1"));
+        }
+        if threads == 0 {
+            return Err(ParameterError::out_of_range("threads", 0, ">= 1"));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| ParameterError::Inconsistent(format!("cannot start threads: {e}")))?;
+        Ok(Self { sims, pool })
+    }
+
+    /// Number of replicas.
+    pub fn len(&self) -> usize {
+        self.sims.len()
+    }
+
+    /// Never true (an ensemble has at least one replica).
+    pub fn is_empty(&self) -> bool {
+        self.sims.is_empty()
+    }
+
+    /// Advances every replica to `point` on `axis` in parallel and lets
+    /// replica k's observer `observers[k]` observe it there.
+    pub fn observe_at<O: Observer<D> + Send>(
+        &mut self,
+        axis: Axis,
+        point: f64,
+        observers: &mut [O],
+    ) {
+        assert_eq!(observers.len(), self.sims.len(), "one observer per replica");
+        let sims = &mut self.sims;
+        self.pool.install(|| {
+            sims.par_iter_mut()
+                .zip(observers.par_iter_mut())
+                .for_each(|(sim, obs)| sim.run(axis, &[point], obs));
+        });
+    }
+
+    /// The states of all replicas with their held temperatures (take them
+    /// right after [`Ensemble::observe_at`] for bit-exact resumption).
+    pub fn states(&self) -> Vec<(EngineState<D>, f64)> {
+        self.sims
+            .iter()
+            .map(|s| (s.state(), s.held_temperature()))
+            .collect()
+    }
+
+    /// The replicas.
+    pub fn simulations(&self) -> &[Simulation<D>] {
+        &self.sims
+    }
 }

@@ -2,14 +2,13 @@
 
 use crate::StudyError;
 use granular_dsmc::{
-    run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Sample, Simulation, Snapshot, Trace,
+    Axis, Clock, Config, Drive, EngineState, Ensemble, Init, Kernel, Sample, Trace,
 };
 use granular_kinetics::{theory, GasProperties, ParameterError};
 use granular_similarity::haff::{FitStart, HaffFit, HaffOptions, HaffTrace};
 use granular_similarity::stats::weighted_line;
 use granular_similarity::{fit_haff, fit_haff_replicas, Estimate};
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The collision model of a study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -164,48 +163,196 @@ impl CoolingStudy {
         self.run_with_progress(&|_| {})
     }
 
-    /// Runs the study, calling `progress(fraction)` (0 to 1, from any
-    /// thread) after every sample of every replica.
+    /// Runs the study, calling `progress(fraction)` (0 to 1) after every
+    /// sample point.
     pub fn run_with_progress(
         &self,
         progress: &(dyn Fn(f64) + Sync),
     ) -> Result<CoolingResult, StudyError> {
-        self.validate()?;
-        let traces = match self.gas.dim() {
-            2 => self.run_dim::<2>(progress)?,
-            _ => self.run_dim::<3>(progress)?,
-        };
-        analyse(self, traces)
+        let mut run = CoolingRun::new(self)?;
+        while !run.step()? {
+            progress(run.fraction_done());
+        }
+        progress(1.0);
+        run.finish()
     }
 
-    fn run_dim<const D: usize>(
-        &self,
-        progress: &(dyn Fn(f64) + Sync),
-    ) -> Result<Vec<Trace>, StudyError> {
-        let cfg = self.config()?;
+    fn axis_points(&self) -> (Axis, Vec<f64>) {
         let (axis, end) = match self.stop {
             Stop::Time(t) => (Axis::Time, t),
             Stop::CollisionsPerParticle(c) => (Axis::CollisionsPerParticle, c),
         };
-        let points: Vec<f64> = (0..=self.samples)
+        let points = (0..=self.samples)
             .map(|k| end * k as f64 / self.samples as f64)
             .collect();
-        let done = AtomicUsize::new(0);
-        let total = (points.len() * self.replicas) as f64;
-        Ok(run_replicas::<D, _, _>(
-            &cfg,
-            self.replicas,
-            self.threads,
-            |_, mut sim: Simulation<D>| {
-                let tick = |_: &Sample, _: &Snapshot<'_, D>| {
-                    let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                    progress(k as f64 / total);
-                };
-                let mut obs = (Trace::default(), tick);
-                sim.run(axis, &points, &mut obs);
-                obs.0
+        (axis, points)
+    }
+}
+
+/// The replicas of a run in either dimension.
+enum AnyEnsemble {
+    D2(Ensemble<2>),
+    D3(Ensemble<3>),
+}
+
+/// The replica states of a checkpoint, in either dimension.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReplicaStates {
+    /// d = 2.
+    D2(Vec<(EngineState<2>, f64)>),
+    /// d = 3.
+    D3(Vec<(EngineState<3>, f64)>),
+}
+
+/// A resumable snapshot of a cooling run, taken between sample points:
+/// restoring it continues bit for bit.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CoolingCheckpoint {
+    /// The study (all inputs).
+    pub study: CoolingStudy,
+    /// Index of the next sample point.
+    pub next: usize,
+    /// The samples recorded so far, per replica.
+    pub traces: Vec<Trace>,
+    /// The engine states.
+    pub states: ReplicaStates,
+}
+
+/// A cooling run in progress: advance it sample point by sample point with
+/// [`CoolingRun::step`], checkpoint it between steps, finish it for the result.
+pub struct CoolingRun {
+    study: CoolingStudy,
+    axis: Axis,
+    points: Vec<f64>,
+    next: usize,
+    traces: Vec<Trace>,
+    ensemble: AnyEnsemble,
+}
+
+impl CoolingRun {
+    /// Starts a run (nothing simulated yet).
+    pub fn new(study: &CoolingStudy) -> Result<Self, StudyError> {
+        study.validate()?;
+        let cfg = study.config()?;
+        let ensemble = match study.gas.dim() {
+            2 => AnyEnsemble::D2(Ensemble::new(&cfg, study.replicas, study.threads)?),
+            _ => AnyEnsemble::D3(Ensemble::new(&cfg, study.replicas, study.threads)?),
+        };
+        let (axis, points) = study.axis_points();
+        Ok(Self {
+            study: *study,
+            axis,
+            points,
+            next: 0,
+            traces: vec![Trace::default(); study.replicas],
+            ensemble,
+        })
+    }
+
+    /// Restores a run from a checkpoint, on `threads` threads (the result
+    /// does not depend on it).
+    pub fn resume(cp: CoolingCheckpoint, threads: usize) -> Result<Self, StudyError> {
+        let mut study = cp.study;
+        study.threads = threads;
+        study.validate()?;
+        let cfg = study.config()?;
+        let (axis, points) = study.axis_points();
+        let bad = |what: &str| {
+            StudyError::Parameter(ParameterError::Inconsistent(format!(
+                "checkpoint is inconsistent: {what}"
+            )))
+        };
+        if cp.next > points.len() || cp.traces.len() != study.replicas {
+            return Err(bad("sample index or replica count"));
+        }
+        if cp.traces.iter().any(|t| t.samples.len() != cp.next) {
+            return Err(bad("trace lengths"));
+        }
+        let ensemble = match (study.gas.dim(), cp.states) {
+            (2, ReplicaStates::D2(s)) if s.len() == study.replicas => {
+                AnyEnsemble::D2(Ensemble::from_states(&cfg, s, threads)?)
+            }
+            (3, ReplicaStates::D3(s)) if s.len() == study.replicas => {
+                AnyEnsemble::D3(Ensemble::from_states(&cfg, s, threads)?)
+            }
+            _ => return Err(bad("engine states do not match the study")),
+        };
+        Ok(Self {
+            study,
+            axis,
+            points,
+            next: cp.next,
+            traces: cp.traces,
+            ensemble,
+        })
+    }
+
+    /// The study being run.
+    pub fn study(&self) -> &CoolingStudy {
+        &self.study
+    }
+
+    /// Fraction of sample points done.
+    pub fn fraction_done(&self) -> f64 {
+        self.next as f64 / self.points.len() as f64
+    }
+
+    /// True when every sample point has been taken.
+    pub fn is_done(&self) -> bool {
+        self.next >= self.points.len()
+    }
+
+    /// Advances all replicas to the next sample point and records it.
+    /// Returns true when the run is complete.
+    pub fn step(&mut self) -> Result<bool, StudyError> {
+        if self.is_done() {
+            return Ok(true);
+        }
+        let p = self.points[self.next];
+        match &mut self.ensemble {
+            AnyEnsemble::D2(e) => e.observe_at(self.axis, p, &mut self.traces),
+            AnyEnsemble::D3(e) => e.observe_at(self.axis, p, &mut self.traces),
+        }
+        self.next += 1;
+        Ok(self.is_done())
+    }
+
+    /// A checkpoint of the run as it stands.
+    pub fn checkpoint(&self) -> CoolingCheckpoint {
+        CoolingCheckpoint {
+            study: self.study,
+            next: self.next,
+            traces: self.traces.clone(),
+            states: match &self.ensemble {
+                AnyEnsemble::D2(e) => ReplicaStates::D2(e.states()),
+                AnyEnsemble::D3(e) => ReplicaStates::D3(e.states()),
             },
-        )?)
+        }
+    }
+
+    /// The analysis of the samples so far (a partial result if the run is
+    /// not done; needs at least 3 sample points).
+    pub fn result(&self) -> Result<CoolingResult, StudyError> {
+        if self.next < 3 {
+            return Err(StudyError::Analysis(
+                granular_similarity::SimilarityError::InsufficientData(format!(
+                    "only {} sample points so far",
+                    self.next
+                )),
+            ));
+        }
+        let mut study = self.study;
+        if !self.is_done() {
+            // analyse the part that was run
+            study.samples = self.next - 1;
+        }
+        analyse(&study, self.traces.clone())
+    }
+
+    /// Finishes the run: the analysis of the complete trace.
+    pub fn finish(self) -> Result<CoolingResult, StudyError> {
+        self.result()
     }
 }
 
