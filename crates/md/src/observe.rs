@@ -501,3 +501,74 @@ pub fn pressure_estimate<const D: usize>(
         wall_pressure,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::MdConfig;
+    use granular_kinetics::ConstantRestitution;
+
+    #[test]
+    fn concentration() {
+        // 100 particles, 5 of them with 96 % of the collisions
+        let mut c = vec![1u64; 100];
+        for x in c.iter_mut().take(5) {
+            *x = 456;
+        }
+        let share = collision_concentration(&c, 0.05);
+        assert!((share - 2280.0 / 2375.0).abs() < 1e-12);
+        assert_eq!(collision_concentration(&[0, 0], 0.05), 0.0);
+        assert!((collision_concentration(&[3, 3, 3, 3], 0.5) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn window_profile_and_snapshot() {
+        let n = 300;
+        let c = Container::<2>::sphere_for_packing(n, 1.0, 0.2).unwrap();
+        let cfg = MdConfig::new(n, 1.0, c);
+        let mut sim = Simulation::new(cfg, ConstantRestitution::new(0.95).unwrap()).unwrap();
+        let mut win = CollisionWindow::new(10.0);
+        let mut prof = RadialProfile::new(5);
+        let mut snaps = VelocitySnapshots::<2>::new(2);
+        let plan = RunPlan {
+            targets: linear_collisions(40 * n as u64 / 2, 4),
+            max_collisions: u64::MAX,
+            checkpoint_every: Some(1.25),
+        };
+        let out = run(&mut sim, &plan, &mut [&mut win, &mut prof, &mut snaps]).unwrap();
+        assert_eq!(out.samples, 5);
+        assert_eq!(snaps.snapshots.len(), 3);
+        let z = snaps.snapshots[2].scaled_energies();
+        let mean_z = z.iter().sum::<f64>() / n as f64;
+        assert!((mean_z - 1.0).abs() < 1e-12, "⟨z⟩ = d/2 · ... = 1 in 2D");
+        let (counts, span) = win.window_counts().unwrap();
+        assert!((10.0..=11.5).contains(&span), "span {span}");
+        let total: u64 = counts.iter().sum();
+        assert!((total as f64 / n as f64 - span).abs() < 1e-9);
+        let p = prof.profile();
+        assert_eq!(p.len(), 5);
+        let mean_n: f64 = p
+            .iter()
+            .map(|b| b.density * crate::container::ball_volume(2, b.r_outer))
+            .sum::<f64>();
+        assert!(mean_n > 0.0);
+        let total_n: f64 = p
+            .iter()
+            .map(|b| {
+                b.density
+                    * (crate::container::ball_volume(2, b.r_outer)
+                        - crate::container::ball_volume(2, b.r_inner))
+            })
+            .sum();
+        assert!((total_n - n as f64).abs() < 1e-9);
+        let dir = std::env::temp_dir();
+        for ext in ["png", "svg"] {
+            let path = dir.join(format!("granular-md-test-{}.{ext}", std::process::id()));
+            let w: Vec<f64> = counts.iter().map(|&x| x as f64).collect();
+            crate::snapshot::render_snapshot(&path, &sim.positions(), &w, &c, 1.0).unwrap();
+            assert!(std::fs::metadata(&path).unwrap().len() > 100);
+            std::fs::remove_file(&path).unwrap();
+        }
+        assert!(crate::snapshot::ImageFormat::from_path(std::path::Path::new("a.gif")).is_err());
+    }
+}
