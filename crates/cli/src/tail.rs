@@ -25,10 +25,10 @@ pub enum DriveArg {
 #[derive(Debug, Clone, Args)]
 pub struct TailArgs {
     /// Spatial dimension (2 = disks, 3 = spheres).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
     dim: u8,
     /// Restitution coefficient r in (0, 1].
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.5)]
     restitution: f64,
     /// Collision model.
     #[arg(long, value_enum, default_value_t = ModelArg::HardSphere)]
@@ -37,55 +37,74 @@ pub struct TailArgs {
     #[arg(long, value_enum, default_value_t = DriveArg::None)]
     drive: DriveArg,
     /// White-noise strength ξ0² (default: the value giving T ≈ 1 by van Noije–Ernst).
-    #[arg(long = "xi0-squared")]
+    #[arg(allow_negative_numbers = true, long = "xi0-squared")]
     xi0_squared: Option<f64>,
     /// White-noise kick interval in mean free times, in (0, 1].
-    #[arg(long = "kick-interval", default_value_t = 0.25)]
+    #[arg(
+        allow_negative_numbers = true,
+        long = "kick-interval",
+        default_value_t = 0.25
+    )]
     kick_interval: f64,
     /// Particles per replica (≥ 100).
-    #[arg(long, default_value_t = 20_000)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 20_000)]
     particles: usize,
     /// Independent replicas (their blocks are merged; results do not depend on --threads).
-    #[arg(long, default_value_t = 4)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 4)]
     replicas: usize,
     /// Sampled collisions per particle per replica, after the warm-up.
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 3000.0)]
     collisions: f64,
     /// Warm-up collisions per particle (not sampled).
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 50.0)]
     warmup: f64,
     /// Collisions per particle between snapshots of z.
-    #[arg(long = "snapshot-interval", default_value_t = 1.0)]
+    #[arg(
+        allow_negative_numbers = true,
+        long = "snapshot-interval",
+        default_value_t = 1.0
+    )]
     snapshot_interval: f64,
     /// Batch-means blocks per replica.
-    #[arg(long, default_value_t = 16)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 16)]
     blocks: usize,
+    /// Histogram bin width in √z (uniform in √z up to z = 400, then 40 bins per decade of z).
+    #[arg(
+        allow_negative_numbers = true,
+        long = "bin-width",
+        default_value_t = 0.1
+    )]
+    bin_width: f64,
     /// Lower end of the tail-fit window in z (default: automatic).
-    #[arg(long = "z-min")]
+    #[arg(allow_negative_numbers = true, long = "z-min")]
     z_min: Option<f64>,
     /// Upper end of the tail-fit window in z (default: end of the significant bins).
-    #[arg(long = "z-max")]
+    #[arg(allow_negative_numbers = true, long = "z-max")]
     z_max: Option<f64>,
     /// Packing fraction η; 0 = dilute (χ = 1). Shape quantities do not depend on it.
-    #[arg(long = "packing-fraction", default_value_t = 0.0)]
+    #[arg(
+        allow_negative_numbers = true,
+        long = "packing-fraction",
+        default_value_t = 0.0
+    )]
     packing_fraction: f64,
     /// Number density n (ignored when --packing-fraction > 0).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
     density: f64,
     /// Particle diameter σ.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
     diameter: f64,
     /// Particle mass m.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
     mass: f64,
     /// Initial (scaled HCS: held) temperature T0.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
     temperature: f64,
     /// Random seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1)]
     seed: u64,
     /// Worker threads (default: all cores). Does not change the result.
-    #[arg(long)]
+    #[arg(allow_negative_numbers = true, long)]
     threads: Option<usize>,
     /// Clock of the engine.
     #[arg(long, value_enum, default_value_t = ClockArg::Mean)]
@@ -144,6 +163,14 @@ impl TailArgs {
         study.warmup = self.warmup;
         study.snapshot_interval = self.snapshot_interval;
         study.blocks_per_replica = self.blocks;
+        if !(self.bin_width.is_finite() && (1e-3..=2.0).contains(&self.bin_width)) {
+            return Err(crate::usage(format!(
+                "invalid bin-width = {}: must be in [0.001, 2] (bin width in sqrt(z))",
+                self.bin_width
+            )));
+        }
+        study.bins = granular_similarity::BinSpec::new(self.bin_width, 400.0, 40.0)
+            .map_err(|e| crate::usage(format!("invalid bin-width = {}: {e}", self.bin_width)))?;
         study.z_min = self.z_min;
         study.z_max = self.z_max;
         study.clock = self.clock.into();
