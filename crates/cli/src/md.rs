@@ -11,7 +11,7 @@ use granular_md::observe::{
     RunPlan, TemperatureTrace, View,
 };
 use granular_md::{Container, Counters, InitialVelocities, MdConfig, MdError, Simulation, Wall};
-use granular_similarity::haff::HaffErrors;
+use granular_similarity::haff::{FitStart, HaffErrors};
 use granular_similarity::{fit_haff, HaffOptions, HaffTrace};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -366,8 +366,22 @@ fn haff_fit(trace: &TemperatureTrace, wall: Wall) -> Result<granular_similarity:
         errors: HaffErrors::Increments { blocks },
         ..Default::default()
     };
+    // Short traces: no automatic transient removal (whole trace).
+    let whole = HaffOptions {
+        start: FitStart::At(0.0),
+        ..opts
+    };
     fit_haff(&tr, &opts)
-        .or_else(|_| fit_haff(&tr, &HaffOptions::default()))
+        .or_else(|_| fit_haff(&tr, &whole))
+        .or_else(|_| {
+            fit_haff(
+                &tr,
+                &HaffOptions {
+                    errors: HaffErrors::LeastSquares,
+                    ..whole
+                },
+            )
+        })
         .map_err(|e| e.to_string())
 }
 
