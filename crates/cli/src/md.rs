@@ -603,8 +603,8 @@ pub fn bench(a: BenchMdArgs) -> anyhow::Result<()> {
         a.dim, a.restitution, a.collisions
     );
     println!(
-        "{:>9} {:>14} {:>14} {:>10} {:>8}",
-        "N", "coll/s", "events/s", "ns/coll", "B/part"
+        "{:>9} {:>14} {:>14} {:>10} {:>16} {:>8}",
+        "N", "coll/s", "events/s", "ns/coll", "coll/CPU-s", "B/part"
     );
     let mut results = Vec::new();
     for &n in &particles {
@@ -629,11 +629,13 @@ pub fn bench(a: BenchMdArgs) -> anyhow::Result<()> {
         }
         .map_err(md_err)?;
         println!(
-            "{:>9} {:>14.4e} {:>14.4e} {:>10.1} {:>8.1}",
+            "{:>9} {:>14.4e} {:>14.4e} {:>10.1} {:>16} {:>8.1}",
             n,
             r.collisions_per_second,
             r.events_per_second,
             1e9 / r.collisions_per_second,
+            r.collisions_per_cpu_second
+                .map_or("n/a".to_string(), |x| format!("{x:.4e}")),
             r.bytes_per_particle
         );
         results.push(serde_json::to_value(r)?);

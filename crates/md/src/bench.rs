@@ -29,6 +29,11 @@ pub struct BenchReport {
     pub collisions_per_second: f64,
     /// Events per second.
     pub events_per_second: f64,
+    /// CPU time of the timed part on this thread (Linux `/proc/thread-self/schedstat`;
+    /// `None` elsewhere). On a loaded machine the wall clock overstates the cost.
+    pub cpu_seconds: Option<f64>,
+    /// Pair collisions per CPU second (`None` without `cpu_seconds`).
+    pub collisions_per_cpu_second: Option<f64>,
     /// Engine memory per particle in bytes.
     pub bytes_per_particle: f64,
     /// Seconds to build the initial state (placement + first predictions).
@@ -64,8 +69,13 @@ pub fn throughput<const D: usize>(
     }
     let c0 = *sim.counters();
     let t1 = Instant::now();
+    let cpu0 = thread_cpu_seconds();
     sim.advance_collisions(c0.collisions + collisions)?;
     let seconds = t1.elapsed().as_secs_f64();
+    let cpu_seconds = match (cpu0, thread_cpu_seconds()) {
+        (Some(a), Some(b)) if b > a => Some(b - a),
+        _ => None,
+    };
     let c1 = *sim.counters();
     LAST.with(|l| l.set(Some(c1)));
     let dc = c1.collisions - c0.collisions;
@@ -80,6 +90,8 @@ pub fn throughput<const D: usize>(
         seconds,
         collisions_per_second: dc as f64 / seconds,
         events_per_second: de as f64 / seconds,
+        cpu_seconds,
+        collisions_per_cpu_second: cpu_seconds.map(|c| dc as f64 / c),
         bytes_per_particle: sim.bytes_per_particle(),
         setup_seconds,
     })
@@ -92,4 +104,12 @@ thread_local! {
 /// The final counters of the last [`throughput`] run on this thread (for diagnostics).
 pub fn last_counters() -> Option<crate::engine::Counters> {
     LAST.with(|l| l.get())
+}
+
+/// CPU time of the calling thread in seconds, from `/proc/thread-self/schedstat`
+/// (first field: nanoseconds on the CPU). `None` if unavailable.
+pub fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
 }
