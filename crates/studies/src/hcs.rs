@@ -30,10 +30,12 @@
 //! # Library use
 //! [`estimate`] is the one-call API ("A(r), a2 and φ for this d, r, model,
 //! drive and precision"); [`HcsStudy`] exposes every knob.
-//! ```no_run
+//! ```
 //! use granular_studies::hcs::{estimate, HcsDrive, Precision};
 //! use granular_studies::cooling::Model;
-//! let res = estimate(3, 0.9, Model::HardSphere, HcsDrive::Scaled, Precision::Quick)?;
+//! // a tiny run (use Precision::Standard or Deep for real work)
+//! let size = Precision::Custom { particles: 2_000, replicas: 2, collisions: 40.0 };
+//! let res = estimate(3, 0.9, Model::HardSphere, HcsDrive::Scaled, size)?;
 //! let a = res.haff_a; // A = ζ/√T with its standard error
 //! assert!((a.value - res.theory.haff_a).abs() < 5.0 * a.stderr + 1e-3);
 //! assert!(res.a2.stderr > 0.0 && !res.phi.rows.is_empty());
@@ -135,8 +137,8 @@ pub struct HcsStudy {
 pub enum Precision {
     /// 10⁴ particles × 4 replicas × 400 collisions per particle (a few s).
     Quick,
-    /// The `granular tail` default: 2·10⁴ particles × 4 replicas × 2000
-    /// collisions per particle (≈ 30–60 s).
+    /// The `granular tail` sizes: 2·10⁴ particles × 4 replicas × 3000
+    /// collisions per particle (≈ 15 s on 2 idle cores).
     Standard,
     /// 5·10⁴ particles × 8 replicas × 4000 collisions per particle (minutes).
     Deep,
@@ -155,7 +157,7 @@ impl Precision {
     fn sizes(&self) -> (usize, usize, f64) {
         match *self {
             Precision::Quick => (10_000, 4, 400.0),
-            Precision::Standard => (20_000, 4, 2000.0),
+            Precision::Standard => (20_000, 4, 3000.0),
             Precision::Deep => (50_000, 8, 4000.0),
             Precision::Custom {
                 particles,

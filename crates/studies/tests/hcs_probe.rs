@@ -129,3 +129,36 @@ fn sonine_numbers() {
         }
     }
 }
+
+/// Benchmark figure: values of z per second into one ScaledDistribution
+/// (single thread, default bins, exponential z as in a 2D Maxwellian).
+#[test]
+#[ignore]
+fn histogram_throughput() {
+    use granular_similarity::{BinSpec, ScaledDistribution};
+    let n = 20_000;
+    let snaps = 2_000;
+    let mut x = 0x2545F4914F6CDD1Du64;
+    let z: Vec<f64> = (0..n)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            -(((x >> 11) as f64 + 0.5) / (1u64 << 53) as f64).ln()
+        })
+        .collect();
+    for w in [0.05, 0.1] {
+        let mut acc =
+            ScaledDistribution::new(3, BinSpec::new(w, 400.0, 40.0).unwrap(), 100).unwrap();
+        let t = Instant::now();
+        for _ in 0..snaps {
+            acc.push_z_snapshot(&z).unwrap();
+        }
+        let s = t.elapsed().as_secs_f64();
+        println!(
+            "bin width {w}: {:.3e} z-values/s ({:.1} ns each)",
+            (n * snaps) as f64 / s,
+            s * 1e9 / (n * snaps) as f64
+        );
+    }
+}
