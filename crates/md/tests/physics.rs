@@ -1,6 +1,8 @@
 //! Physics checks of the EDMD engine (issue 4, "How it is checked").
 //! Fixed seeds; tolerances from the measured standard errors (batch means).
-//! Run in release mode: `cargo test --release -p granular-md`.
+//! Run in release mode: `cargo test --release -p granular-md` (in debug
+//! builds the statistical tests are ignored; the others then also exercise
+//! the engine's debug invariant check every 10 max(N, 1000) events).
 
 mod common;
 use common::{batch_mean, boxed, line_fit};
@@ -32,12 +34,14 @@ fn energy_momentum<const D: usize>(n: usize, eta: f64, collisions: u64) {
 
 /// Elastic: energy conserved to 1e-10 relative over 10⁷ collisions; momentum in the box.
 #[test]
+#[cfg_attr(debug_assertions, ignore = "statistical: run with --release")]
 fn elastic_conservation_2d_1e7() {
     energy_momentum::<2>(2000, 0.3, 10_000_000);
 }
 
 /// Elastic, 3D: energy and momentum over 2·10⁶ collisions.
 #[test]
+#[cfg_attr(debug_assertions, ignore = "statistical: run with --release")]
 fn elastic_conservation_3d() {
     energy_momentum::<3>(2000, 0.3, 2_000_000);
 }
@@ -88,6 +92,7 @@ fn no_overlaps_ever() {
 /// Equilibrium (r = 1) from the paper's uniform start: z = E/T passes a KS
 /// test against the Maxwellian φ_M (Exp(1) in 2D, Gamma(3/2) in 3D).
 #[test]
+#[cfg_attr(debug_assertions, ignore = "statistical: run with --release")]
 fn equilibrium_is_maxwellian() {
     fn ks<const D: usize>() -> f64 {
         let n = 4000;
@@ -182,6 +187,7 @@ fn frequency<const D: usize>(eta: f64, tol: f64) {
 
 /// 2D, Henderson χ: within 2 % at η = 0.05 and 5 % at η = 0.3.
 #[test]
+#[cfg_attr(debug_assertions, ignore = "statistical: run with --release")]
 fn collision_frequency_enskog_2d() {
     frequency::<2>(0.05, 0.02);
     frequency::<2>(0.3, 0.05);
@@ -189,6 +195,7 @@ fn collision_frequency_enskog_2d() {
 
 /// 3D, Carnahan–Starling χ: within 2 % at η = 0.05 and 5 % at η = 0.3.
 #[test]
+#[cfg_attr(debug_assertions, ignore = "statistical: run with --release")]
 fn collision_frequency_enskog_3d() {
     frequency::<3>(0.05, 0.02);
     frequency::<3>(0.3, 0.05);
@@ -198,6 +205,7 @@ fn collision_frequency_enskog_3d() {
 /// has slope −ζ/ω, and T^{−1/2} is linear in t with slope A/2, A the Enskog
 /// Haff constant (van Noije–Ernst a2), before clustering (τ ≤ 100).
 #[test]
+#[cfg_attr(debug_assertions, ignore = "statistical: run with --release")]
 fn homogeneous_cooling_haff() {
     let (n, eta, r) = (20_000, 0.1, 0.99);
     let mut sim = boxed::<2>(n, eta, r, 41);
@@ -241,6 +249,7 @@ fn homogeneous_cooling_haff() {
 /// Thermal wall, r = 1: the gas equilibrates to the wall temperature, with a
 /// flat temperature profile (2D circle and 3D sphere).
 #[test]
+#[cfg_attr(debug_assertions, ignore = "statistical: run with --release")]
 fn thermal_wall_equilibrates() {
     fn check<const D: usize>(n: usize, tw: f64) {
         let c = Container::<D>::sphere_for_packing(n, 0.5, 0.1).unwrap();
