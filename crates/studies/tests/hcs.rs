@@ -101,13 +101,16 @@ fn imm_a2_exact() {
     }
 }
 
-/// IMM at r = 0.1 (d = 3): the power-law exponent a of f̃ ~ c^{−(d+a)},
-/// fitted on a log–log scale for z ≥ 32 (the local exponent rises towards
-/// the asymptote: 4.2, 5.0, 5.39, 5.54, 5.57 over the windows [4,16], [8,32],
-/// [16,64], [32,128], [64,256]), is within 5 % of the root of λ_s = sλ1.
+/// IMM at r = 0.1 (d = 3 and 2): the power-law exponent a of
+/// f̃ ~ c^{−(d+a)}, fitted on a log–log scale for z ≥ 32, is within 5 % of the
+/// root of λ_s = sλ1. The local exponent rises towards the asymptote
+/// (d = 3: 4.2, 5.0, 5.39, 5.54, 5.57 over the windows [4,16], [8,32],
+/// [16,64], [32,128], [64,256], exact 5.763; d = 2: 3.72, 4.14, 4.34, 4.50,
+/// 4.55, exact 4.544), so the window must start deep enough.
 #[test]
 fn imm_tail_exponent_r01() {
-    imm_tail_exponent(0.1, 32.0, 1000.0);
+    imm_tail_exponent(3, 0.1, 32.0, 1000.0);
+    imm_tail_exponent(2, 0.1, 32.0, 1000.0);
 }
 
 /// IMM at r = 0.5 (d = 3): exact a = 9.733. NOT reached at a depth a test can
@@ -119,13 +122,13 @@ fn imm_tail_exponent_r01() {
 #[test]
 #[ignore = "asymptote not reached at an affordable depth (fit 9-12 % below the exact a = 9.73)"]
 fn imm_tail_exponent_r05() {
-    imm_tail_exponent(0.5, 16.0, 4000.0);
+    imm_tail_exponent(3, 0.5, 16.0, 4000.0);
 }
 
-fn imm_tail_exponent(r: f64, z_min: f64, collisions: f64) {
+fn imm_tail_exponent(d: usize, r: f64, z_min: f64, collisions: f64) {
     {
         let mut s = study(
-            3,
+            d,
             r,
             Model::Maxwell,
             HcsDrive::Scaled,
@@ -137,11 +140,11 @@ fn imm_tail_exponent(r: f64, z_min: f64, collisions: f64) {
         s.warmup = 100.0;
         s.z_min = Some(z_min);
         let res = run(&s);
-        let exact = theory::imm_tail_exponent(3, r).unwrap();
+        let exact = theory::imm_tail_exponent(d, r).unwrap();
         let t = res.tail.as_ref().expect("tail fit");
         let rel = (t.exponent.value - exact).abs() / exact;
         println!(
-            "IMM d=3 r={r}: a = {:?} over z ∈ [{:.1}, {:.1}], exact {exact:.4}, rel {:.3}; Hill {:?}",
+            "IMM d={d} r={r}: a = {:?} over z ∈ [{:.1}, {:.1}], exact {exact:.4}, rel {:.3}; Hill {:?}",
             t.exponent, t.fit.z_min, t.fit.z_max, rel, res.sonine.tail_exponent
         );
         assert!(rel < 0.05);
@@ -394,4 +397,89 @@ fn invalid_inputs_name_the_parameter() {
             Err(granular_studies::StudyError::Parameter(_))
         ));
     }
+}
+
+/// Self-similarity (DSMC free cooling, d = 3, r = 0.5, from the uniform
+/// cube): φ(z) of the transient window is rejected, later windows are
+/// recognised as the same function; φ at r = 0.5 and at r = 0.9 are told
+/// apart.
+#[test]
+fn self_similarity_of_free_cooling() {
+    use granular_dsmc::{run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Sample, Snapshot};
+    use granular_kinetics::GasProperties;
+    use granular_similarity::selfsim::{compare_phi, self_similarity};
+    use granular_similarity::{BinSpec, ScaledDistribution};
+
+    let edges: [f64; 6] = [0.0, 2.0, 8.0, 20.0, 35.0, 50.0];
+    let dt = 0.25;
+    let windows = |r: f64, seed: u64| -> Vec<granular_similarity::PhiTable> {
+        let gas = GasProperties::dilute(3, 1.0, 1.0, 1.0).unwrap();
+        let cfg = Config::new(
+            gas,
+            r,
+            Kernel::HardSphere,
+            Drive::Free,
+            Init::Uniform { v0: 1.0 },
+            10_000,
+            Clock::Mean,
+            seed,
+        )
+        .unwrap();
+        let per_rep = run_replicas::<3, _, _>(&cfg, 4, 2, |_, mut sim| {
+            let mut accs = Vec::new();
+            for w in 0..edges.len() - 1 {
+                let snaps = ((edges[w + 1] - edges[w]) / dt).round() as usize;
+                let mut acc =
+                    ScaledDistribution::new(3, BinSpec::default(), (snaps / 8).max(1)).unwrap();
+                let points: Vec<f64> = (0..snaps).map(|k| edges[w] + k as f64 * dt).collect();
+                let mut obs = |_: &Sample, s: &Snapshot<'_, 3>| {
+                    for z in s.z_values() {
+                        acc.add_z(z).unwrap();
+                    }
+                    acc.end_snapshot();
+                };
+                sim.run(Axis::CollisionsPerParticle, &points, &mut obs);
+                accs.push(acc);
+            }
+            accs
+        })
+        .unwrap();
+        let mut merged: Vec<ScaledDistribution> = Vec::new();
+        for rep in per_rep {
+            for (w, acc) in rep.into_iter().enumerate() {
+                if merged.len() <= w {
+                    merged.push(acc);
+                } else {
+                    merged[w].merge(acc).unwrap();
+                }
+            }
+        }
+        merged.iter().map(|a| a.phi().unwrap()).collect()
+    };
+    let w05 = windows(0.5, 61);
+    let verdict = self_similarity(&w05, 0.01, 50).unwrap();
+    for (k, t) in verdict.tests.iter().enumerate() {
+        println!(
+            "window [{}, {}) vs last: χ²/dof = {:.2} ({} bins), p = {:.3e}",
+            edges[k],
+            edges[k + 1],
+            t.chi2_per_dof(),
+            t.dof,
+            t.p_value
+        );
+    }
+    println!("self-similar from window {:?}", verdict.self_similar_from);
+    assert!(verdict.tests[0].p_value < 1e-6, "transient not rejected");
+    let from = verdict
+        .self_similar_from
+        .expect("self-similar at late times");
+    assert!((1..=2).contains(&from), "self-similar from window {from}");
+    let w09 = windows(0.9, 62);
+    let t = compare_phi(w05.last().unwrap(), w09.last().unwrap(), 50).unwrap();
+    println!(
+        "r = 0.5 vs r = 0.9: χ²/dof = {:.1}, p = {:.3e}",
+        t.chi2_per_dof(),
+        t.p_value
+    );
+    assert!(t.p_value < 1e-6);
 }
