@@ -16,6 +16,7 @@ pub mod output;
 pub mod plot;
 pub mod resources;
 pub mod tail;
+pub mod validate;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -58,6 +59,8 @@ pub enum Command {
     Md(md::MdArgs),
     /// Continue a checkpointed run (written by --checkpoint or on Ctrl-C).
     Resume(ResumeArgs),
+    /// Validation suite: DSMC vs EDMD vs kinetic theory, the paper's experiments (report.md, report.json, figures).
+    Validate(validate::ValidateArgs),
     /// Throughput benchmarks (see `granular bench --help`).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -95,12 +98,13 @@ fn is_usage_error(err: &anyhow::Error) -> bool {
             || e.is::<granular_kinetics::ParameterError>()
             || matches!(
                 e.downcast_ref::<SimilarityError>(),
-                Some(SimilarityError::Parameter(_))
+                Some(SimilarityError::Parameter(_)) | Some(SimilarityError::InvalidInput(_))
             )
             || matches!(
                 e.downcast_ref::<StudyError>(),
                 Some(StudyError::Parameter(_))
                     | Some(StudyError::Analysis(SimilarityError::Parameter(_)))
+                    | Some(StudyError::Analysis(SimilarityError::InvalidInput(_)))
             )
     })
 }
@@ -135,6 +139,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Resume(a) => resume(a),
         Command::Tail(a) => tail::run(a),
         Command::Md(a) => md::run(a),
+        Command::Validate(a) => validate::run(a),
         Command::Bench(b) => bench::run(b),
     }
 }

@@ -5,8 +5,8 @@ use granular_dsmc::{
     Axis, Clock, Config, Drive, EngineState, Ensemble, Init, Kernel, Sample, Trace,
 };
 use granular_kinetics::{theory, GasProperties, ParameterError};
-use granular_similarity::haff::{FitStart, HaffFit, HaffOptions, HaffTrace};
-use granular_similarity::stats::weighted_line;
+use granular_similarity::haff::fit_exponential_cooling;
+use granular_similarity::haff::{FitStart, HaffErrors, HaffFit, HaffOptions, HaffTrace};
 use granular_similarity::{fit_haff, fit_haff_replicas, Estimate};
 use serde::{Deserialize, Serialize};
 
@@ -504,8 +504,23 @@ fn analyse(study: &CoolingStudy, traces: Vec<Trace>) -> Result<CoolingResult, St
                 let t_max = f.replicas[0].t_max;
                 (f.a, f.t0, f.t_min, t_max, "replica-scatter")
             } else {
-                let f: HaffFit = fit_haff(&hts[0], &opts)?;
-                (f.a, f.t0, f.t_min, f.t_max, "least-squares-single-trace")
+                // one trace: T^{-1/2} random-walks about Haff's line, so the
+                // least-squares error is far too small; the increments
+                // estimator with block-jackknife errors is honest for it
+                let o = HaffOptions {
+                    errors: HaffErrors::Increments {
+                        blocks: 20.min(npts / 3).max(2),
+                    },
+                    ..opts
+                };
+                let f: HaffFit = fit_haff(&hts[0], &o)?;
+                (
+                    f.a,
+                    f.t0,
+                    f.t_min,
+                    f.t_max,
+                    "increments-jackknife-single-trace",
+                )
             };
             let a2w = a2_in(t_min, t_max);
             let a2_vne = theory::a2_hcs_vne(d, r);
@@ -534,31 +549,30 @@ fn analyse(study: &CoolingStudy, traces: Vec<Trace>) -> Result<CoolingResult, St
             // ln T = ln T0 − γ t exactly; fit each replica, combine by scatter.
             let t_min = study.fit_start.unwrap_or(0.0);
             let t_max = study.fit_end.unwrap_or(f64::INFINITY);
-            let mut rates = Vec::new();
-            let mut t0s = Vec::new();
-            let mut nominal = 0.0;
-            for tr in &traces {
-                let pts: Vec<&Sample> = tr
-                    .samples
-                    .iter()
-                    .filter(|s| s.time >= t_min && s.time <= t_max)
-                    .collect();
-                let x: Vec<f64> = pts.iter().map(|s| s.time).collect();
-                let y: Vec<f64> = pts.iter().map(|s| s.temperature.ln()).collect();
-                let w = vec![1.0; x.len()];
-                let f = weighted_line(&x, &y, &w)?;
-                rates.push(-f.slope);
-                t0s.push(f.intercept.exp());
-                nominal = (f.chi2 / f.dof().max(1) as f64 * f.var_slope).sqrt();
-            }
-            let mut rate = mean_err(&rates);
-            let mut t0 = mean_err(&t0s);
-            let kind = if rates.len() >= 2 {
-                "replica-scatter"
+            let single = traces.len() < 2;
+            let fits = traces
+                .iter()
+                .map(|tr| {
+                    fit_exponential_cooling(
+                        &haff_trace(&tr.samples)?,
+                        Some(t_min),
+                        study.fit_end,
+                        // one trace: ln T random-walks, use the increments estimator
+                        single.then_some(20.min(npts / 3).max(2)),
+                    )
+                    .map_err(StudyError::from)
+                })
+                .collect::<Result<Vec<_>, StudyError>>()?;
+            let (rate, t0, kind) = if single {
+                (
+                    fits[0].rate,
+                    fits[0].t0,
+                    "increments-jackknife-single-trace",
+                )
             } else {
-                rate.stderr = nominal;
-                t0.stderr = f64::NAN;
-                "least-squares-single-trace"
+                let rates: Vec<f64> = fits.iter().map(|f| f.rate.value).collect();
+                let t0s: Vec<f64> = fits.iter().map(|f| f.t0.value).collect();
+                (mean_err(&rates), mean_err(&t0s), "replica-scatter")
             };
             let t_last = traces[0].samples[npts - 1].time;
             let omega = theory::omega0(&study.gas, study.init.temperature(study.gas.mass()));
