@@ -106,7 +106,7 @@ pub struct MdArgs {
     /// Fraction of most-colliding particles for the collision concentration.
     #[arg(long = "top-fraction", default_value_t = 0.05)]
     top_fraction: f64,
-    /// Shells of the radial density/temperature profile (circle), averaged over the second half of the run.
+    /// Shells of the radial density/temperature profile (circle), averaged over the second half of the samples.
     #[arg(long = "profile-bins", default_value_t = 20)]
     profile_bins: usize,
     /// Collapse threshold on the collision rate per particle in units of √(T/m)/σ.
@@ -235,20 +235,18 @@ fn run_dim<const D: usize>(args: &MdArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let mut sim = Simulation::new(cfg, restitution).map_err(md_err)?;
     let n = args.particles;
-    let (targets, max_collisions, t_end) = match (args.t_end, args.collisions) {
-        (t, None) => {
-            let t = t.unwrap_or(1e4);
-            (observe::log_times(t, args.samples, 3.0), u64::MAX, t)
-        }
+    let (targets, max_collisions) = match (args.t_end, args.collisions) {
+        (t, None) => (
+            observe::log_times(t.unwrap_or(1e4), args.samples, 3.0),
+            u64::MAX,
+        ),
         (Some(t), Some(c)) => (
             observe::log_times(t, args.samples, 3.0),
             (c * n as f64 / 2.0).round() as u64,
-            t,
         ),
         (None, Some(c)) => (
             observe::linear_collisions((c * n as f64 / 2.0).round() as u64, args.samples),
             u64::MAX,
-            f64::INFINITY,
         ),
     };
     let plan = RunPlan {
@@ -258,8 +256,7 @@ fn run_dim<const D: usize>(args: &MdArgs) -> anyhow::Result<()> {
     };
     let mut trace = TemperatureTrace::default();
     let mut window = CollisionWindow::new(args.snapshot_window);
-    let profile_from = if t_end.is_finite() { 0.5 * t_end } else { 0.0 };
-    let mut profile = RadialProfile::new(args.profile_bins).starting_at(profile_from);
+    let mut profile = RadialProfile::new(args.profile_bins);
     let mut readings = Readings::default();
     let outcome = observe::run(
         &mut sim,
@@ -325,7 +322,7 @@ fn run_dim<const D: usize>(args: &MdArgs) -> anyhow::Result<()> {
             "message": collapse,
             "time": outcome.collapse.as_ref().map(|_| sim.time()),
         },
-        "radial_profile": profile.profile().iter().map(|b| json!({
+        "radial_profile": profile.profile_tail(0.5).iter().map(|b| json!({
             "r_inner": b.r_inner, "r_outer": b.r_outer,
             "density": num(b.density), "packing_fraction": num(b.packing_fraction),
             "temperature": num(b.temperature),

@@ -366,15 +366,15 @@ pub struct ProfileBin {
     pub temperature: f64,
 }
 
-/// Radial density and temperature profiles in the circle/sphere, averaged
-/// over the samples it observes (centre distances binned in equal-width
-/// shells from 0 to R − a).
+/// Radial density and temperature profiles in the circle/sphere: every
+/// observed sample is binned in equal-width shells of the centre distance
+/// from 0 to R − a; [`RadialProfile::profile`] averages the samples at times
+/// ≥ `t_min`, [`RadialProfile::profile_tail`] the last fraction of them.
 #[derive(Debug, Clone)]
 pub struct RadialProfile {
     bins: usize,
-    samples: usize,
-    count: Vec<f64>,
-    v2: Vec<f64>,
+    /// (time, counts per shell, Σ v² per shell) of every sample.
+    history: Vec<(f64, Vec<f64>, Vec<f64>)>,
     rmax: f64,
     dim: usize,
     radius: f64,
@@ -386,9 +386,7 @@ impl RadialProfile {
     pub fn new(bins: usize) -> Self {
         Self {
             bins: bins.max(1),
-            samples: 0,
-            count: vec![0.0; bins.max(1)],
-            v2: vec![0.0; bins.max(1)],
+            history: Vec::new(),
             rmax: 0.0,
             dim: 0,
             radius: 0.0,
@@ -396,37 +394,52 @@ impl RadialProfile {
         }
     }
 
-    /// Averages only samples at times ≥ `t_min` (e.g. the second half of a
-    /// run that approaches a steady state).
+    /// [`RadialProfile::profile`] averages only samples at times ≥ `t_min`.
     pub fn starting_at(mut self, t_min: f64) -> Self {
         self.t_min = t_min;
         self
     }
 
-    /// Number of samples averaged.
+    /// Number of samples recorded.
     pub fn samples(&self) -> usize {
-        self.samples
+        self.history.len()
     }
 
-    /// The averaged profile (empty if no sample in a sphere was observed).
+    /// The profile averaged over the samples at times ≥ `t_min` (empty if none).
     pub fn profile(&self) -> Vec<ProfileBin> {
-        if self.samples == 0 {
+        let from = self.history.partition_point(|h| h.0 < self.t_min);
+        self.average(from)
+    }
+
+    /// The profile averaged over the last `fraction` ∈ (0, 1] of the samples
+    /// (at least one; empty if none was recorded).
+    pub fn profile_tail(&self, fraction: f64) -> Vec<ProfileBin> {
+        let n = self.history.len();
+        let k = ((fraction.clamp(0.0, 1.0) * n as f64).ceil() as usize).clamp(1, n.max(1));
+        self.average(n.saturating_sub(k))
+    }
+
+    fn average(&self, from: usize) -> Vec<ProfileBin> {
+        let used = &self.history[from.min(self.history.len())..];
+        if used.is_empty() {
             return Vec::new();
         }
         let dr = self.rmax / self.bins as f64;
         let vp = crate::container::particle_volume(self.dim, self.radius);
         (0..self.bins)
             .map(|b| {
+                let count: f64 = used.iter().map(|h| h.1[b]).sum();
+                let v2: f64 = used.iter().map(|h| h.2[b]).sum();
                 let (r0, r1) = (b as f64 * dr, (b + 1) as f64 * dr);
                 let vol = crate::container::ball_volume(self.dim, r1)
                     - crate::container::ball_volume(self.dim, r0);
-                let density = self.count[b] / self.samples as f64 / vol;
+                let density = count / used.len() as f64 / vol;
                 ProfileBin {
                     r_inner: r0,
                     r_outer: r1,
                     density,
                     packing_fraction: density * vp,
-                    temperature: self.v2[b] / (self.dim as f64 * self.count[b]),
+                    temperature: v2 / (self.dim as f64 * count),
                 }
             })
             .collect()
@@ -438,19 +451,21 @@ impl<const D: usize> Observer<D> for RadialProfile {
         let Container::Sphere { radius } = v.container else {
             return;
         };
-        if v.kind != ObservationKind::Sample || v.time < self.t_min {
+        if v.kind != ObservationKind::Sample {
             return;
         }
         self.rmax = radius - v.radius;
         self.dim = D;
         self.radius = v.radius;
-        self.samples += 1;
+        let mut count = vec![0.0; self.bins];
+        let mut v2 = vec![0.0; self.bins];
         for (x, u) in v.positions.iter().zip(v.velocities) {
             let r = norm2(x).sqrt();
             let b = ((r / self.rmax * self.bins as f64) as usize).min(self.bins - 1);
-            self.count[b] += 1.0;
-            self.v2[b] += norm2(u);
+            count[b] += 1.0;
+            v2[b] += norm2(u);
         }
+        self.history.push((v.time, count, v2));
     }
 }
 

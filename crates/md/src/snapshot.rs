@@ -82,7 +82,7 @@ pub fn render_snapshot<const D: usize>(
         Container::PeriodicBox { side } => (0.0, side),
         Container::Sphere { radius: r } => (-r, 2.0 * r),
     };
-    let px = ((4.0 * extent / (2.0 * radius)).round() as u32).clamp(600, 2400);
+    let px = ((8.0 * extent / (2.0 * radius)).round() as u32).clamp(800, 3000);
     let err = |e: String| SnapshotError::Backend {
         path: path.display().to_string(),
         message: e,
