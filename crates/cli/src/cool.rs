@@ -294,9 +294,9 @@ fn document(s: &CoolingStudy, r: &CoolingResult, wall: f64) -> serde_json::Value
             "t": p.t,
             "collisions_per_particle": p.collisions_per_particle,
             "temperature": p.temperature,
-            "temperature_stderr": p.temperature_stderr,
+            "temperature_stderr": num(p.temperature_stderr),
             "a2": p.a2,
-            "a2_stderr": p.a2_stderr,
+            "a2_stderr": num(p.a2_stderr),
         })).collect::<Vec<_>>(),
         "timing": {
             "wall_seconds": wall,

@@ -365,7 +365,8 @@ pub struct TracePoint {
     pub collisions_per_particle: f64,
     /// Temperature (mean over replicas).
     pub temperature: f64,
-    /// Standard error of the mean temperature (replica scatter; 0 for one replica).
+    /// Standard error of the mean temperature (replica scatter; NaN — null in
+    /// JSON — for one replica).
     pub temperature_stderr: f64,
     /// Sonine a2 (mean over replicas).
     pub a2: f64,
@@ -427,7 +428,8 @@ fn mean_err(x: &[f64]) -> Estimate {
     let n = x.len() as f64;
     let m = x.iter().sum::<f64>() / n;
     if x.len() < 2 {
-        return Estimate::new(m, 0.0);
+        // one replica: no scatter to estimate an error from
+        return Estimate::new(m, f64::NAN);
     }
     let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0);
     Estimate::new(m, (v / n).sqrt())
