@@ -290,6 +290,7 @@ pub struct Simulation<const D: usize, R: Restitution> {
     counters: Counters,
     // collapse detection
     window: u64,
+    next_check: u64,
     win_t0: f64,
     win_coll0: u64,
     collapse: Option<MdError>,
@@ -414,6 +415,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             tree: EventTree::new(n),
             counters: Counters::default(),
             window,
+            next_check: window,
             win_t0: 0.0,
             win_coll0: 0,
             collapse: None,
@@ -764,7 +766,9 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 self.pair_collision(i, j);
             }
         }
-        if self.counters.events % self.window == 0 {
+        if self.counters.events == self.next_check {
+            // (a countdown instead of `events % window`: no division per event)
+            self.next_check += self.window;
             self.check_collapse()?;
             #[cfg(debug_assertions)]
             self.check_invariants()?;
