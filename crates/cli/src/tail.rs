@@ -486,6 +486,20 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
                     sig(tf.exponent, t.tail_exponent),
                     tf.fit.chi2_per_dof
                 );
+            } else if white {
+                println!(
+                    "  tail: ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}, χ²/dof = {:.2}",
+                    tf.fit.z_min,
+                    tf.fit.z_max,
+                    pm(tf.slope),
+                    tf.fit.chi2_per_dof
+                );
+                println!(
+                    "        ln f̃ ≈ c0 − β'c^(3/2) (same window): β' = {}   (theory (2/3)√(2dβ1/μ2) {:.4} measured μ2, {:.4} first order)",
+                    pm(tf.slope_3_2),
+                    t.tail_slope,
+                    t.tail_slope_first_order
+                );
             } else {
                 println!(
                     "  tail: ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}   (theory dβ1/μ2 {:.4} measured μ2, {:.4} first order), χ²/dof = {:.2}",
@@ -496,13 +510,6 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
                     t.tail_slope_first_order,
                     tf.fit.chi2_per_dof
                 );
-                if white {
-                    println!(
-                        "        ln f̃ ≈ c0 − β'c^(3/2): β' = {}   (theory {:.4})",
-                        pm(tf.slope_3_2),
-                        t.tail_slope
-                    );
-                }
             }
         }
         None => println!(

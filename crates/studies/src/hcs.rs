@@ -503,6 +503,28 @@ impl HcsStudy {
         (self.collisions / self.snapshot_interval).floor() as usize + 1
     }
 
+    /// The sample points (collisions per particle). Scaled HCS: equally
+    /// spaced. White noise: spacing `snapshot_interval` on average with a
+    /// golden-ratio jitter, τ_k = warmup + Δτ(k + frac(kg)), so that the
+    /// snapshots do not lock to the phase of the periodic kicks (with kicks
+    /// every 0.25 mean free times and one snapshot per collision per
+    /// particle, every snapshot would fall at the same point of the
+    /// kick–cool sawtooth and T would be biased by half its amplitude).
+    pub fn snapshot_points(&self) -> Vec<f64> {
+        let k = self.snapshots_per_replica();
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        (0..k)
+            .map(|i| {
+                let x = i as f64;
+                let jitter = match self.drive {
+                    HcsDrive::Scaled => 0.0,
+                    HcsDrive::WhiteNoise { .. } => (x * g).fract(),
+                };
+                self.warmup + (x + jitter) * self.snapshot_interval
+            })
+            .collect()
+    }
+
     /// Snapshots per batch-means block.
     pub fn snapshots_per_block(&self) -> usize {
         (self.snapshots_per_replica() / self.blocks_per_replica).max(1)
@@ -533,9 +555,7 @@ impl HcsStudy {
     ) -> Result<Vec<ReplicaData>, StudyError> {
         let cfg = self.config()?;
         let k = self.snapshots_per_replica();
-        let points: Vec<f64> = (0..k)
-            .map(|i| self.warmup + i as f64 * self.snapshot_interval)
-            .collect();
+        let points = self.snapshot_points();
         let done = AtomicUsize::new(0);
         // warm-up counted as its share of the collisions
         let warm_units = (self.warmup / self.snapshot_interval).ceil() as usize;
