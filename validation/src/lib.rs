@@ -1,1 +1,532 @@
-//! placeholder
+//! # granular-validation
+//!
+//! The project's solvers held against each other and against exact results,
+//! and the experiments of Esipov & Pöschel (1997) reproduced: a suite of
+//! named [`Case`]s, each with its inputs, the quantities compared
+//! ([`Check`]s), a tolerance with its justification, the measured values and
+//! a verdict. Conventions: CONVENTIONS.md (T = m⟨|v|²⟩/d, z = E/T, A of
+//! dT/dt = −A T^{3/2}).
+//!
+//! - [`haff`]: Haff cooling three ways (DSMC free cooling, the Haff formula
+//!   with the measured a2, EDMD in a periodic box; d = 2, 3, r = 0.99, 0.9) and
+//!   the scaled distribution φ(z) of EDMD vs DSMC;
+//! - [`paper`]: the paper's Fig. 2 (energy decay, Haff fit, departure time vs
+//!   t_c), Fig. 3 (collapse of φ(z)) and the thermal-wall snapshot;
+//! - [`exact`]: inelastic Maxwell model, elastic Maxwellian, white-noise
+//!   energy balance.
+//!
+//! Every check compares a measured value with a reference at a stated
+//! tolerance, `k·σ_combined + theory band`. Negative controls
+//! ([`Expect::Disagree`]) feed a deliberately wrong input (e.g. the r = 0.8
+//! theory for an r = 0.9 run) and must fail; their verdict is "pass" when
+//! they do — proof that the tolerance is not loose enough to admit anything.
+//!
+//! The library computes; it never prints or writes files. Figures are
+//! returned as data ([`Figure`], [`SnapshotData`]) for the CLI to draw.
+//!
+//! ```no_run
+//! use granular_validation::{run_suite, Mode};
+//! let report = run_suite(Mode::Quick, None, &|_| {}).unwrap();
+//! assert!(report.passed());
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod exact;
+pub mod haff;
+pub mod paper;
+
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Errors of the validation suite (a case that cannot run, not a failed check).
+#[derive(Debug, thiserror::Error)]
+pub enum ValidationError {
+    /// No case of that name.
+    #[error("unknown case {0:?} (see `granular validate --list`)")]
+    UnknownCase(String),
+    /// A solver or an analysis failed.
+    #[error("case {case}: {message}")]
+    Run {
+        /// The case.
+        case: String,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// Shorthand for a case error.
+pub(crate) fn run_err(case: &str, e: impl std::fmt::Display) -> ValidationError {
+    ValidationError::Run {
+        case: case.to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Quick (CI, ≤ 3 min on 2 cores) or full (the paper's sizes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// The CI subset.
+    Quick,
+    /// Everything at the paper's sizes.
+    Full,
+}
+
+/// What a check expects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Expect {
+    /// Measured and reference agree within the tolerance.
+    Agree,
+    /// A negative control or a refuted claim: they must disagree.
+    Disagree,
+    /// Reported only (no verdict), e.g. a quantity without a sharp reference.
+    Report,
+}
+
+/// One comparison of a case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Check {
+    /// What is compared.
+    pub quantity: String,
+    /// Measured value.
+    pub measured: f64,
+    /// Its standard error (NaN if none).
+    pub stderr: f64,
+    /// Reference value (theory, other solver, the paper).
+    pub reference: f64,
+    /// Standard error of the reference (0 for exact theory).
+    pub reference_stderr: f64,
+    /// Allowed |measured − reference|.
+    pub tolerance: f64,
+    /// Where the tolerance comes from.
+    pub justification: String,
+    /// What the check expects.
+    pub expect: Expect,
+    /// |measured − reference| ≤ tolerance.
+    pub within: bool,
+    /// Verdict: within == (expect == Agree); always true for Report.
+    pub pass: bool,
+}
+
+impl Check {
+    /// A check with tolerance `k·√(σ_m² + σ_ref²) + band` (band absolute).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        quantity: impl Into<String>,
+        measured: f64,
+        stderr: f64,
+        reference: f64,
+        reference_stderr: f64,
+        k_sigma: f64,
+        band: f64,
+        justification: impl Into<String>,
+        expect: Expect,
+    ) -> Self {
+        let s = |x: f64| if x.is_finite() { x } else { 0.0 };
+        let tolerance = k_sigma * (s(stderr).powi(2) + s(reference_stderr).powi(2)).sqrt() + band;
+        Self::with_tolerance(
+            quantity,
+            measured,
+            stderr,
+            reference,
+            reference_stderr,
+            tolerance,
+            justification,
+            expect,
+        )
+    }
+
+    /// A check with an explicit tolerance.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_tolerance(
+        quantity: impl Into<String>,
+        measured: f64,
+        stderr: f64,
+        reference: f64,
+        reference_stderr: f64,
+        tolerance: f64,
+        justification: impl Into<String>,
+        expect: Expect,
+    ) -> Self {
+        let within = (measured - reference).abs() <= tolerance;
+        let pass = match expect {
+            Expect::Agree => within,
+            Expect::Disagree => !within && measured.is_finite(),
+            Expect::Report => true,
+        };
+        Self {
+            quantity: quantity.into(),
+            measured,
+            stderr,
+            reference,
+            reference_stderr,
+            tolerance,
+            justification: justification.into(),
+            expect,
+            within,
+            pass,
+        }
+    }
+
+    /// A statistical test: passes (Agree) if p ≥ alpha.
+    pub fn p_value(
+        quantity: impl Into<String>,
+        p: f64,
+        alpha: f64,
+        justification: impl Into<String>,
+        expect: Expect,
+    ) -> Self {
+        let within = p >= alpha;
+        let pass = match expect {
+            Expect::Agree => within,
+            Expect::Disagree => !within,
+            Expect::Report => true,
+        };
+        Self {
+            quantity: quantity.into(),
+            measured: p,
+            stderr: f64::NAN,
+            reference: alpha,
+            reference_stderr: 0.0,
+            tolerance: f64::NAN,
+            justification: justification.into(),
+            expect,
+            within,
+            pass,
+        }
+    }
+
+    /// A reported value without verdict.
+    pub fn report(
+        quantity: impl Into<String>,
+        measured: f64,
+        stderr: f64,
+        reference: f64,
+        note: impl Into<String>,
+    ) -> Self {
+        Self::with_tolerance(
+            quantity,
+            measured,
+            stderr,
+            reference,
+            0.0,
+            f64::NAN,
+            note,
+            Expect::Report,
+        )
+    }
+}
+
+/// A curve of a figure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points (x, y).
+    pub points: Vec<(f64, f64)>,
+    /// Draw as a line (true) or as markers.
+    pub line: bool,
+    /// Optional error bars (σ of y), same length as points.
+    pub y_err: Option<Vec<f64>>,
+}
+
+impl Series {
+    /// A line.
+    pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            line: true,
+            y_err: None,
+        }
+    }
+    /// Markers.
+    pub fn points(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            line: false,
+            y_err: None,
+        }
+    }
+}
+
+/// A figure as data (drawn by the CLI).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Figure {
+    /// File name (no directory), e.g. "fig2-energy.png".
+    pub file: String,
+    /// Title.
+    pub title: String,
+    /// x-axis label.
+    pub x_label: String,
+    /// y-axis label.
+    pub y_label: String,
+    /// Logarithmic x axis.
+    pub log_x: bool,
+    /// Logarithmic y axis.
+    pub log_y: bool,
+    /// The curves.
+    pub series: Vec<Series>,
+}
+
+/// Particle positions and per-particle weights for a snapshot image (d = 2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SnapshotData {
+    /// File name.
+    pub file: String,
+    /// Positions.
+    pub positions: Vec<[f64; 2]>,
+    /// Gray-level weights (collisions in the last window).
+    pub weights: Vec<f64>,
+    /// Container radius.
+    pub container_radius: f64,
+    /// Particle radius.
+    pub radius: f64,
+}
+
+/// Verdict of a case.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// Every check passed.
+    Pass,
+    /// At least one check failed.
+    Fail,
+}
+
+/// A validation case: inputs, checks, verdict, figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Case {
+    /// Unique name (`--case NAME`).
+    pub name: String,
+    /// What the case tests.
+    pub description: String,
+    /// Which paper figure or issue item it belongs to (for the report's sections).
+    pub section: String,
+    /// The inputs.
+    pub inputs: serde_json::Value,
+    /// The comparisons.
+    pub checks: Vec<Check>,
+    /// Further measured values (free-form, for the report and JSON).
+    pub values: serde_json::Value,
+    /// Notes for the discussion.
+    pub notes: Vec<String>,
+    /// Figures.
+    pub figures: Vec<Figure>,
+    /// Snapshot images.
+    pub snapshots: Vec<SnapshotData>,
+    /// Wall-clock seconds of the group that produced the case.
+    pub seconds: f64,
+    /// Pass if every check passes.
+    pub verdict: Verdict,
+}
+
+impl Case {
+    /// A case with no checks yet.
+    pub fn new(name: &str, section: &str, description: &str, inputs: serde_json::Value) -> Self {
+        Self {
+            name: name.into(),
+            description: description.into(),
+            section: section.into(),
+            inputs,
+            checks: Vec::new(),
+            values: serde_json::Value::Object(Default::default()),
+            notes: Vec::new(),
+            figures: Vec::new(),
+            snapshots: Vec::new(),
+            seconds: 0.0,
+            verdict: Verdict::Pass,
+        }
+    }
+
+    /// Sets the verdict from the checks and returns self.
+    pub fn finish(mut self) -> Self {
+        self.verdict = if self.checks.iter().all(|c| c.pass) {
+            Verdict::Pass
+        } else {
+            Verdict::Fail
+        };
+        self
+    }
+
+    /// Sets a value in `values`.
+    pub fn set(&mut self, key: &str, v: impl Serialize) {
+        if let serde_json::Value::Object(m) = &mut self.values {
+            m.insert(
+                key.into(),
+                serde_json::to_value(v).unwrap_or(serde_json::Value::Null),
+            );
+        }
+    }
+}
+
+/// A group of cases computed together (they share simulations).
+#[derive(Debug, Clone, Copy)]
+pub struct Group {
+    /// Names of the cases it produces.
+    pub cases: &'static [&'static str],
+    /// In the quick suite?
+    pub quick: bool,
+    /// Runs the group.
+    pub run: fn(Mode) -> Result<Vec<Case>, ValidationError>,
+}
+
+/// Every group of the suite, in report order.
+pub fn groups() -> Vec<Group> {
+    vec![
+        Group {
+            cases: &["haff-2d-r0.99", "phi-2d-r0.99"],
+            quick: true,
+            run: |m| haff::run_group(m, 2, 0.99),
+        },
+        Group {
+            cases: &["haff-2d-r0.9", "phi-2d-r0.9"],
+            quick: true,
+            run: |m| haff::run_group(m, 2, 0.9),
+        },
+        Group {
+            cases: &["haff-3d-r0.99", "phi-3d-r0.99"],
+            quick: true,
+            run: |m| haff::run_group(m, 3, 0.99),
+        },
+        Group {
+            cases: &["haff-3d-r0.9", "phi-3d-r0.9"],
+            quick: true,
+            run: |m| haff::run_group(m, 3, 0.9),
+        },
+        Group {
+            cases: &["paper-fig2-n5000", "paper-fig3"],
+            quick: true,
+            run: |m| paper::fig2_group(m, 5000),
+        },
+        Group {
+            cases: &["paper-fig2-n20000"],
+            quick: false,
+            run: |m| paper::fig2_group(m, 20000),
+        },
+        Group {
+            cases: &["thermal-wall"],
+            quick: true,
+            run: paper::thermal_wall,
+        },
+        Group {
+            cases: &["exact-imm-2d", "exact-imm-3d"],
+            quick: true,
+            run: exact::imm,
+        },
+        Group {
+            cases: &["exact-elastic-maxwellian"],
+            quick: true,
+            run: exact::elastic,
+        },
+        Group {
+            cases: &["exact-white-noise"],
+            quick: true,
+            run: exact::white_noise,
+        },
+    ]
+}
+
+/// All case names.
+pub fn case_names() -> Vec<&'static str> {
+    groups()
+        .iter()
+        .flat_map(|g| g.cases.iter().copied())
+        .collect()
+}
+
+/// The outcome of a suite run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Quick or full.
+    pub mode: Mode,
+    /// The cases, in suite order.
+    pub cases: Vec<Case>,
+    /// Wall-clock seconds of the whole run.
+    pub seconds: f64,
+}
+
+impl Report {
+    /// True if every case passed.
+    pub fn passed(&self) -> bool {
+        self.cases.iter().all(|c| c.verdict == Verdict::Pass)
+    }
+}
+
+/// Runs the suite (`only`: one case name; its group runs, the other cases of
+/// the group are dropped). `progress` receives each finished case name.
+/// Groups run in parallel on the rayon pool; each group is deterministic.
+pub fn run_suite(
+    mode: Mode,
+    only: Option<&str>,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<Report, ValidationError> {
+    use rayon::prelude::*;
+    let start = Instant::now();
+    let all = groups();
+    let selected: Vec<Group> = match only {
+        Some(name) => {
+            let g = all
+                .iter()
+                .find(|g| g.cases.contains(&name))
+                .ok_or_else(|| ValidationError::UnknownCase(name.into()))?;
+            vec![*g]
+        }
+        None => all
+            .into_iter()
+            .filter(|g| mode == Mode::Full || g.quick)
+            .collect(),
+    };
+    // Expensive groups first so that the two cores stay busy.
+    let results: Vec<Result<Vec<Case>, ValidationError>> = selected
+        .par_iter()
+        .with_max_len(1)
+        .map(|g| {
+            let t0 = Instant::now();
+            let mut cases = (g.run)(mode)?;
+            let s = t0.elapsed().as_secs_f64();
+            for c in &mut cases {
+                c.seconds = s;
+                progress(&c.name);
+            }
+            Ok(cases)
+        })
+        .collect();
+    let mut cases = Vec::new();
+    for r in results {
+        cases.extend(r?);
+    }
+    if let Some(name) = only {
+        cases.retain(|c| c.name == name);
+    }
+    Ok(Report {
+        mode,
+        cases,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Mean and standard error of the mean (NaN error for < 2 values).
+pub(crate) fn mean_se(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    if x.len() < 2 {
+        return (m, f64::NAN);
+    }
+    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (v / n).sqrt())
+}
+
+/// Least-squares slope and intercept of y on x.
+pub(crate) fn line(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+    let b = sxy / sxx;
+    (b, my - b * mx)
+}

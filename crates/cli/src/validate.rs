@@ -1,0 +1,504 @@
+//! `granular validate`: runs the validation suite (granular-validation) and
+//! writes report.md, report.json and the figures (PNG).
+
+use crate::output::{write_atomic, write_json};
+use crate::usage;
+use clap::Args;
+use granular_validation::{case_names, run_suite, Case, Expect, Figure, Mode, Report, Verdict};
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// Flags of `granular validate`.
+#[derive(Debug, Clone, Args)]
+pub struct ValidateArgs {
+    /// The CI subset (default): ≤ 3 minutes on 2 cores.
+    #[arg(long, conflicts_with = "full")]
+    quick: bool,
+    /// Everything at the paper's sizes (up to an hour).
+    #[arg(long)]
+    full: bool,
+    /// Run one case (its group runs at the selected size).
+    #[arg(long, value_name = "NAME")]
+    case: Option<String>,
+    /// Output directory for report.md, report.json and the figures.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// List the case names and exit.
+    #[arg(long)]
+    list: bool,
+}
+
+/// Runs `granular validate`. Exit code 1 if a case fails.
+pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
+    if a.list {
+        for n in case_names() {
+            println!("{n}");
+        }
+        return Ok(());
+    }
+    let mode = if a.full { Mode::Full } else { Mode::Quick };
+    if let Some(c) = &a.case {
+        if !case_names().contains(&c.as_str()) {
+            return Err(usage(format!(
+                "unknown --case {c}; cases: {}",
+                case_names().join(", ")
+            )));
+        }
+    }
+    if let Some(dir) = &a.out {
+        if dir.exists() && !dir.is_dir() {
+            return Err(usage(format!("--out {}: not a directory", dir.display())));
+        }
+        std::fs::create_dir_all(dir)
+            .map_err(|e| usage(format!("--out {}: cannot create ({e})", dir.display())))?;
+        crate::output::check_writable("out", &dir.join("report.md"))?;
+    }
+    eprintln!(
+        "granular validate: {} suite{}",
+        if mode == Mode::Full { "full" } else { "quick" },
+        a.case
+            .as_deref()
+            .map(|c| format!(", case {c}"))
+            .unwrap_or_default()
+    );
+    let report = run_suite(mode, a.case.as_deref(), &|name| eprintln!("  done: {name}"))?;
+    print_table(&report);
+    if let Some(dir) = &a.out {
+        let mut notes = Vec::new();
+        for c in &report.cases {
+            for f in &c.figures {
+                if let Err(e) = plot(&dir.join(&f.file), f) {
+                    notes.push(format!("{}: {e}", f.file));
+                }
+            }
+            for s in &c.snapshots {
+                let pos: Vec<[f64; 2]> = s.positions.clone();
+                let cont = granular_md::Container::<2>::sphere(s.container_radius)?;
+                let path = dir.join(&s.file);
+                if let Err(e) =
+                    granular_md::snapshot::render_snapshot(&path, &pos, &s.weights, &cont, s.radius)
+                {
+                    notes.push(format!("{}: {e}", s.file));
+                }
+            }
+        }
+        if !font_available() {
+            notes.push("no TrueType font found (set GRANULAR_FONT): figures have no text".into());
+        }
+        write_atomic(&dir.join("report.md"), markdown(&report, &notes).as_bytes())?;
+        write_json(&dir.join("report.json"), &serde_json::to_value(&report)?)?;
+        eprintln!("wrote {}", dir.join("report.md").display());
+    }
+    if report.passed() {
+        Ok(())
+    } else {
+        let failed: Vec<&str> = report
+            .cases
+            .iter()
+            .filter(|c| c.verdict == Verdict::Fail)
+            .map(|c| c.name.as_str())
+            .collect();
+        Err(anyhow::anyhow!("validation failed: {}", failed.join(", ")))
+    }
+}
+
+fn fmt(x: f64) -> String {
+    if x.is_nan() {
+        "–".into()
+    } else if x == 0.0 {
+        "0".into()
+    } else if x.abs() >= 1e4 || x.abs() < 1e-3 {
+        format!("{x:.4e}")
+    } else {
+        format!("{x:.5}")
+    }
+}
+
+fn expect_str(e: Expect) -> &'static str {
+    match e {
+        Expect::Agree => "agree",
+        Expect::Disagree => "must disagree",
+        Expect::Report => "reported",
+    }
+}
+
+fn print_table(r: &Report) {
+    println!("{:<28} {:>6} {:>8}  checks", "case", "verdict", "seconds");
+    for c in &r.cases {
+        let failed = c.checks.iter().filter(|k| !k.pass).count();
+        println!(
+            "{:<28} {:>6} {:>8.1}  {} ({} failed)",
+            c.name,
+            if c.verdict == Verdict::Pass {
+                "PASS"
+            } else {
+                "FAIL"
+            },
+            c.seconds,
+            c.checks.len(),
+            failed
+        );
+        for k in c.checks.iter().filter(|k| !k.pass) {
+            println!(
+                "    FAILED: {}: measured {} ± {}, reference {}, tolerance {}",
+                k.quantity,
+                fmt(k.measured),
+                fmt(k.stderr),
+                fmt(k.reference),
+                fmt(k.tolerance)
+            );
+        }
+    }
+    println!(
+        "{} of {} cases passed in {:.1} s",
+        r.cases
+            .iter()
+            .filter(|c| c.verdict == Verdict::Pass)
+            .count(),
+        r.cases.len(),
+        r.seconds
+    );
+}
+
+fn case_rows(s: &mut String, c: &Case) {
+    for k in &c.checks {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            c.name,
+            k.quantity.replace('|', "/"),
+            if k.stderr.is_nan() {
+                fmt(k.measured)
+            } else {
+                format!("{} ± {}", fmt(k.measured), fmt(k.stderr))
+            },
+            if k.reference_stderr > 0.0 {
+                format!("{} ± {}", fmt(k.reference), fmt(k.reference_stderr))
+            } else {
+                fmt(k.reference)
+            },
+            if k.tolerance.is_nan() {
+                if k.expect == Expect::Report {
+                    "–".to_string()
+                } else {
+                    format!("p ≥ {}", fmt(k.reference))
+                }
+            } else {
+                fmt(k.tolerance)
+            },
+            k.justification.replace('|', "/"),
+            expect_str(k.expect),
+            if k.expect == Expect::Report {
+                "—"
+            } else if k.pass {
+                "pass"
+            } else {
+                "**FAIL**"
+            }
+        );
+    }
+}
+
+/// The report in Markdown.
+fn markdown(r: &Report, notes: &[String]) -> String {
+    let mut s = String::new();
+    let cmd = match r.mode {
+        Mode::Full => "granular validate --full --out validation/results",
+        Mode::Quick => "granular validate --quick --out DIR",
+    };
+    let _ = writeln!(s, "# Validation report\n");
+    let _ = writeln!(
+        s,
+        "Regenerate: `nice cargo run --release -- {}` (mode {:?}, {} cases, {:.0} s wall clock).\n",
+        cmd.trim_start_matches("granular "),
+        r.mode,
+        r.cases.len(),
+        r.seconds
+    );
+    let _ = writeln!(
+        s,
+        "Tolerances: `k·√(σ_measured² + σ_reference²) + band`, the band being a theory's known accuracy; \
+         p-value checks pass at p ≥ the level. Rows marked *must disagree* are negative controls \
+         (a deliberately wrong input or a refuted claim): they pass only when the comparison fails, \
+         which shows that the tolerance does not admit anything.\n"
+    );
+    let _ = writeln!(
+        s,
+        "## Summary\n\n| case | verdict | checks | seconds |\n|---|---|---|---|"
+    );
+    for c in &r.cases {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.1} |",
+            c.name,
+            if c.verdict == Verdict::Pass {
+                "pass"
+            } else {
+                "**FAIL**"
+            },
+            c.checks.len(),
+            c.seconds
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n## All checks\n\n| case | quantity | measured | reference | tolerance | justification | expect | verdict |\n|---|---|---|---|---|---|---|---|"
+    );
+    for c in &r.cases {
+        case_rows(&mut s, c);
+    }
+    let mut sections: Vec<&str> = Vec::new();
+    for c in &r.cases {
+        if !sections.contains(&c.section.as_str()) {
+            sections.push(&c.section);
+        }
+    }
+    for sec in sections {
+        let _ = writeln!(s, "\n## {sec}\n");
+        if let Some(text) = discussion(sec, r) {
+            let _ = writeln!(s, "{text}\n");
+        }
+        for c in r.cases.iter().filter(|c| c.section == sec) {
+            let _ = writeln!(s, "### {}\n\n{}\n", c.name, c.description);
+            let _ = writeln!(s, "Inputs: `{}`\n", c.inputs);
+            for n in &c.notes {
+                let _ = writeln!(s, "- {n}");
+            }
+            for f in &c.figures {
+                let _ = writeln!(s, "\n![{}]({})", f.title, f.file);
+            }
+            for f in &c.snapshots {
+                let _ = writeln!(s, "\n![snapshot]({})", f.file);
+            }
+            let _ = writeln!(s);
+        }
+    }
+    if !notes.is_empty() {
+        let _ = writeln!(s, "\n## Notes\n");
+        for n in notes {
+            let _ = writeln!(s, "- {n}");
+        }
+    }
+    s
+}
+
+fn val(c: &Case, key: &str) -> Option<f64> {
+    c.values.get(key).and_then(|v| v.as_f64())
+}
+
+/// Quantitative discussion per paper figure, from the measured values.
+fn discussion(section: &str, r: &Report) -> Option<String> {
+    let find = |n: &str| r.cases.iter().find(|c| c.name == n);
+    match section {
+        "Paper Fig. 2" => {
+            let mut s = String::new();
+            for c in r.cases.iter().filter(|c| c.section == section) {
+                let fit = &c.values["haff_fit"];
+                let a = fit["a"]["value"].as_f64().unwrap_or(f64::NAN);
+                let ae = fit["a"]["stderr"].as_f64().unwrap_or(f64::NAN);
+                let t0 = fit["t0"]["value"].as_f64().unwrap_or(f64::NAN);
+                let akt = val(c, "haff_a_enskog").unwrap_or(f64::NAN);
+                let ach = val(c, "haff_a_chaos").unwrap_or(f64::NAN);
+                let a1 = val(c, "haff_a_boltzmann_chi1").unwrap_or(f64::NAN);
+                let reff = val(c, "r_for_paper_a").unwrap_or(f64::NAN);
+                let tc = val(c, "t_c").unwrap_or(f64::NAN);
+                let dep = val(c, "departure_time");
+                let ratio = val(c, "t_over_t_haff_at_end").unwrap_or(f64::NAN);
+                let _ = writeln!(
+                    s,
+                    "**{}.** The MD's Haff fit gives A = {} ± {} and T0 = {:.4} (paper: T0 = 0.333, A = 0.01). \
+                     Enskog kinetic theory at n = N/(πR²) = {}, σ = 2, χ_Henderson = {:.4}, r = 0.999 predicts \
+                     A = √π(1−r²)nχσ(1+3a2/16) = {} (Boltzmann, χ = 1: {}); with the MD's own collision frequency, \
+                     (ζ/ω)·(ω/√T)_MD = {}. The paper's A = 0.01 is {:.1}× the kinetic-theory value and {:.1}× the \
+                     simulated one: **A = 0.01 is not consistent with r = 0.999** at this density — it would need \
+                     1−r² = {:.4}, i.e. r ≈ {:.4}. The paper's T0 = 0.333 is the exact initial ⟨E⟩ = 1/3 and agrees. \
+                     With A = 0.01 and T0 = 0.333 the paper's dashed line falls {:.1} decades by t = 5·10⁴; Haff's law with the fitted A falls {:.1} decades by then.",
+                    c.name,
+                    fmt(a),
+                    fmt(ae),
+                    t0,
+                    fmt(c.inputs["density"].as_f64().unwrap_or(f64::NAN)),
+                    c.inputs["chi_henderson"].as_f64().unwrap_or(f64::NAN),
+                    fmt(akt),
+                    fmt(a1),
+                    fmt(ach),
+                    0.01 / akt,
+                    0.01 / a,
+                    0.01 / (std::f64::consts::PI.sqrt() * (c.inputs["density"].as_f64().unwrap_or(1.0) * 2.0 * c.inputs["chi_henderson"].as_f64().unwrap_or(1.0))),
+                    reff,
+                    val(c, "paper_a_decades_at_5e4").unwrap_or(f64::NAN),
+                    2.0 * (1.0 + a * t0.sqrt() * 5e4 / 2.0).log10(),
+                );
+                match dep {
+                    Some(td) => {
+                        let _ = writeln!(
+                            s,
+                            "\nDeparture from Haff's law (|T/T_Haff − 1| > 10 % of the law fitted on t ≤ 10⁴): t_dep = {} vs the paper's \
+                             Eq. (chaos) t_c = {} (our evaluation with c = n a² = {:.4}, v0 = a = 1; the paper quotes 5.0·10⁴): ratio t_dep/t_c = {:.2}. \
+                             At the end of the run T/T_Haff = {:.3}.",
+                            fmt(td),
+                            fmt(tc),
+                            val(c, "c_paper").unwrap_or(f64::NAN),
+                            td / tc,
+                            ratio
+                        );
+                    }
+                    None => {
+                        let _ = writeln!(
+                            s,
+                            "\nNo departure from Haff's law (> 10 %) within the run (T/T_Haff = {ratio:.3} at the end); t_c = {} by Eq. (chaos).",
+                            fmt(tc)
+                        );
+                    }
+                }
+                let _ = writeln!(s);
+            }
+            Some(s)
+        }
+        "Paper Fig. 3" => {
+            let c = find("paper-fig3")?;
+            let worst = c
+                .checks
+                .iter()
+                .filter(|k| k.expect == Expect::Agree && k.quantity.contains("Maxwellian"))
+                .map(|k| k.measured)
+                .fold(1.0, f64::min);
+            Some(format!(
+                "φ(z) at each window passes the χ² test against e^(−z) (smallest p = {}), the windows agree with the last \
+                 one (self-similarity), a2 is consistent with the van Noije–Ernst value ≈ −5·10⁻⁴ at r = 0.999, and the \
+                 uniform start (t ≤ 0.5) fails the same test — as the paper states, the distribution is statistically \
+                 indistinguishable from the Maxwellian within the resolved range (z ≲ 12 with 10⁵ samples per window).",
+                fmt(worst)
+            ))
+        }
+        "Thermal-wall steady state" => {
+            let c = find("thermal-wall")?;
+            Some(format!(
+                "Top 5 % of the particles carry {:.1} % of the collisions (paper: 96 %); time reached t = {}, final T = {}. \
+                 The packing-fraction profile shows the dilute, hot layer at the thermal wall and a dense core; see the \
+                 profile figure and the snapshot (gray level ∝ collisions in the last ≥ 100 collisions per particle).",
+                100.0 * val(c, "collision_share_top5").unwrap_or(f64::NAN),
+                fmt(val(c, "time_reached").unwrap_or(f64::NAN)),
+                fmt(val(c, "temperature_end").unwrap_or(f64::NAN)),
+            ))
+        }
+        _ => None,
+    }
+}
+
+// ---- figures ----
+
+const FONT_CANDIDATES: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/usr/share/fonts/truetype/noto/NotoSans-Regular.ttf",
+];
+
+/// Registers a TTF as "sans-serif" once (the same search as `plot.rs`, whose
+/// helper is private; `$GRANULAR_FONT` first).
+fn font_available() -> bool {
+    static OK: OnceLock<bool> = OnceLock::new();
+    *OK.get_or_init(|| {
+        let mut paths: Vec<String> = std::env::var("GRANULAR_FONT").into_iter().collect();
+        paths.extend(FONT_CANDIDATES.iter().map(|s| s.to_string()));
+        paths.into_iter().any(|p| {
+            std::fs::read(&p).is_ok_and(|bytes| {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok()
+            })
+        })
+    })
+}
+
+type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+const COLORS: [RGBColor; 7] = [
+    RGBColor(0, 90, 200),
+    RGBColor(220, 50, 32),
+    RGBColor(0, 150, 70),
+    RGBColor(120, 60, 170),
+    RGBColor(230, 140, 0),
+    RGBColor(90, 90, 90),
+    RGBColor(0, 170, 190),
+];
+
+fn plot(path: &Path, f: &Figure) -> PlotResult {
+    let text = font_available();
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let pts = || f.series.iter().flat_map(|s| s.points.iter());
+    let ok = |x: f64, log: bool| x.is_finite() && (!log || x > 0.0);
+    let xs: Vec<f64> = pts().map(|p| p.0).filter(|&x| ok(x, f.log_x)).collect();
+    let ys: Vec<f64> = pts().map(|p| p.1).filter(|&y| ok(y, f.log_y)).collect();
+    if xs.is_empty() || ys.is_empty() {
+        return Err("no data".into());
+    }
+    let range = |v: &[f64], log: bool| {
+        let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        if log {
+            (lo / 1.5, hi * 1.5)
+        } else {
+            let pad = 0.05 * (hi - lo).max(1e-12);
+            (lo - pad, hi + pad)
+        }
+    };
+    let (x0, x1) = range(&xs, f.log_x);
+    let (y0, y1) = range(&ys, f.log_y);
+    let mut b = ChartBuilder::on(&root);
+    b.margin(20).x_label_area_size(50).y_label_area_size(80);
+    if text {
+        b.caption(&f.title, ("sans-serif", 22));
+    }
+    macro_rules! draw {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            let mut mesh = chart.configure_mesh();
+            if text {
+                mesh.x_desc(f.x_label.as_str()).y_desc(f.y_label.as_str());
+            } else {
+                mesh.disable_x_axis().disable_y_axis();
+            }
+            mesh.draw()?;
+            for (k, s) in f.series.iter().enumerate() {
+                let col = COLORS[k % COLORS.len()];
+                let data: Vec<(f64, f64)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|p| ok(p.0, f.log_x) && ok(p.1, f.log_y))
+                    .collect();
+                let anno = if s.line {
+                    chart.draw_series(LineSeries::new(data, col.stroke_width(2)))?
+                } else {
+                    chart.draw_series(data.into_iter().map(|p| Circle::new(p, 3, col.filled())))?
+                };
+                if text {
+                    anno.label(s.label.as_str()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3))
+                    });
+                }
+            }
+            if text {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 15))
+                    .draw()?;
+            }
+        }};
+    }
+    match (f.log_x, f.log_y) {
+        (true, true) => draw!(b.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?),
+        (false, true) => draw!(b.build_cartesian_2d(x0..x1, (y0..y1).log_scale())?),
+        (true, false) => draw!(b.build_cartesian_2d((x0..x1).log_scale(), y0..y1)?),
+        (false, false) => draw!(b.build_cartesian_2d(x0..x1, y0..y1)?),
+    }
+    root.present()?;
+    Ok(())
+}
