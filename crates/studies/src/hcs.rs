@@ -640,6 +640,7 @@ impl HcsStudy {
             ..TailWindow::default()
         };
         let fit = match self.model {
+            Model::HardSphere if self.z_min.is_none() => straight_exponential_tail(&phi, &window),
             Model::HardSphere => fit_exponential_tail(&phi, &window),
             Model::Maxwell => fit_power_tail(&phi, &window),
         };
@@ -777,6 +778,41 @@ impl HcsStudy {
             sampling_seconds,
         })
     }
+}
+
+/// The automatic window of the hard-sphere tail fit: the lowest z_min (a
+/// significant bin at z ≥ 2) from which ln f̃ = c0 − β√z is a straight line
+/// within the errors (χ²/dof ≤ 1.5 over ≥ 6 bins) up to the end of the
+/// significant bins. The approach to the asymptote is curved (the local
+/// slope rises towards β), so a window that starts too low biases β low;
+/// if no such window exists, the similarity crate's default window is used.
+fn straight_exponential_tail(phi: &PhiTable, w: &TailWindow) -> Result<TailFit, SimilarityError> {
+    let default = fit_exponential_tail(phi, w);
+    let candidates: Vec<f64> = phi
+        .rows
+        .iter()
+        .filter(|r| {
+            r.z >= 2.0
+                && r.count >= w.min_count
+                && r.phi > 0.0
+                && r.stderr > 0.0
+                && r.stderr <= w.max_rel * r.phi
+        })
+        .map(|r| r.z_lo)
+        .collect();
+    for z0 in candidates {
+        let win = TailWindow {
+            z_min: Some(z0),
+            ..*w
+        };
+        match fit_exponential_tail(phi, &win) {
+            Ok(f) if f.points >= 6 && f.chi2_per_dof <= 1.5 => return Ok(f),
+            Ok(f) if f.points < 6 => break,
+            Err(_) => break,
+            _ => {}
+        }
+    }
+    default
 }
 
 /// ln f̃ = c0 − β' z^{3/4} over the significant bins of [z_min, z_max].

@@ -269,6 +269,12 @@ fn hcs_tail_local_slope_approaches_theory() {
         late.z,
         res.tail.as_ref().map(|t| t.slope)
     );
+    // the automatic window (where ln f̃ is straight in √z) gives β to 2 %
+    let fit = res.tail.as_ref().expect("tail fit").slope;
+    assert!(
+        (fit.value - beta).abs() < 0.02 * beta,
+        "fitted β {fit:?} vs {beta}"
+    );
     assert!(late.z > 10.0);
     assert!((late.slope.value - beta).abs() < (early.slope.value - beta).abs());
     assert!(
