@@ -310,9 +310,10 @@ pub struct HcsResult {
 
 impl HcsStudy {
     /// Defaults for `dim`, `r`, `model`, `drive`: dilute n = σ = m = 1, T0 = 1,
-    /// 2·10⁴ particles × 4 replicas, 50 warm-up and 2000 sampled collisions per
+    /// 2·10⁴ particles × 4 replicas, 50 warm-up and 3000 sampled collisions per
     /// particle, a snapshot every collision per particle, 16 blocks per
-    /// replica, default bins, automatic tail window, 1 thread, seed 1.
+    /// replica, bins of width 0.1 in √z up to z = 400 then 40 per decade
+    /// (as `granular tail`), automatic tail window, 1 thread, seed 1.
     pub fn new(dim: usize, r: f64, model: Model, drive: HcsDrive) -> Result<Self, StudyError> {
         let s = Self {
             gas: GasProperties::dilute(dim, 1.0, 1.0, 1.0)?,
@@ -324,10 +325,10 @@ impl HcsStudy {
             replicas: 4,
             threads: 1,
             warmup: 50.0,
-            collisions: 2000.0,
+            collisions: 3000.0,
             snapshot_interval: 1.0,
             blocks_per_replica: 16,
-            bins: BinSpec::default(),
+            bins: BinSpec::new(0.1, 400.0, 40.0)?,
             z_min: None,
             z_max: None,
             local_slope_half_width: 0.5,
