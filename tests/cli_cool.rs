@@ -1,6 +1,6 @@
-//! End-to-end checks of `granular cool` through the binary: bad input is
-//! refused with exit code 2 and a message naming the parameter (never a
-//! panic), and the JSON document does not depend on the thread count.
+//! End-to-end checks of `granular cool` through the binary: the JSON
+//! document is complete and does not depend on the thread count. (Bad input
+//! for every command: tests/cli_bad_input.rs.)
 
 use std::process::Command;
 
@@ -9,81 +9,6 @@ fn granular(args: &[&str]) -> std::process::Output {
         .args(args)
         .output()
         .expect("run granular")
-}
-
-#[test]
-fn cool_rejects_bad_input() {
-    let dir = tempfile::tempdir().unwrap();
-    let missing = dir.path().join("no/such/dir/out.json");
-    let missing = missing.to_str().unwrap();
-    // (arguments, a word the error message must contain)
-    let cases: &[(&[&str], &str)] = &[
-        (&["--restitution", "0"], "restitution"),
-        (&["--restitution", "-0.5"], "restitution"),
-        (&["--restitution", "1.5"], "restitution"),
-        (&["--restitution", "nan"], "restitution"),
-        (&["--restitution", "inf"], "restitution"),
-        (&["--particles", "1"], "particles"),
-        (&["--particles", "0"], "particles"),
-        (&["--packing-fraction", "0.95"], "packing-fraction"),
-        (
-            &["--dim", "3", "--packing-fraction", "0.75"],
-            "packing-fraction",
-        ),
-        (&["--packing-fraction", "-0.1"], "packing-fraction"),
-        (&["--packing-fraction", "nan"], "packing-fraction"),
-        (&["--dim", "4"], "dim"),
-        (&["--dim", "1"], "dim"),
-        (&["--density", "0"], "density"),
-        (&["--density", "nan"], "density"),
-        (&["--diameter", "-1"], "diameter"),
-        (&["--mass", "0"], "mass"),
-        (&["--t-end", "-1"], "t-end"),
-        (&["--t-end", "nan"], "t-end"),
-        (&["--collisions", "-5"], "collisions"),
-        (&["--collisions", "0"], "collisions"),
-        (&["--t-end", "1", "--collisions", "2"], "collisions"),
-        (&["--samples", "0"], "samples"),
-        (&["--replicas", "0"], "replicas"),
-        (&["--threads", "0"], "threads"),
-        (&["--v0", "0", "--init", "uniform"], "v0"),
-        (&["--temperature", "-1"], "temperature"),
-        (&["--fit-start", "2", "--fit-end", "1"], "fit-end"),
-        (&["--model", "soft"], "model"),
-        (&["--init", "gaussian"], "init"),
-        (&["--no-such-flag"], "no-such-flag"),
-        (&["--particles", "abc"], "particles"),
-        (&["--json", missing], "json"),
-        (&["--csv", "/"], "csv"),
-        (
-            &[
-                "--particles",
-                "1000000000",
-                "--replicas",
-                "64",
-                "--threads",
-                "64",
-            ],
-            "memory",
-        ),
-    ];
-    for (args, word) in cases {
-        let mut all = vec!["cool"];
-        all.extend_from_slice(args);
-        let out = granular(&all);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(
-            out.status.code(),
-            Some(2),
-            "{args:?}: exit {:?}, stderr {err}",
-            out.status.code()
-        );
-        assert!(
-            err.contains(word),
-            "{args:?}: message does not name {word}: {err}"
-        );
-        assert!(!err.contains("panicked"), "{args:?}: panic: {err}");
-    }
 }
 
 fn without_timing(path: &std::path::Path) -> serde_json::Value {

@@ -13,8 +13,10 @@ use std::time::Instant;
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
     /// DSMC collision throughput (scaled HCS, one replica per thread).
+    #[command(allow_negative_numbers = true)]
     Dsmc(BenchDsmcArgs),
     /// Event-driven MD collision throughput (periodic box, one core).
+    #[command(allow_negative_numbers = true)]
     Md(crate::md::BenchMdArgs),
 }
 

@@ -149,8 +149,18 @@ fn md_err(e: MdError) -> anyhow::Error {
 
 impl MdArgs {
     fn config<const D: usize>(&self) -> anyhow::Result<MdConfig<D>> {
-        if self.particles == 0 {
-            return Err(usage("invalid --particles 0: must be >= 1"));
+        if self.particles < 2 {
+            return Err(usage(format!(
+                "invalid particles = {}: must be >= 2",
+                self.particles
+            )));
+        }
+        // validated even when unused, so that a typo never passes silently
+        positive("temperature", self.temperature)?;
+        if matches!(self.container, ContainerArg::Box) && matches!(self.wall, WallArg::Thermal) {
+            return Err(usage(
+                "--wall thermal applies to --container circle: the periodic box has no wall",
+            ));
         }
         let a = positive("radius", self.radius)?;
         let container = match self.container {
