@@ -9,69 +9,88 @@
 //! Dynamics Simulation*, 2nd ed., ch. 14). Ties are broken by the lower
 //! particle index, so the order of simultaneous events is deterministic.
 
+/// One node of the tree: the minimal key below it and its index (the key is
+/// stored inline, so a level of the update reads one cache line and no
+/// second, dependent load).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(16))]
+struct Node {
+    key: f64,
+    idx: u32,
+}
+
 /// Tournament tree of `f64` keys, one per particle.
 #[derive(Debug, Clone)]
 pub struct EventTree {
     size: usize,
-    /// `node[p]` is the index of the minimal key below node `p` (1-based heap layout).
-    node: Vec<u32>,
-    key: Vec<f64>,
+    /// `node[p]`: the minimal (key, index) below node `p` (1-based heap
+    /// layout; leaves at `size..2 size`, siblings share a cache line).
+    node: Vec<Node>,
 }
 
 impl EventTree {
     /// A tree for `n` keys, all +∞.
     pub fn new(n: usize) -> Self {
         let size = n.max(1).next_power_of_two();
-        let mut node = vec![0u32; 2 * size];
+        let mut node = vec![
+            Node {
+                key: f64::INFINITY,
+                idx: 0
+            };
+            2 * size
+        ];
         for i in 0..size {
-            node[size + i] = i as u32;
+            node[size + i].idx = i as u32;
         }
         for p in (1..size).rev() {
             node[p] = node[2 * p];
         }
-        Self {
-            size,
-            node,
-            key: vec![f64::INFINITY; size],
-        }
+        Self { size, node }
     }
 
     /// Sets key `i` to `k` and restores the tournament, O(log N).
     #[inline]
     pub fn update(&mut self, i: usize, k: f64) {
-        self.key[i] = k;
-        let mut p = (i + self.size) >> 1;
-        while p >= 1 {
-            let l = self.node[2 * p] as usize;
-            let r = self.node[2 * p + 1] as usize;
+        let mut p = i + self.size;
+        debug_assert!(p < self.node.len());
+        let node = &mut self.node[..];
+        node[p] = Node {
+            key: k,
+            idx: i as u32,
+        };
+        while p > 1 {
+            let l = p & !1;
+            // SAFETY: 2 ≤ l < l + 1 < 2 size = node.len().
+            let (a, b) = unsafe { (*node.get_unchecked(l), *node.get_unchecked(l + 1)) };
             // `<=` breaks ties towards the lower index (left subtree).
-            let win = if self.key[l] <= self.key[r] { l } else { r } as u32;
-            let old = self.node[p];
-            self.node[p] = win;
-            // Unchanged winner with unchanged key: nothing above can change.
-            if win == old && old as usize != i {
+            let win = if b.key < a.key { b } else { a };
+            p >>= 1;
+            // SAFETY: 1 ≤ p < size.
+            let dst = unsafe { node.get_unchecked_mut(p) };
+            // Unchanged node: nothing above can change.
+            if dst.idx == win.idx && dst.key.to_bits() == win.key.to_bits() {
                 break;
             }
-            p >>= 1;
+            *dst = win;
         }
     }
 
     /// The index with the minimal key and the key.
     #[inline]
     pub fn min(&self) -> (usize, f64) {
-        let i = self.node[1] as usize;
-        (i, self.key[i])
+        let n = self.node[1];
+        (n.idx as usize, n.key)
     }
 
     /// The key of `i`.
     #[inline]
     pub fn key(&self, i: usize) -> f64 {
-        self.key[i]
+        self.node[self.size + i].key
     }
 
     /// Memory used, in bytes.
     pub fn bytes(&self) -> usize {
-        self.node.len() * 4 + self.key.len() * 8
+        self.node.len() * std::mem::size_of::<Node>()
     }
 }
 
