@@ -50,9 +50,10 @@ use granular_kinetics::{theory, GasProperties, ParameterError};
 use granular_similarity::cooling::{mu2_from_reduced_haff_a, CoolingRate};
 use granular_similarity::histogram::PhiTable;
 use granular_similarity::sonine::{sonine, sonine_robust, Sonine};
-use granular_similarity::stats::{jackknife, weighted_line};
+use granular_similarity::stats::jackknife;
 use granular_similarity::tail::{
-    fit_exponential_tail, fit_power_tail, local_slope, LocalSlope, TailFit, TailWindow,
+    fit_exponential_tail, fit_power_tail, fit_stretched_tail, local_slope, LocalSlope, TailFit,
+    TailWindow,
 };
 use granular_similarity::SimilarityError;
 use granular_similarity::{BinSpec, CoolingAccumulator, Estimate, ScaledDistribution};
@@ -652,7 +653,13 @@ impl HcsStudy {
                     Model::Maxwell => ("power-law", nan, f.value),
                 };
                 let slope_3_2 = if white {
-                    fit_three_halves(&phi, &window, f.z_min, f.z_max).unwrap_or(nan)
+                    // same window as the √z fit (bins are selected by z)
+                    let w32 = TailWindow {
+                        z_min: Some(f.z_min),
+                        z_max: Some(f.z_max),
+                        ..window
+                    };
+                    fit_stretched_tail(&phi, &w32, 1.5).map_or(nan, |t| t.value)
                 } else {
                     nan
                 };
@@ -814,41 +821,6 @@ fn straight_exponential_tail(phi: &PhiTable, w: &TailWindow) -> Result<TailFit, 
         }
     }
     default
-}
-
-/// ln f̃ = c0 − β' z^{3/4} over the significant bins of [z_min, z_max].
-fn fit_three_halves(
-    phi: &PhiTable,
-    w: &TailWindow,
-    z_min: f64,
-    z_max: f64,
-) -> Result<Estimate, SimilarityError> {
-    let rows: Vec<_> = phi
-        .rows
-        .iter()
-        .filter(|r| {
-            r.z >= z_min
-                && r.z <= z_max
-                && r.count >= w.min_count
-                && r.phi > 0.0
-                && r.stderr > 0.0
-                && r.stderr <= w.max_rel * r.phi
-        })
-        .collect();
-    let x: Vec<f64> = rows.iter().map(|r| r.z.powf(0.75)).collect();
-    let y: Vec<f64> = rows.iter().map(|r| r.reduced.ln()).collect();
-    let wt: Vec<f64> = rows
-        .iter()
-        .map(|r| (r.reduced / r.reduced_stderr).powi(2))
-        .collect();
-    let f = weighted_line(&x, &y, &wt)?;
-    let c = f.chi2_per_dof();
-    let f = if c.is_finite() && c > 1.0 {
-        f.scaled(c)
-    } else {
-        f
-    };
-    Ok(Estimate::new(-f.slope, f.var_slope.sqrt()))
 }
 
 /// What one replica hands back.
