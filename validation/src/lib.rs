@@ -91,14 +91,19 @@ pub struct Check {
     /// What is compared.
     pub quantity: String,
     /// Measured value.
+    #[serde(deserialize_with = "granular_similarity::estimate::f64_or_nan")]
     pub measured: f64,
     /// Its standard error (NaN if none).
+    #[serde(deserialize_with = "granular_similarity::estimate::f64_or_nan")]
     pub stderr: f64,
     /// Reference value (theory, other solver, the paper).
+    #[serde(deserialize_with = "granular_similarity::estimate::f64_or_nan")]
     pub reference: f64,
     /// Standard error of the reference (0 for exact theory).
+    #[serde(deserialize_with = "granular_similarity::estimate::f64_or_nan")]
     pub reference_stderr: f64,
     /// Allowed |measured − reference|.
+    #[serde(deserialize_with = "granular_similarity::estimate::f64_or_nan")]
     pub tolerance: f64,
     /// Where the tolerance comes from.
     pub justification: String,
@@ -234,7 +239,8 @@ pub struct Series {
 
 impl Series {
     /// A line.
-    pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+    pub fn line(label: impl Into<String>, mut points: Vec<(f64, f64)>) -> Self {
+        points.retain(|p| p.0.is_finite() && p.1.is_finite());
         Self {
             label: label.into(),
             points,
@@ -243,7 +249,8 @@ impl Series {
         }
     }
     /// Markers.
-    pub fn points(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+    pub fn points(label: impl Into<String>, mut points: Vec<(f64, f64)>) -> Self {
+        points.retain(|p| p.0.is_finite() && p.1.is_finite());
         Self {
             label: label.into(),
             points,

@@ -4,7 +4,9 @@
 use crate::output::{write_atomic, write_json};
 use crate::usage;
 use clap::Args;
-use granular_validation::{case_names, run_suite, Case, Expect, Figure, Mode, Report, Verdict};
+use granular_validation::{
+    case_names, run_suite, Case, Expect, Figure, Mode, Report, Series, Verdict,
+};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -28,6 +30,15 @@ pub struct ValidateArgs {
     /// List the case names and exit.
     #[arg(long)]
     list: bool,
+    /// Do not run: re-render report.md and the figures into --out from a
+    /// report.json written by an earlier run.
+    #[arg(
+        long = "from-json",
+        value_name = "FILE",
+        requires = "out",
+        conflicts_with = "case"
+    )]
+    from_json: Option<PathBuf>,
 }
 
 /// Runs `granular validate`. Exit code 1 if a case fails.
@@ -63,7 +74,35 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
             .map(|c| format!(", case {c}"))
             .unwrap_or_default()
     );
-    let report = run_suite(mode, a.case.as_deref(), &|name| eprintln!("  done: {name}"))?;
+    let mut report = match &a.from_json {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| usage(format!("--from-json {}: {e}", p.display())))?;
+            let mut r: Report = serde_json::from_str(&text).map_err(|e| {
+                usage(format!(
+                    "--from-json {}: not a validation report ({e})",
+                    p.display()
+                ))
+            })?;
+            // figures added by an earlier rendering are rebuilt below
+            for c in &mut r.cases {
+                c.figures.retain(|f| f.file != "paper-fig2.png");
+            }
+            r
+        }
+        None => {
+            eprintln!(
+                "granular validate: {} suite{}",
+                if mode == Mode::Full { "full" } else { "quick" },
+                a.case
+                    .as_deref()
+                    .map(|c| format!(", case {c}"))
+                    .unwrap_or_default()
+            );
+            run_suite(mode, a.case.as_deref(), &|name| eprintln!("  done: {name}"))?
+        }
+    };
+    combine_fig2(&mut report);
     print_table(&report);
     if let Some(dir) = &a.out {
         let mut notes = Vec::new();
@@ -282,6 +321,103 @@ fn markdown(r: &Report, notes: &[String]) -> String {
         }
     }
     s
+}
+
+/// The paper's Fig. 2 shows both system sizes on one plot: add that figure
+/// (to the 5000-disk case) when both ran.
+fn combine_fig2(r: &mut Report) {
+    let trace = |c: &Case| -> Vec<(f64, f64, f64)> {
+        c.values["trace"]
+            .as_array()
+            .map(|v| {
+                v.iter()
+                    .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()?, p[2].as_f64()?)))
+                    .filter(|p| p.0 > 0.0)
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let (Some(i5), Some(i20)) = (
+        r.cases.iter().position(|c| c.name == "paper-fig2-n5000"),
+        r.cases.iter().position(|c| c.name == "paper-fig2-n20000"),
+    ) else {
+        return;
+    };
+    let (t5, t20) = (trace(&r.cases[i5]), trace(&r.cases[i20]));
+    let fit = &r.cases[i5].values["haff_fit"];
+    let (a, t0) = (
+        fit["a"]["value"].as_f64().unwrap_or(f64::NAN),
+        fit["t0"]["value"].as_f64().unwrap_or(f64::NAN),
+    );
+    let t_end = t5.last().map_or(1.0, |p| p.0);
+    let haff = |t0: f64, a: f64| -> Vec<(f64, f64)> {
+        (0..=80)
+            .map(|k| {
+                let t = t_end * 10f64.powf(-4.0 * (1.0 - k as f64 / 80.0));
+                (t, granular_kinetics::theory::haff_temperature(t, t0, a))
+            })
+            .collect()
+    };
+    let mut series = vec![
+        Series::points("E, N = 5000", t5.iter().map(|p| (p.0, p.1)).collect()),
+        Series::points("E, N = 20000", t20.iter().map(|p| (p.0, p.1)).collect()),
+        Series::line(format!("Haff fit (N = 5000), A = {a:.4e}"), haff(t0, a)),
+        Series::line("paper: T0 = 0.333, A = 0.01", haff(0.333, 0.01)),
+        Series::line(
+            "collisions per particle × 10⁻⁵, N = 5000",
+            t5.iter()
+                .map(|p| (p.0, 1e-5 * p.2))
+                .filter(|p| p.1 > 0.0)
+                .collect(),
+        ),
+        Series::line(
+            "collisions per particle × 10⁻⁵, N = 20000",
+            t20.iter()
+                .map(|p| (p.0, 1e-5 * p.2))
+                .filter(|p| p.1 > 0.0)
+                .collect(),
+        ),
+    ];
+    if let Some(tc) = val(&r.cases[i5], "t_c") {
+        series.push(Series::line(
+            format!("t_c = {tc:.2e} (Eq. chaos)"),
+            vec![(tc, 1e-6), (tc, 1.0)],
+        ));
+    }
+    r.cases[i5].figures.insert(
+        0,
+        Figure {
+            file: "paper-fig2.png".into(),
+            title: "Fig. 2: E per particle and collisions per particle, 5000 and 20000 disks, r = 0.999".into(),
+            x_label: "t".into(),
+            y_label: "E per particle; collisions per particle × 10⁻⁵".into(),
+            log_x: true,
+            log_y: true,
+            series,
+        },
+    );
+    // the two sizes at common times
+    let mut notes = Vec::new();
+    for &tq in &[1e3, 1e4, 3e4, 1e5, 2e5] {
+        let at = |v: &[(f64, f64, f64)]| {
+            v.iter()
+                .min_by(|x, y| (x.0 / tq).ln().abs().total_cmp(&(y.0 / tq).ln().abs()))
+                .copied()
+        };
+        if let (Some(p5), Some(p20)) = (at(&t5), at(&t20)) {
+            if (p5.0 / tq - 1.0).abs() < 0.05 && (p20.0 / tq - 1.0).abs() < 0.05 {
+                notes.push(format!(
+                    "t = {tq:.0e}: E(5000) = {:.4e}, E(20000) = {:.4e} (ratio {:.3}); collisions per particle {:.0} vs {:.0}",
+                    p5.1,
+                    p20.1,
+                    p20.1 / p5.1,
+                    p5.2,
+                    p20.2
+                ));
+            }
+        }
+    }
+    r.cases[i5].notes.extend(notes);
 }
 
 fn val(c: &Case, key: &str) -> Option<f64> {
