@@ -64,7 +64,7 @@ pub struct GasArgs {
 impl GasArgs {
     /// Validated gas properties.
     pub fn gas(&self) -> anyhow::Result<GasProperties> {
-        if !(self.packing_fraction >= 0.0) {
+        if self.packing_fraction.is_nan() || self.packing_fraction < 0.0 {
             return Err(crate::usage(format!(
                 "invalid packing-fraction = {}: must be in [0, close packing)",
                 self.packing_fraction

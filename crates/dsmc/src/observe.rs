@@ -1,6 +1,7 @@
 //! What the engine emits: samples of the macroscopic state and snapshots of
 //! the velocities, delivered to observers. The engine itself never prints.
 
+use granular_kinetics::vector::{norm2, scale, sub};
 use serde::{Deserialize, Serialize};
 
 /// Velocity moments of one snapshot (peculiar velocities, physical units).
@@ -80,27 +81,18 @@ impl<'a, const D: usize> Snapshot<'a, D> {
     }
     /// The physical peculiar velocity of particle `i`.
     ///
-    /// Particles carry no identity in homogeneous DSMC: the order is that of
-    /// the engine's storage and may change between snapshots.
+    /// Particles keep their index for the whole run (the engine never
+    /// reorders its storage).
     pub fn velocity(&self, i: usize) -> [f64; D] {
-        let mut v = self.stored[i];
-        for k in 0..D {
-            v[k] = (v[k] - self.mean[k]) * self.scale;
-        }
-        v
+        scale(self.scale, &sub(&self.stored[i], &self.mean))
     }
     /// z = E/T = d|v − u|²/(2⟨|v − u|²⟩) for every particle (CONVENTIONS.md),
     /// independent of units.
     pub fn z_values(&self) -> impl Iterator<Item = f64> + '_ {
         let f = D as f64 / (2.0 * self.mean_sq);
-        self.stored.iter().map(move |w| {
-            let mut s = 0.0;
-            for k in 0..D {
-                let x = w[k] - self.mean[k];
-                s += x * x;
-            }
-            s * f
-        })
+        self.stored
+            .iter()
+            .map(move |w| norm2(&sub(w, &self.mean)) * f)
     }
 }
 
