@@ -2,8 +2,8 @@
 //!
 //! Text needs a TrueType font: `$GRANULAR_FONT` if set, else the first of a
 //! few common system paths (DejaVu, Liberation, Noto, FreeFont). Without a
-//! font the plot is drawn without any text (axes, ticks and curves only) and
-//! a note says so.
+//! font (or with `GRANULAR_FONT=none`) the plot is drawn without any text
+//! (axes, grid-free frames and curves only) and a note says so.
 
 use crate::usage;
 use granular_studies::cooling::Model;
@@ -33,6 +33,9 @@ fn font_available() -> bool {
     *OK.get_or_init(|| {
         let mut paths: Vec<String> = Vec::new();
         if let Ok(p) = std::env::var("GRANULAR_FONT") {
+            if p == "none" {
+                return false;
+            }
             paths.push(p);
         }
         paths.extend(FONT_CANDIDATES.iter().map(|s| s.to_string()));
@@ -119,7 +122,7 @@ pub fn plot_tail(path: &Path, s: &HcsStudy, r: &HcsResult) -> anyhow::Result<Opt
         None
     } else {
         Some(
-            "no TrueType font found (set GRANULAR_FONT=/path/to/font.ttf): the plot has no text"
+            "no TrueType font (none found, or GRANULAR_FONT=none; set GRANULAR_FONT=/path/to/font.ttf): the plot has no text"
                 .into(),
         )
     })
