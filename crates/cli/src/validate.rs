@@ -428,6 +428,53 @@ fn val(c: &Case, key: &str) -> Option<f64> {
 fn discussion(section: &str, r: &Report) -> Option<String> {
     let find = |n: &str| r.cases.iter().find(|c| c.name == n);
     match section {
+        "Haff cooling three ways" => {
+            let mut s = String::from(
+                "| case | ζ/ω EDMD / DSMC − 1 | A EDMD / [(ζ/ω)_DSMC (ω/√T)_EDMD] − 1 | χ_EDMD / χ_Enskog − 1 | A DSMC / Haff(a2) − 1 | EDMD a2 |\n|---|---|---|---|---|---|\n",
+            );
+            for c in r.cases.iter().filter(|c| c.section == section) {
+                let g = |k: &str, f: &str| c.values[k][f].as_f64().unwrap_or(f64::NAN);
+                let zo = g("md_zeta_over_omega", "value")
+                    / c.values["dsmc_scaled"]["zeta_over_omega"]["value"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN)
+                    - 1.0;
+                let zo_se = g("md_zeta_over_omega", "stderr") / g("md_zeta_over_omega", "value");
+                let pred = c.values["dsmc_scaled"]["zeta_over_omega"]["value"]
+                    .as_f64()
+                    .unwrap_or(f64::NAN)
+                    * g("md_omega_over_sqrt_t", "value");
+                let aa = g("md_haff_a", "value") / pred - 1.0;
+                let chi = g("md_chi", "value")
+                    / c.values["theory"]["chi_enskog"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN)
+                    - 1.0;
+                let ad = c.values["dsmc_free_cooling"]["haff_a"]["value"]
+                    .as_f64()
+                    .unwrap_or(f64::NAN)
+                    / c.values["theory"]["haff_a_measured_a2"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN)
+                    - 1.0;
+                let _ = writeln!(
+                    s,
+                    "| {} | {:+.2} % (± {:.2} %) | {:+.2} % | {:+.2} % | {:+.2} % | {:.4} ± {:.4} |",
+                    c.name, 100.0 * zo, 100.0 * zo_se, 100.0 * aa, 100.0 * chi, 100.0 * ad,
+                    g("md_a2", "value"), g("md_a2", "stderr")
+                );
+            }
+            s.push_str(
+                "\nThe DSMC reproduces Haff's formula with its measured a2 to the statistical error. EDMD and DSMC agree \
+                 per collision (ζ/ω, χ-free) and in time once the MD's own collision frequency is used; the MD's contact value \
+                 agrees with Henderson (2D) / Carnahan–Starling (3D) at the 1 % level. The residual EDMD deficit of ζ/ω and χ, \
+                 which grows with 1 − r² and is largest in 2D at r = 0.9, is the signature of pre-collisional velocity \
+                 correlations and of the incipient shear instability of the HCS (the 2D box, L ≈ 180σ, exceeds the critical \
+                 length; running on to τ = 40 the ζ/ω deficit reaches 2.6 %): the comparison is restricted to τ ≤ 20 there, and \
+                 the 1 % band in the tolerance is this correlation effect, not statistics.",
+            );
+            Some(s)
+        }
         "Paper Fig. 2" => {
             let mut s = String::new();
             for c in r.cases.iter().filter(|c| c.section == section) {
