@@ -205,6 +205,12 @@ pub fn fig2_group(mode: Mode, n: usize) -> Result<Vec<Case>, ValidationError> {
             obs.t[i] > t_fit && (obs.temp[i] / fit.temperature_at(obs.t[i]) - 1.0).abs() > 0.1
         })
         .map(|i| obs.t[i]);
+    // the homogeneous regime for Fig. 3: Haff's law holds to 2 %
+    let t_h = (0..obs.t.len())
+        .find(|&i| {
+            obs.t[i] > t_fit && (obs.temp[i] / fit.temperature_at(obs.t[i]) - 1.0).abs() > 0.02
+        })
+        .map_or(f64::INFINITY, |i| obs.t[i]);
     let last = obs.t.len() - 1;
     let ratio_end = obs.temp[last] / fit.temperature_at(obs.t[last]);
 
@@ -423,7 +429,18 @@ pub fn fig2_group(mode: Mode, n: usize) -> Result<Vec<Case>, ValidationError> {
             .map(|acc| acc.phi())
             .collect::<Result<_, _>>()
             .map_err(|x| run_err("paper-fig3", x))?;
-        let lastw = phis.len() - 1;
+        // the last window inside the homogeneous regime is the reference
+        let homogeneous = |k: usize| windows[k].1 <= t_h;
+        let lastw = (1..phis.len())
+            .rev()
+            .find(|&k| homogeneous(k))
+            .unwrap_or(phis.len() - 1);
+        f3.set("haff_2pct_departure_time", t_h);
+        if t_h.is_finite() {
+            f3.notes.push(format!(
+                "Haff's law holds to 2 % until t = {t_h:.3e}; windows after it are reported, not judged (the gas is no longer homogeneous)"
+            ));
+        }
         let mut fig = Figure {
             file: "paper-fig3-phi.png".into(),
             title: "Fig. 3: scaled energy distribution φ(z), 5000 disks, r = 0.999".into(),
@@ -449,8 +466,13 @@ pub fn fig2_group(mode: Mode, n: usize) -> Result<Vec<Case>, ValidationError> {
                 ));
                 continue;
             }
+            let (expect, tag) = if homogeneous(k) {
+                (Expect::Agree, "")
+            } else {
+                (Expect::Report, " [after Haff's law fails by 2 %: reported]")
+            };
             f3.checks.push(Check::p_value(
-                format!("φ at {label} vs Maxwellian e^(−z) (χ², bins with ≥ 20 expected)"),
+                format!("φ at {label} vs Maxwellian e^(−z) (χ², bins with ≥ 20 expected){tag}"),
                 chi_m.p_value,
                 1e-3,
                 format!(
@@ -459,13 +481,16 @@ pub fn fig2_group(mode: Mode, n: usize) -> Result<Vec<Case>, ValidationError> {
                     chi_m.dof,
                     phis[k].z_max
                 ),
-                Expect::Agree,
+                expect,
             ));
-            if k < lastw {
+            if k < lastw && homogeneous(k) {
                 let cmp = compare_phi(&phis[k], &phis[lastw], 20)
                     .map_err(|x| run_err("paper-fig3", x))?;
                 f3.checks.push(Check::p_value(
-                    format!("self-similarity: φ at {label} vs φ at the last window"),
+                    format!(
+                    "self-similarity: φ at {label} vs φ at the last homogeneous window [{:.0}, {:.0}]",
+                    windows[lastw].0, windows[lastw].1
+                ),
                     cmp.p_value,
                     1e-3,
                     format!(
@@ -477,7 +502,7 @@ pub fn fig2_group(mode: Mode, n: usize) -> Result<Vec<Case>, ValidationError> {
             }
             let s = sonine(&obs.accs[k]).map_err(|x| run_err("paper-fig3", x))?;
             f3.checks.push(Check::new(
-                format!("a2 at {label} vs van Noije–Ernst ({a2_th:.1e})"),
+                format!("a2 at {label} vs van Noije–Ernst ({a2_th:.1e}){tag}"),
                 s.a2.value,
                 s.a2.stderr,
                 a2_th,
@@ -485,7 +510,7 @@ pub fn fig2_group(mode: Mode, n: usize) -> Result<Vec<Case>, ValidationError> {
                 3.0,
                 0.0,
                 "3σ (snapshot jackknife)",
-                Expect::Agree,
+                expect,
             ));
         }
         for (k, p) in phis.iter().enumerate() {

@@ -542,29 +542,76 @@ fn discussion(section: &str, r: &Report) -> Option<String> {
         }
         "Paper Fig. 3" => {
             let c = find("paper-fig3")?;
-            let worst = c
-                .checks
-                .iter()
-                .filter(|k| k.expect == Expect::Agree && k.quantity.contains("Maxwellian"))
-                .map(|k| k.measured)
-                .fold(1.0, f64::min);
-            Some(format!(
-                "φ(z) at each window passes the χ² test against e^(−z) (smallest p = {}), the windows agree with the last \
-                 one (self-similarity), a2 is consistent with the van Noije–Ernst value ≈ −5·10⁻⁴ at r = 0.999, and the \
-                 uniform start (t ≤ 0.5) fails the same test — as the paper states, the distribution is statistically \
-                 indistinguishable from the Maxwellian within the resolved range (z ≲ 12 with 10⁵ samples per window).",
-                fmt(worst)
-            ))
+            let mut s = String::from(
+                "| window | φ vs e^(−z): p | a2 (vNE ≈ −5·10⁻⁴) | judged |\n|---|---|---|---|\n",
+            );
+            for k in &c.checks {
+                if let Some(rest) = k.quantity.strip_prefix("φ at ") {
+                    let label = rest.split(" vs").next().unwrap_or(rest);
+                    let a2 = c
+                        .checks
+                        .iter()
+                        .find(|x| x.quantity.starts_with(&format!("a2 at {label}")))
+                        .map(|x| format!("{} ± {}", fmt(x.measured), fmt(x.stderr)))
+                        .unwrap_or_default();
+                    let _ = writeln!(
+                        s,
+                        "| {label} | {} | {a2} | {} |",
+                        fmt(k.measured),
+                        if k.expect == Expect::Report {
+                            "reported (after Haff's law fails by 2 %)"
+                        } else {
+                            "yes"
+                        }
+                    );
+                }
+            }
+            let th = val(c, "haff_2pct_departure_time");
+            s.push_str(&format!(
+                "\nWhile the gas is homogeneous (Haff's law to 2 %{}), φ(z) at every window passes the χ² test against e^(−z), \
+                 the windows agree with each other (self-similarity, χ² with batch-means errors) and a2 is consistent with \
+                 the van Noije–Ernst value: as the paper states, the distribution is statistically indistinguishable from \
+                 the Maxwellian within the resolved range (z ≲ 12 with 10⁵ samples per window). The uniform start (t ≤ 0.5) \
+                 fails the same test (negative control). Windows after the departure from Haff's law (5000 disks, t ≳ t_c) \
+                 are no longer Maxwellian — a2 grows negative as the gas condenses at the wall — so the paper's \
+                 \"self-similar over four orders of energy decay\" holds for 5000 disks only up to ≈ 2 decades of decay; \
+                 the 20000-disk run follows Haff's law for the whole run (see Fig. 2).",
+                th.map(|t| format!(", t ≤ {}", fmt(t))).unwrap_or_default()
+            ));
+            Some(s)
         }
         "Thermal-wall steady state" => {
             let c = find("thermal-wall")?;
+            let q = |name: &str| {
+                c.checks
+                    .iter()
+                    .find(|k| k.quantity.starts_with(name))
+                    .map_or(f64::NAN, |k| k.measured)
+            };
             Some(format!(
-                "Top 5 % of the particles carry {:.1} % of the collisions (paper: 96 %); time reached t = {}, final T = {}. \
-                 The packing-fraction profile shows the dilute, hot layer at the thermal wall and a dense core; see the \
-                 profile figure and the snapshot (gray level ∝ collisions in the last ≥ 100 collisions per particle).",
+                "With r = 0.9 the three regions of the paper's snapshot appear: a hot, dilute gas at the thermal wall \
+                 (outer-shell η = {:.3}, T = {} vs T_w = 1/3), a condensed, nearly close-packed core (largest shell η = {:.3}; \
+                 hexagonal packing 0.907) that is almost frozen (coldest shell T = {}), and collision chains inside it (the \
+                 black lines of the snapshot). The top 5 % of the particles carry {:.1} % of the collisions over a window of \
+                 ≥ 100 collisions per particle and {:.1} % over 40 collisions per particle (10⁵ collisions) — strongly \
+                 concentrated (a homogeneous gas gives ≈ 7 %) but well below the paper's 96 %, which depends on the \
+                 unspecified r, wall temperature and window. φ(z) in the gas region, with z relative to each shell's \
+                 temperature, is *not* the paper's near-Maxwellian: max |φ/φ_M − 1| = {:.2} for z ≤ 1/(2(1−r)) and the \
+                 population above z = 1/(1−r) is {:.0}× the Maxwellian one (overpopulated, not depleted). The mean free \
+                 path in the wall layer, {:.1}, exceeds the shell width {:.1}: the gas layer is Knudsen-like, mixing \
+                 wall-heated and cold core particles, so the paper's assumption (length scales ≫ l everywhere) does not \
+                 hold in this state. Time reached t = {}.",
+                q("gas-like layer"),
+                fmt(q("temperature: outer shell")),
+                q("condensed phase"),
+                fmt(c.checks.iter().find(|k| k.quantity.starts_with("temperature: outer shell")).map_or(f64::NAN, |k| k.reference)),
                 100.0 * val(c, "collision_share_top5").unwrap_or(f64::NAN),
+                100.0 * val(c, "collision_share_top5_window40").unwrap_or(f64::NAN),
+                q("gas region: max"),
+                q("gas region: population"),
+                q("mean free path"),
+                c.checks.iter().find(|k| k.quantity.starts_with("mean free path")).map_or(f64::NAN, |k| k.reference),
                 fmt(val(c, "time_reached").unwrap_or(f64::NAN)),
-                fmt(val(c, "temperature_end").unwrap_or(f64::NAN)),
             ))
         }
         _ => None,
