@@ -42,7 +42,7 @@ pub fn replica_rng(seed: u64, replica: usize) -> Xoshiro256PlusPlus {
 /// run bit for bit.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EngineState<const D: usize> {
-    /// Stored velocities (partitioned by speed class).
+    /// Stored velocities (particles keep their index).
     #[serde(with = "serde_vec_array")]
     pub velocities: Vec<[f64; D]>,
     /// Physical velocity = stored · 2^exp2.
@@ -51,7 +51,7 @@ pub struct EngineState<const D: usize> {
     pub majorant: Majorant,
     /// The candidate selector (its stream and look-ahead ring).
     pub selector: Selector,
-    /// The random stream of acceptance tests' partners: collision geometry and kicks.
+    /// The engine stream: collision geometry, Poisson waiting times, kicks.
     pub rng: Xoshiro256PlusPlus,
     /// Counters and clocks.
     pub clocks: Clocks,

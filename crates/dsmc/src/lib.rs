@@ -14,18 +14,14 @@
 //! *without time step* by uniformisation (thinning) with a state-dependent
 //! majorant Q ≥ q that is a true upper bound for every pair at every instant:
 //!
-//! - **Speed classes.** Stored velocities are partitioned into classes of
-//!   √2-spaced energy with upper speed bound b_k (the top class' bound is the
-//!   running maximum of its members). For every pair,
-//!   |g_ij| ≤ |v_i| + |v_j| ≤ b_{k(i)} + b_{k(j)} =: Q_ij, exactly.
-//! - **Candidates.** A candidate is drawn with probability ∝ Q_ij by choosing
-//!   i with probability ∝ b_{k(i)} (class by a Fenwick tree over class weights
-//!   n_k b_k, then uniformly within the class) and j uniformly among the other
-//!   N − 1; the unordered pair then has probability
-//!   (b_{k(i)} + b_{k(j)})/((N − 1)Σ_k n_k b_k). Candidates form a Poisson
-//!   process of total rate Λ = λ(N − 1)Σ_k n_k b_k, which only changes when a
-//!   collision changes the state.
-//! - **Acceptance.** A candidate collides with probability |g_ij|/Q_ij ≤ 1, so
+//! - **Majorant.** The engine keeps upper bounds b1 ≥ b2 of the largest and
+//!   second-largest speed (updated with every new speed, recomputed exactly
+//!   every N/2 collisions to stay tight). For every pair,
+//!   |g_ij| ≤ |v_i| + |v_j| ≤ b1 + b2 =: G, exactly, at every instant.
+//! - **Candidates.** A candidate is a uniformly random pair (exact Lemire
+//!   indices); candidates form a Poisson process of total rate
+//!   Λ = λ G N(N − 1)/2, which only changes when a collision changes the state.
+//! - **Acceptance.** A candidate collides with probability |g_ij|/G ≤ 1, so
 //!   the accepted collisions of pair {i, j} form a Poisson process of rate
 //!   exactly λ|g_ij|. No pair, however fast, is ever under-sampled: the
 //!   high-energy tail collides at its true rate (contrast Bird's running
@@ -34,21 +30,27 @@
 //!   exponential variate of rate Λ: this is the continuous-time process
 //!   itself. With [`Clock::Mean`] (default) it advances by 1/Λ, the
 //!   conditional mean given the jump chain; the chain of states is the same
-//!   exact chain, only the time stamps are smoothed.
+//!   exact chain, only the time stamps are smoothed (the unelapsed part of a
+//!   wait carries over across a white-noise kick, so the integrated rate is
+//!   exact).
 //! - **The line of centres** σ̂ of an accepted hard-sphere pair has density
-//!   ∝ (ĝ·σ̂)Θ(ĝ·σ̂) (the hard-sphere scattering law), sampled exactly.
+//!   ∝ (ĝ·σ̂)Θ(ĝ·σ̂) (the hard-sphere scattering law), sampled exactly; in
+//!   3D through the isotropy of elastic hard-sphere scattering,
+//!   (g·σ̂)σ̂ = (g − |g|ω̂)/2 with ω̂ uniform.
 //!
 //! Each collision is one sequential update; there is no batch of pairs per
 //! time step and hence no O(Δt) bias (CONVENTIONS.md, Pitfalls). The
-//! acceptance ratio ⟨|g|⟩/⟨2b⟩ is ≈ 0.6–0.7 for a Maxwellian and stays high
-//! when a few particles populate the far tail, because a fast particle only
-//! raises the majorant of its own pairs.
+//! acceptance ⟨|g|⟩/G is ≈ 0.23 for a Maxwellian at N = 10⁵ in 3D and falls
+//! slowly (like 1/√ln N) with N; candidates are cheap: their indices are
+//! drawn 16 candidates ahead from a separate stream and their velocities
+//! prefetched, so random memory access overlaps with work.
 //!
-//! Storage is the velocity array alone: particles carry no identity in the
-//! homogeneous problem, so a particle changing class is moved along the
-//! segment boundaries by swaps. Velocities are stored in units of 2^e
-//! (physical v = w·2^e) and rescaled by exact powers of two to stay O(1);
-//! rescaling all velocities is an exact symmetry of the hard-sphere HCS.
+//! Storage is the velocity array alone (8·d bytes per particle). Velocities
+//! are stored in units of 2^e (physical v = w·2^e) and rescaled by exact
+//! powers of two to stay O(1); the residual mean flow from rounding is
+//! removed at each rescaling (it would otherwise grow like 1/√T relative to
+//! the thermal speeds); rescaling all velocities is an exact symmetry of the
+//! hard-sphere HCS.
 //!
 //! ## Drives
 //! [`Drive::Free`] (free cooling, physical time), [`Drive::Scaled`] (the
