@@ -20,22 +20,27 @@ where
     T: Send,
     F: Fn(usize, Simulation<D>) -> T + Sync + Send,
 {
-    if replicas == 0 {
-        return Err(ParameterError::out_of_range("replicas", 0, ">= 1"));
-    }
-    if threads == 0 {
-        return Err(ParameterError::out_of_range("threads", 0, ">= 1"));
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| ParameterError::Inconsistent(format!("cannot start threads: {e}")))?;
+    let pool = thread_pool(replicas, threads)?;
     pool.install(|| {
         (0..replicas)
             .into_par_iter()
             .map(|k| Simulation::<D>::new(cfg, k).map(|sim| job(k, sim)))
             .collect()
     })
+}
+
+/// A pool of `threads` workers for `replicas` replicas (both ≥ 1).
+fn thread_pool(replicas: usize, threads: usize) -> Result<rayon::ThreadPool, ParameterError> {
+    if replicas == 0 {
+        return Err(ParameterError::out_of_range("replicas", 0, ">= 1"));
+    }
+    if threads == 0 {
+        return Err(ParameterError::out_of_range("threads", 0, ">= 1"));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| ParameterError::Inconsistent(format!("cannot start threads: {e}")))
 }
 
 /// A set of replicas advanced together, sample point by sample point, on a
@@ -74,16 +79,7 @@ impl<const D: usize> Ensemble<D> {
         replicas: usize,
         threads: usize,
     ) -> Result<Self, ParameterError> {
-        if replicas == 0 {
-            return Err(ParameterError::out_of_range("replicas", 0, ">= 1"));
-        }
-        if threads == 0 {
-            return Err(ParameterError::out_of_range("threads", 0, ">= 1"));
-        }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| ParameterError::Inconsistent(format!("cannot start threads: {e}")))?;
+        let pool = thread_pool(replicas, threads)?;
         Ok(Self { sims, pool })
     }
 
