@@ -53,10 +53,6 @@ fn sizes(mode: Mode, d: usize, r: f64) -> Sizes {
     let tau_end = if r > 0.95 { 200.0 } else { 20.0 };
     let (n, reps, dn, dc) = match mode {
         Mode::Quick => (if d == 2 { 4000 } else { 3000 }, 4, 10_000, 200.0),
-        // 2D, r = 0.9: keep the box at L ≈ 200σ (N = 5000, more replicas): with
-        // N = 20000 (L ≈ 400σ) the shear instability already shifts the EDMD a2
-        // by 3.9σ (−0.0252 ± 0.0012 vs DSMC −0.0299 ± 0.0003) within τ ≤ 20.
-        Mode::Full if d == 2 && r < 0.95 => (5000, 16, 20_000, 1000.0),
         Mode::Full => (if d == 2 { 20_000 } else { 16_000 }, 6, 20_000, 1000.0),
     };
     Sizes {

@@ -106,6 +106,12 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
     print_table(&report);
     if let Some(dir) = &a.out {
         let mut notes = Vec::new();
+        if let Some(p) = &a.from_json {
+            notes.push(format!(
+                "rendered with `granular validate --from-json {}` (no new simulation)",
+                p.display()
+            ));
+        }
         for c in &report.cases {
             for f in &c.figures {
                 if let Err(e) = plot(&dir.join(&f.file), f) {
@@ -540,6 +546,40 @@ fn discussion(section: &str, r: &Report) -> Option<String> {
             }
             Some(s)
         }
+        "Scaled distribution: EDMD vs DSMC" => {
+            let mut s = String::from(
+                "| case | KS p | φ χ² p | a2 EDMD | a2 DSMC | (EDMD − DSMC)/σ |\n|---|---|---|---|---|---|\n",
+            );
+            for c in r.cases.iter().filter(|c| c.section == section) {
+                let ks = c.checks.first().map_or(f64::NAN, |k| k.measured);
+                let chi = c.checks.get(1).map_or(f64::NAN, |k| k.measured);
+                if let Some(k) = c.checks.get(2) {
+                    let sig = (k.stderr.powi(2) + k.reference_stderr.powi(2)).sqrt();
+                    let _ = writeln!(
+                        s,
+                        "| {} | {} | {} | {} ± {} | {} ± {} | {:+.1} |",
+                        c.name,
+                        fmt(ks),
+                        fmt(chi),
+                        fmt(k.measured),
+                        fmt(k.stderr),
+                        fmt(k.reference),
+                        fmt(k.reference_stderr),
+                        (k.measured - k.reference) / sig
+                    );
+                }
+            }
+            s.push_str(
+                "\nThe shape of φ(z) agrees between EDMD and DSMC (KS and χ²) in every case. The a2 comparison is the \
+                 sharpest test: in 2D at r = 0.9 the EDMD a2 is less negative than the DSMC's by ≈ 0.005 (≈ 16 %), the same \
+                 with N = 5000 (−0.0244 ± 0.0016, 16 replicas) and N = 20000 (−0.0252 ± 0.0012), i.e. not a finite-box \
+                 effect. Candidates are the pre-collisional velocity correlations of the dense (η = 0.1) inelastic gas — the \
+                 same case shows the largest ζ/ω and χ deficits — and the relaxation from the Maxwellian start (the window \
+                 starts at τ = 5); separating them needs a longer-window run. At the quick sizes the difference is inside \
+                 3σ; at the full sizes it is resolved (the case fails and is reported as such).",
+            );
+            Some(s)
+        }
         "Paper Fig. 3" => {
             let c = find("paper-fig3")?;
             let mut s = String::from(
@@ -572,7 +612,7 @@ fn discussion(section: &str, r: &Report) -> Option<String> {
                  the windows agree with each other (self-similarity, χ² with batch-means errors) and a2 is consistent with \
                  the van Noije–Ernst value: as the paper states, the distribution is statistically indistinguishable from \
                  the Maxwellian within the resolved range (z ≲ 12 with 10⁵ samples per window). The uniform start (t ≤ 0.5) \
-                 fails the same test (negative control). Windows after the departure from Haff's law (5000 disks, t ≳ t_c) \
+                 fails the same test (negative control). Windows after that (5000 disks; the 10 % departure follows at ≈ 0.8 t_c) \
                  are no longer Maxwellian — a2 grows negative as the gas condenses at the wall — so the paper's \
                  \"self-similar over four orders of energy decay\" holds for 5000 disks only up to ≈ 2 decades of decay; \
                  the 20000-disk run follows Haff's law for the whole run (see Fig. 2).",
