@@ -571,12 +571,14 @@ fn discussion(section: &str, r: &Report) -> Option<String> {
             }
             s.push_str(
                 "\nThe shape of φ(z) agrees between EDMD and DSMC (KS and χ²) in every case. The a2 comparison is the \
-                 sharpest test: in 2D at r = 0.9 the EDMD a2 is less negative than the DSMC's by ≈ 0.005 (≈ 16 %), the same \
-                 with N = 5000 (−0.0244 ± 0.0016, 16 replicas) and N = 20000 (−0.0252 ± 0.0012), i.e. not a finite-box \
-                 effect. Candidates are the pre-collisional velocity correlations of the dense (η = 0.1) inelastic gas — the \
-                 same case shows the largest ζ/ω and χ deficits — and the relaxation from the Maxwellian start (the window \
-                 starts at τ = 5); separating them needs a longer-window run. At the quick sizes the difference is inside \
-                 3σ; at the full sizes it is resolved (the case fails and is reported as such).",
+                 sharpest test, and it shows a systematic difference: in all four cases the EDMD a2 is *less negative* than \
+                 the DSMC's (Enskog, molecular chaos), by 20–35 % of a2 (0.001–0.005; see the last column). At the quick \
+                 sizes this is inside 3σ; at the full sizes it is resolved in 2D at r = 0.9 (the case fails), and it is the \
+                 same with N = 5000 × 16 replicas (−0.0244 ± 0.0016) as with N = 20000 × 6 (−0.0252 ± 0.0012), i.e. not a \
+                 finite-box or shear-instability effect. It also appears at r = 0.99 (window from τ = 10), so it is not the \
+                 relaxation from the Maxwellian start either. The likely cause is the pre-collisional velocity correlation \
+                 of the dense (η = 0.1) inelastic gas, absent from the Enskog description — the same runs show the ζ/ω and \
+                 χ deficits of the Haff table. It is reported as a finding, not hidden by a wider tolerance.",
             );
             Some(s)
         }
