@@ -42,8 +42,12 @@ fn doc(path: &Path) -> serde_json::Value {
 }
 
 fn spawn_with_checkpoint(json: &Path, ck: &Path) -> Child {
+    spawn_args_with_checkpoint(args(json), ck)
+}
+
+fn spawn_args_with_checkpoint(args: Vec<String>, ck: &Path) -> Child {
     Command::new(BIN)
-        .args(args(json))
+        .args(args)
         .args([
             "--checkpoint",
             ck.to_str().unwrap(),
@@ -197,4 +201,59 @@ fn damaged_checkpoints_are_refused() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
+}
+
+fn tail_args(json: &Path) -> Vec<String> {
+    [
+        "tail",
+        "--particles",
+        "20000",
+        "--replicas",
+        "2",
+        "--collisions",
+        "400",
+        "--warmup",
+        "10",
+        "--quiet",
+        "--threads",
+        "1",
+        "--seed",
+        "4",
+        "--json",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([json.to_str().unwrap().to_string()])
+    .collect()
+}
+
+/// The same for `tail`: its accumulators (φ histogram blocks, cooling-rate
+/// blocks) are part of the checkpoint.
+#[test]
+fn tail_sigkill_then_resume_is_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.json");
+    let out = Command::new(BIN).args(tail_args(&full)).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let expected = doc(&full);
+    let (json, ck) = (dir.path().join("run.json"), dir.path().join("run.ck"));
+    let mut child = spawn_args_with_checkpoint(tail_args(&json), &ck);
+    let started = wait_for(&ck, &mut child);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(started, "the run finished before a checkpoint was written");
+    let out = Command::new(BIN)
+        .args(["resume", ck.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(doc(&json), expected);
 }

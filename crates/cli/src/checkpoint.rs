@@ -135,3 +135,78 @@ pub const INTERRUPTED_EXIT: u8 = 130;
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct Interrupted(pub String);
+
+/// A run that advances in steps and can be checkpointed between them.
+pub trait Stepper {
+    /// Advances one step; true when the run is complete.
+    fn step(&mut self) -> anyhow::Result<bool>;
+    /// Fraction of the run done (0 to 1).
+    fn fraction_done(&self) -> f64;
+    /// Writes a checkpoint of the run to `path`.
+    fn save(&self, path: &Path) -> anyhow::Result<()>;
+    /// Writes the partial results (marked partial); returns where, if anywhere.
+    fn write_partial(&self) -> anyhow::Result<Option<String>>;
+}
+
+/// How a run is driven: progress, checkpoint file and period.
+pub struct Driving<'a> {
+    /// No progress bar.
+    pub quiet: bool,
+    /// Progress-bar label (the command).
+    pub label: &'a str,
+    /// Periodic checkpoint file, if any.
+    pub checkpoint: Option<&'a Path>,
+    /// Seconds between periodic checkpoints.
+    pub every: f64,
+}
+
+/// Steps `run` to completion with a progress bar (ETA), periodic
+/// checkpoints, and on SIGINT/SIGTERM a final checkpoint (to the checkpoint
+/// file, else `granular-<label>.checkpoint`) plus partial results, ending
+/// with [`Interrupted`] (exit code 130).
+pub fn drive<S: Stepper>(run: &mut S, how: &Driving<'_>) -> anyhow::Result<()> {
+    install_interrupt_handler();
+    let pb = crate::common::progress_bar(how.quiet, how.label);
+    let mut schedule = Schedule::every(how.every);
+    while !run.step()? {
+        pb.set_position((run.fraction_done() * 1000.0) as u64);
+        if interrupted() {
+            pb.finish_and_clear();
+            let path = how
+                .checkpoint
+                .map(Path::to_path_buf)
+                .unwrap_or_else(|| format!("granular-{}.checkpoint", how.label).into());
+            run.save(&path)?;
+            let mut msg = format!(
+                "interrupted at {:.0} %; checkpoint written to {} (continue with `granular resume {}`)",
+                100.0 * run.fraction_done(),
+                path.display(),
+                path.display()
+            );
+            if let Some(p) = run.write_partial()? {
+                msg.push_str(&format!("; partial results in {p}"));
+            }
+            return Err(anyhow::Error::new(Interrupted(msg)));
+        }
+        if let Some(p) = how.checkpoint {
+            if schedule.due() {
+                run.save(p)?;
+            }
+        }
+    }
+    pb.finish_and_clear();
+    Ok(())
+}
+
+/// The checkpoint flags' period: `--checkpoint-every` (needs `--checkpoint`),
+/// default 300 s.
+pub fn period(checkpoint: Option<&Path>, every: Option<f64>) -> anyhow::Result<f64> {
+    match (checkpoint.is_some(), every) {
+        (_, Some(x)) if !(x.is_finite() && x > 0.0) => Err(usage(format!(
+            "invalid checkpoint-every = {x}: must be finite and > 0 seconds"
+        ))),
+        (false, Some(_)) => Err(usage("--checkpoint-every needs --checkpoint FILE")),
+        (_, Some(x)) => Ok(x),
+        (_, None) => Ok(300.0),
+    }
+}

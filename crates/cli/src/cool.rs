@@ -1,9 +1,7 @@
 //! `granular cool`: a free-cooling run, its T(t) trace and Haff's law.
 
 use crate::checkpoint;
-use crate::common::{
-    est, num, progress_bar, threads, ClockArg, GasArgs, InitArg, ModelArg, OutputArgs,
-};
+use crate::common::{est, num, threads, ClockArg, GasArgs, InitArg, ModelArg, OutputArgs};
 use crate::output::{write_atomic, write_json};
 use clap::Args;
 use granular_dsmc::Init;
@@ -93,9 +91,6 @@ struct CoolCheckpoint {
     run: CoolingCheckpoint,
 }
 
-/// Default checkpoint file when a run is interrupted without --checkpoint.
-const DEFAULT_CHECKPOINT: &str = "granular-cool.checkpoint";
-
 impl CoolArgs {
     fn study(&self) -> anyhow::Result<CoolingStudy> {
         let gas = self.gas.gas()?;
@@ -143,16 +138,7 @@ impl CoolArgs {
 pub fn run(args: CoolArgs) -> anyhow::Result<()> {
     let study = args.study()?;
     args.out.check()?;
-    let every = match (args.checkpoint.is_some(), args.checkpoint_every) {
-        (_, Some(x)) if !(x.is_finite() && x > 0.0) => {
-            return Err(crate::usage(format!(
-                "invalid checkpoint-every = {x}: must be finite and > 0 seconds"
-            )))
-        }
-        (false, Some(_)) => return Err(crate::usage("--checkpoint-every needs --checkpoint FILE")),
-        (_, Some(x)) => x,
-        (_, None) => 300.0,
-    };
+    let every = checkpoint::period(args.checkpoint.as_deref(), args.checkpoint_every)?;
     if let Some(p) = &args.checkpoint {
         crate::output::check_writable("checkpoint", p)?;
     }
@@ -163,7 +149,7 @@ pub fn run(args: CoolArgs) -> anyhow::Result<()> {
         checkpoint: args.checkpoint.clone(),
         checkpoint_every: every,
     };
-    drive(CoolingRun::new(&study)?, outputs)
+    finish(CoolingRun::new(&study)?, outputs)
 }
 
 /// Continues a `cool` run from a checkpoint payload on `threads` threads.
@@ -173,58 +159,63 @@ pub fn resume(path: &Path, body: &[u8], threads: usize) -> anyhow::Result<()> {
     if outputs.checkpoint.is_none() {
         outputs.checkpoint = Some(path.to_path_buf());
     }
-    drive(CoolingRun::resume(cp.run, threads)?, outputs)
+    finish(CoolingRun::resume(cp.run, threads)?, outputs)
 }
 
-fn save(run: &CoolingRun, outputs: &CoolOutputs, path: &Path) -> anyhow::Result<()> {
-    checkpoint::write(
-        path,
-        "cool",
-        &CoolCheckpoint {
-            outputs: outputs.clone(),
-            run: run.checkpoint(),
-        },
-    )
+/// A cooling run with its outputs, driven by [`checkpoint::drive`].
+struct Driver {
+    run: CoolingRun,
+    outputs: CoolOutputs,
+    start: Instant,
 }
 
-/// Runs sample point by sample point, with periodic checkpoints and a final
-/// checkpoint plus partial results on SIGINT/SIGTERM.
-fn drive(mut run: CoolingRun, outputs: CoolOutputs) -> anyhow::Result<()> {
-    checkpoint::install_interrupt_handler();
-    let pb = progress_bar(outputs.quiet, "cool");
-    let start = Instant::now();
-    let mut schedule = checkpoint::Schedule::every(outputs.checkpoint_every);
-    while !run.step()? {
-        pb.set_position((run.fraction_done() * 1000.0) as u64);
-        if checkpoint::interrupted() {
-            pb.finish_and_clear();
-            let path = outputs
-                .checkpoint
-                .clone()
-                .unwrap_or_else(|| PathBuf::from(DEFAULT_CHECKPOINT));
-            save(&run, &outputs, &path)?;
-            let mut msg = format!(
-                "interrupted at {:.0} % of the sample points; checkpoint written to {} \
-                 (continue with `granular resume {}`)",
-                100.0 * run.fraction_done(),
-                path.display(),
-                path.display()
-            );
-            if let (Some(p), Ok(r)) = (&outputs.json, run.result()) {
-                let mut doc = document(run.study(), &r, start.elapsed().as_secs_f64());
+impl checkpoint::Stepper for Driver {
+    fn step(&mut self) -> anyhow::Result<bool> {
+        Ok(self.run.step()?)
+    }
+    fn fraction_done(&self) -> f64 {
+        self.run.fraction_done()
+    }
+    fn save(&self, path: &Path) -> anyhow::Result<()> {
+        let payload = CoolCheckpoint {
+            outputs: self.outputs.clone(),
+            run: self.run.checkpoint(),
+        };
+        checkpoint::write(path, "cool", &payload)
+    }
+    fn write_partial(&self) -> anyhow::Result<Option<String>> {
+        match (&self.outputs.json, self.run.result()) {
+            (Some(p), Ok(r)) => {
+                let mut doc = document(self.run.study(), &r, self.start.elapsed().as_secs_f64());
                 doc["partial"] = json!(true);
                 write_json(p, &doc)?;
-                msg.push_str(&format!("; partial results in {}", p.display()));
+                Ok(Some(p.display().to_string()))
             }
-            return Err(anyhow::Error::new(checkpoint::Interrupted(msg)));
-        }
-        if let Some(p) = &outputs.checkpoint {
-            if schedule.due() {
-                save(&run, &outputs, p)?;
-            }
+            _ => Ok(None),
         }
     }
-    pb.finish_and_clear();
+}
+
+/// Runs to the end (checkpointing, interruptible), then writes the outputs.
+fn finish(run: CoolingRun, outputs: CoolOutputs) -> anyhow::Result<()> {
+    let how_path = outputs.checkpoint.clone();
+    let how = checkpoint::Driving {
+        quiet: outputs.quiet,
+        label: "cool",
+        checkpoint: how_path.as_deref(),
+        every: outputs.checkpoint_every,
+    };
+    let mut d = Driver {
+        run,
+        outputs,
+        start: Instant::now(),
+    };
+    checkpoint::drive(&mut d, &how)?;
+    let Driver {
+        run,
+        outputs,
+        start,
+    } = d;
     let study = *run.study();
     let result = run.finish()?;
     let wall = start.elapsed().as_secs_f64();

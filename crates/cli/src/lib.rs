@@ -82,6 +82,7 @@ fn resume(a: ResumeArgs) -> anyhow::Result<()> {
     let (command, body) = checkpoint::read_raw(&a.file)?;
     match command.as_str() {
         "cool" => cool::resume(&a.file, &body, threads),
+        "tail" => tail::resume(&a.file, &body, threads),
         other => Err(usage(format!(
             "checkpoint {} is of command `{other}`, which cannot be resumed by this build",
             a.file.display()

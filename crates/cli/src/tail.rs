@@ -2,14 +2,16 @@
 //! DSMC engine — a2, a3, A = ζ/√T, ζ/ω, φ(z) deep into the high-energy tail
 //! and its fitted asymptote, compared with kinetic theory. See `TAIL.md`.
 
-use crate::common::{est, num, progress_bar, threads, ClockArg, ModelArg, OutputArgs};
+use crate::checkpoint;
+use crate::common::{est, num, threads, ClockArg, ModelArg, OutputArgs};
 use crate::output::{write_atomic, write_json};
 use clap::{Args, ValueEnum};
 use granular_kinetics::GasProperties;
 use granular_studies::cooling::Model;
-use granular_studies::hcs::{HcsDrive, HcsResult, HcsStudy};
+use granular_studies::hcs::{HcsCheckpoint, HcsDrive, HcsResult, HcsRun, HcsStudy};
+use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Drive flag.
@@ -114,6 +116,35 @@ pub struct TailArgs {
     plot: Option<PathBuf>,
     #[command(flatten)]
     out: OutputArgs,
+    /// Write a checkpoint to FILE periodically and on Ctrl-C; continue with `granular resume FILE`.
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Seconds of wall-clock time between checkpoints (default 300 with --checkpoint).
+    #[arg(
+        allow_negative_numbers = true,
+        long = "checkpoint-every",
+        value_name = "SECONDS"
+    )]
+    checkpoint_every: Option<f64>,
+}
+
+/// Where a tail run writes its outputs; stored in its checkpoints so that
+/// `granular resume` writes the same files.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct TailOutputs {
+    json: Option<PathBuf>,
+    csv: Option<PathBuf>,
+    plot: Option<PathBuf>,
+    quiet: bool,
+    checkpoint: Option<PathBuf>,
+    checkpoint_every: f64,
+}
+
+/// The payload of a `tail` checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct TailCheckpoint {
+    outputs: TailOutputs,
+    run: HcsCheckpoint,
 }
 
 impl TailArgs {
@@ -193,19 +224,99 @@ pub fn run(args: TailArgs) -> anyhow::Result<()> {
     if let Some(p) = &args.plot {
         crate::plot::check_path(p)?;
     }
-    let pb = progress_bar(args.out.quiet, "tail");
-    let start = Instant::now();
-    let result = study.run_with_progress(&|f| pb.set_position((f * 1000.0) as u64))?;
-    pb.finish_and_clear();
+    let every = checkpoint::period(args.checkpoint.as_deref(), args.checkpoint_every)?;
+    if let Some(p) = &args.checkpoint {
+        crate::output::check_writable("checkpoint", p)?;
+    }
+    let outputs = TailOutputs {
+        json: args.out.json.clone(),
+        csv: args.out.csv.clone(),
+        plot: args.plot.clone(),
+        quiet: args.out.quiet,
+        checkpoint: args.checkpoint.clone(),
+        checkpoint_every: every,
+    };
+    finish(HcsRun::new(&study)?, outputs)
+}
+
+/// Continues a `tail` run from a checkpoint payload on `threads` threads.
+pub fn resume(path: &Path, body: &[u8], threads: usize) -> anyhow::Result<()> {
+    let cp: TailCheckpoint = checkpoint::decode(path, body)?;
+    let mut outputs = cp.outputs;
+    if outputs.checkpoint.is_none() {
+        outputs.checkpoint = Some(path.to_path_buf());
+    }
+    finish(HcsRun::resume(cp.run, threads)?, outputs)
+}
+
+/// Snapshot points per step between checkpoint/interrupt checks.
+const STEP_POINTS: usize = 16;
+
+/// A tail run with its outputs, driven by [`checkpoint::drive`].
+struct Driver {
+    run: HcsRun,
+    outputs: TailOutputs,
+    start: Instant,
+}
+
+impl checkpoint::Stepper for Driver {
+    fn step(&mut self) -> anyhow::Result<bool> {
+        Ok(self.run.step(STEP_POINTS)?)
+    }
+    fn fraction_done(&self) -> f64 {
+        self.run.fraction_done()
+    }
+    fn save(&self, path: &Path) -> anyhow::Result<()> {
+        let payload = TailCheckpoint {
+            outputs: self.outputs.clone(),
+            run: self.run.checkpoint(),
+        };
+        checkpoint::write(path, "tail", &payload)
+    }
+    fn write_partial(&self) -> anyhow::Result<Option<String>> {
+        match (&self.outputs.json, self.run.result()) {
+            (Some(p), Ok(r)) => {
+                let mut doc = document(self.run.study(), &r, self.start.elapsed().as_secs_f64());
+                doc["partial"] = serde_json::json!(true);
+                write_json(p, &doc)?;
+                Ok(Some(p.display().to_string()))
+            }
+            _ => Ok(None),
+        }
+    }
+}
+
+/// Runs to the end (checkpointing, interruptible), then writes the outputs.
+fn finish(run: HcsRun, outputs: TailOutputs) -> anyhow::Result<()> {
+    let how_path = outputs.checkpoint.clone();
+    let how = checkpoint::Driving {
+        quiet: outputs.quiet,
+        label: "tail",
+        checkpoint: how_path.as_deref(),
+        every: outputs.checkpoint_every,
+    };
+    let mut d = Driver {
+        run,
+        outputs,
+        start: Instant::now(),
+    };
+    checkpoint::drive(&mut d, &how)?;
+    let Driver {
+        run,
+        outputs,
+        start,
+    } = d;
+    let study = *run.study();
+    let result = run.finish()?;
     let wall = start.elapsed().as_secs_f64();
     print_summary(&study, &result, wall);
-    if let Some(p) = &args.out.json {
+    if let Some(p) = &outputs.json {
         write_json(p, &document(&study, &result, wall))?;
     }
-    if let Some(p) = &args.out.csv {
+    if let Some(p) = &outputs.csv {
         write_atomic(p, csv_table(&result)?.as_bytes())?;
     }
-    if let Some(p) = &args.plot {
+    if let Some(p) = &outputs.plot {
         let note = crate::plot::plot_tail(p, &study, &result)?;
         if let Some(n) = note {
             eprintln!("note: {n}");

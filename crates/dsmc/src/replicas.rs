@@ -101,12 +101,31 @@ impl<const D: usize> Ensemble<D> {
         point: f64,
         observers: &mut [O],
     ) {
+        self.observe_points(axis, &[point], observers)
+    }
+
+    /// Advances every replica through `points` (ascending) in parallel,
+    /// replica k's observer `observers[k]` observing at each point.
+    pub fn observe_points<O: Observer<D> + Send>(
+        &mut self,
+        axis: Axis,
+        points: &[f64],
+        observers: &mut [O],
+    ) {
         assert_eq!(observers.len(), self.sims.len(), "one observer per replica");
         let sims = &mut self.sims;
         self.pool.install(|| {
             sims.par_iter_mut()
                 .zip(observers.par_iter_mut())
-                .for_each(|(sim, obs)| sim.run(axis, &[point], obs));
+                .for_each(|(sim, obs)| sim.run(axis, points, obs));
+        });
+    }
+
+    /// Advances every replica to `until` on `axis` in parallel, without observing.
+    pub fn advance_all(&mut self, axis: Axis, until: f64) {
+        let sims = &mut self.sims;
+        self.pool.install(|| {
+            sims.par_iter_mut().for_each(|sim| sim.advance(axis, until));
         });
     }
 

@@ -1,9 +1,8 @@
 //! Free cooling: T(t), a2(t) and Haff's constant A from independent replicas.
 
+use crate::ensemble::{AnyEnsemble, ReplicaStates};
 use crate::StudyError;
-use granular_dsmc::{
-    Axis, Clock, Config, Drive, EngineState, Ensemble, Init, Kernel, Sample, Trace,
-};
+use granular_dsmc::{Axis, Clock, Config, Drive, Init, Kernel, Sample, Trace};
 use granular_kinetics::{theory, GasProperties, ParameterError};
 use granular_similarity::haff::fit_exponential_cooling;
 use granular_similarity::haff::{FitStart, HaffErrors, HaffFit, HaffOptions, HaffTrace};
@@ -189,22 +188,6 @@ impl CoolingStudy {
     }
 }
 
-/// The replicas of a run in either dimension.
-enum AnyEnsemble {
-    D2(Ensemble<2>),
-    D3(Ensemble<3>),
-}
-
-/// The replica states of a checkpoint, in either dimension.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ReplicaStates {
-    /// d = 2.
-    D2(Vec<(EngineState<2>, f64)>),
-    /// d = 3.
-    D3(Vec<(EngineState<3>, f64)>),
-}
-
 /// A resumable snapshot of a cooling run, taken between sample points:
 /// restoring it continues bit for bit.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -235,10 +218,7 @@ impl CoolingRun {
     pub fn new(study: &CoolingStudy) -> Result<Self, StudyError> {
         study.validate()?;
         let cfg = study.config()?;
-        let ensemble = match study.gas.dim() {
-            2 => AnyEnsemble::D2(Ensemble::new(&cfg, study.replicas, study.threads)?),
-            _ => AnyEnsemble::D3(Ensemble::new(&cfg, study.replicas, study.threads)?),
-        };
+        let ensemble = AnyEnsemble::new(&cfg, study.replicas, study.threads)?;
         let (axis, points) = study.axis_points();
         Ok(Self {
             study: *study,
@@ -269,15 +249,7 @@ impl CoolingRun {
         if cp.traces.iter().any(|t| t.samples.len() != cp.next) {
             return Err(bad("trace lengths"));
         }
-        let ensemble = match (study.gas.dim(), cp.states) {
-            (2, ReplicaStates::D2(s)) if s.len() == study.replicas => {
-                AnyEnsemble::D2(Ensemble::from_states(&cfg, s, threads)?)
-            }
-            (3, ReplicaStates::D3(s)) if s.len() == study.replicas => {
-                AnyEnsemble::D3(Ensemble::from_states(&cfg, s, threads)?)
-            }
-            _ => return Err(bad("engine states do not match the study")),
-        };
+        let ensemble = AnyEnsemble::from_states(&cfg, cp.states, study.replicas, threads)?;
         Ok(Self {
             study,
             axis,
@@ -310,10 +282,8 @@ impl CoolingRun {
             return Ok(true);
         }
         let p = self.points[self.next];
-        match &mut self.ensemble {
-            AnyEnsemble::D2(e) => e.observe_at(self.axis, p, &mut self.traces),
-            AnyEnsemble::D3(e) => e.observe_at(self.axis, p, &mut self.traces),
-        }
+        self.ensemble
+            .observe_points(self.axis, &[p], &mut self.traces);
         self.next += 1;
         Ok(self.is_done())
     }
@@ -324,10 +294,7 @@ impl CoolingRun {
             study: self.study,
             next: self.next,
             traces: self.traces.clone(),
-            states: match &self.ensemble {
-                AnyEnsemble::D2(e) => ReplicaStates::D2(e.states()),
-                AnyEnsemble::D3(e) => ReplicaStates::D3(e.states()),
-            },
+            states: self.ensemble.states(),
         }
     }
 

@@ -43,8 +43,9 @@
 //! ```
 
 use crate::cooling::Model;
+use crate::ensemble::{AnyEnsemble, ReplicaStates};
 use crate::StudyError;
-use granular_dsmc::{run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Sample, Snapshot};
+use granular_dsmc::{Axis, Clock, Config, Drive, Init, Kernel, Observer, Sample, Snapshot};
 use granular_kinetics::error::check;
 use granular_kinetics::{theory, GasProperties, ParameterError};
 use granular_similarity::cooling::{mu2_from_reduced_haff_a, CoolingRate};
@@ -58,7 +59,6 @@ use granular_similarity::tail::{
 use granular_similarity::SimilarityError;
 use granular_similarity::{BinSpec, CoolingAccumulator, Estimate, ScaledDistribution};
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// The drive of a steady-state study.
@@ -543,43 +543,12 @@ impl HcsStudy {
         &self,
         progress: &(dyn Fn(f64) + Sync),
     ) -> Result<HcsResult, StudyError> {
-        self.validate()?;
-        let reps = match self.gas.dim() {
-            2 => self.run_dim::<2>(progress)?,
-            _ => self.run_dim::<3>(progress)?,
-        };
-        self.analyse(reps)
-    }
-
-    fn run_dim<const D: usize>(
-        &self,
-        progress: &(dyn Fn(f64) + Sync),
-    ) -> Result<Vec<ReplicaData>, StudyError> {
-        let cfg = self.config()?;
-        let k = self.snapshots_per_replica();
-        let points = self.snapshot_points();
-        let done = AtomicUsize::new(0);
-        // warm-up counted as its share of the collisions
-        let warm_units = (self.warmup / self.snapshot_interval).ceil() as usize;
-        let total = ((k + warm_units) * self.replicas) as f64;
-        let spb = self.snapshots_per_block();
-        let results = run_replicas::<D, _, _>(&cfg, self.replicas, self.threads, |_, mut sim| {
-            let mut acc = ReplicaAcc::new(self, spb)?;
-            sim.advance(Axis::CollisionsPerParticle, self.warmup);
-            let k0 = done.fetch_add(warm_units, Ordering::Relaxed) + warm_units;
-            progress(k0 as f64 / total);
-            let mut obs = |s: &Sample, snap: &Snapshot<'_, D>| {
-                acc.observe(s, snap.z_values());
-                let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                progress(k as f64 / total);
-            };
-            sim.run(Axis::CollisionsPerParticle, &points, &mut obs);
-            acc.finish()
-        })?;
-        results
-            .into_iter()
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(StudyError::from)
+        let mut run = HcsRun::new(self)?;
+        while !run.step(STEP_POINTS)? {
+            progress(run.fraction_done());
+        }
+        progress(1.0);
+        run.finish()
     }
 
     fn analyse(&self, reps: Vec<ReplicaData>) -> Result<HcsResult, StudyError> {
@@ -824,6 +793,150 @@ fn straight_exponential_tail(phi: &PhiTable, w: &TailWindow) -> Result<TailFit, 
 }
 
 /// What one replica hands back.
+/// Snapshot points advanced per [`HcsRun::step`] by [`HcsStudy::run`].
+const STEP_POINTS: usize = 16;
+
+/// A resumable snapshot of a scaled-HCS / driven run, taken between steps:
+/// restoring it continues bit for bit.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct HcsCheckpoint {
+    /// The study (all inputs).
+    pub study: HcsStudy,
+    /// True once the warm-up is done.
+    warmed: bool,
+    /// Index of the next snapshot point.
+    next: usize,
+    /// The per-replica accumulators.
+    accs: Vec<ReplicaAcc>,
+    /// The engine states.
+    states: ReplicaStates,
+}
+
+/// A scaled-HCS / driven study in progress: [`HcsRun::step`] advances all
+/// replicas (warm-up first, then snapshot points); checkpoint between steps.
+pub struct HcsRun {
+    study: HcsStudy,
+    points: Vec<f64>,
+    warmed: bool,
+    next: usize,
+    accs: Vec<ReplicaAcc>,
+    ensemble: AnyEnsemble,
+}
+
+impl HcsRun {
+    /// Starts a run (nothing simulated yet).
+    pub fn new(study: &HcsStudy) -> Result<Self, StudyError> {
+        study.validate()?;
+        let cfg = study.config()?;
+        let spb = study.snapshots_per_block();
+        let accs = (0..study.replicas)
+            .map(|_| ReplicaAcc::new(study, spb))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            study: *study,
+            points: study.snapshot_points(),
+            warmed: false,
+            next: 0,
+            accs,
+            ensemble: AnyEnsemble::new(&cfg, study.replicas, study.threads)?,
+        })
+    }
+
+    /// Restores a run from a checkpoint on `threads` threads (the result
+    /// does not depend on it).
+    pub fn resume(cp: HcsCheckpoint, threads: usize) -> Result<Self, StudyError> {
+        let mut study = cp.study;
+        study.threads = threads;
+        study.validate()?;
+        let cfg = study.config()?;
+        let points = study.snapshot_points();
+        if cp.next > points.len() || cp.accs.len() != study.replicas || (!cp.warmed && cp.next > 0)
+        {
+            return Err(StudyError::Parameter(ParameterError::Inconsistent(
+                "checkpoint is inconsistent: sample index or replica count".into(),
+            )));
+        }
+        Ok(Self {
+            study,
+            points,
+            warmed: cp.warmed,
+            next: cp.next,
+            accs: cp.accs,
+            ensemble: AnyEnsemble::from_states(&cfg, cp.states, study.replicas, threads)?,
+        })
+    }
+
+    /// The study being run.
+    pub fn study(&self) -> &HcsStudy {
+        &self.study
+    }
+
+    /// Fraction of the work done (the warm-up counted as its share).
+    pub fn fraction_done(&self) -> f64 {
+        let warm = (self.study.warmup / self.study.snapshot_interval).ceil();
+        let done = if self.warmed {
+            warm + self.next as f64
+        } else {
+            0.0
+        };
+        done / (warm + self.points.len() as f64)
+    }
+
+    /// True when every snapshot has been taken.
+    pub fn is_done(&self) -> bool {
+        self.warmed && self.next >= self.points.len()
+    }
+
+    /// The warm-up (first call), then up to `max_points` snapshot points.
+    /// Returns true when the run is complete.
+    pub fn step(&mut self, max_points: usize) -> Result<bool, StudyError> {
+        if !self.warmed {
+            self.ensemble
+                .advance_all(Axis::CollisionsPerParticle, self.study.warmup);
+            self.warmed = true;
+            return Ok(self.is_done());
+        }
+        let end = (self.next + max_points.max(1)).min(self.points.len());
+        self.ensemble.observe_points(
+            Axis::CollisionsPerParticle,
+            &self.points[self.next..end],
+            &mut self.accs,
+        );
+        self.next = end;
+        if let Some(e) = self.accs.iter().find_map(|a| a.err.clone()) {
+            return Err(e.into());
+        }
+        Ok(self.is_done())
+    }
+
+    /// A checkpoint of the run as it stands.
+    pub fn checkpoint(&self) -> HcsCheckpoint {
+        HcsCheckpoint {
+            study: self.study,
+            warmed: self.warmed,
+            next: self.next,
+            accs: self.accs.clone(),
+            states: self.ensemble.states(),
+        }
+    }
+
+    /// The analysis of the snapshots so far (partial if the run is not done).
+    pub fn result(&self) -> Result<HcsResult, StudyError> {
+        let reps = self
+            .accs
+            .iter()
+            .cloned()
+            .map(ReplicaAcc::finish)
+            .collect::<Result<Vec<_>, _>>()?;
+        self.study.analyse(reps)
+    }
+
+    /// Finishes the run: the analysis of all snapshots.
+    pub fn finish(self) -> Result<HcsResult, StudyError> {
+        self.result()
+    }
+}
+
 struct ReplicaData {
     hist: ScaledDistribution,
     cool: CoolingAccumulator,
@@ -834,6 +947,7 @@ struct ReplicaData {
 }
 
 /// The per-replica observer state.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct ReplicaAcc {
     dim: usize,
     scaled: bool,
@@ -844,9 +958,16 @@ struct ReplicaAcc {
     snaps_per_block: usize,
     prev: Option<Sample>,
     first: Option<Sample>,
+    #[serde(skip)]
     err: Option<SimilarityError>,
     seconds: f64,
     particles: usize,
+}
+
+impl<const D: usize> Observer<D> for ReplicaAcc {
+    fn observe(&mut self, sample: &Sample, snapshot: &Snapshot<'_, D>) {
+        self.record(sample, snapshot.z_values());
+    }
 }
 
 impl ReplicaAcc {
@@ -872,7 +993,7 @@ impl ReplicaAcc {
         })
     }
 
-    fn observe(&mut self, s: &Sample, z: impl Iterator<Item = f64>) {
+    fn record(&mut self, s: &Sample, z: impl Iterator<Item = f64>) {
         if self.err.is_some() {
             return;
         }

@@ -21,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod cooling;
+pub mod ensemble;
 pub mod hcs;
 
 use granular_kinetics::ParameterError;

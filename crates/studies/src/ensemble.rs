@@ -1,0 +1,83 @@
+//! The replicas of a run in either dimension, and their checkpointable states.
+
+use crate::StudyError;
+use granular_dsmc::{Axis, Config, EngineState, Ensemble, Observer};
+use granular_kinetics::ParameterError;
+use serde::{Deserialize, Serialize};
+
+/// The replica states of a checkpoint, in either dimension.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReplicaStates {
+    /// d = 2.
+    D2(Vec<(EngineState<2>, f64)>),
+    /// d = 3.
+    D3(Vec<(EngineState<3>, f64)>),
+}
+
+/// An [`Ensemble`] of replicas in d = 2 or 3 (the dimension of `cfg`).
+pub(crate) enum AnyEnsemble {
+    D2(Ensemble<2>),
+    D3(Ensemble<3>),
+}
+
+impl AnyEnsemble {
+    pub(crate) fn new(cfg: &Config, replicas: usize, threads: usize) -> Result<Self, StudyError> {
+        Ok(match cfg.dim() {
+            2 => Self::D2(Ensemble::new(cfg, replicas, threads)?),
+            _ => Self::D3(Ensemble::new(cfg, replicas, threads)?),
+        })
+    }
+
+    /// Restores checkpointed replicas; the states must match `cfg`'s
+    /// dimension and the replica count.
+    pub(crate) fn from_states(
+        cfg: &Config,
+        states: ReplicaStates,
+        replicas: usize,
+        threads: usize,
+    ) -> Result<Self, StudyError> {
+        Ok(match (cfg.dim(), states) {
+            (2, ReplicaStates::D2(s)) if s.len() == replicas => {
+                Self::D2(Ensemble::from_states(cfg, s, threads)?)
+            }
+            (3, ReplicaStates::D3(s)) if s.len() == replicas => {
+                Self::D3(Ensemble::from_states(cfg, s, threads)?)
+            }
+            _ => {
+                return Err(StudyError::Parameter(ParameterError::Inconsistent(
+                    "checkpoint is inconsistent: engine states do not match the study".into(),
+                )))
+            }
+        })
+    }
+
+    /// Advances all replicas through `points`, observer k observing replica k.
+    pub(crate) fn observe_points<O: Observer<2> + Observer<3> + Send>(
+        &mut self,
+        axis: Axis,
+        points: &[f64],
+        observers: &mut [O],
+    ) {
+        match self {
+            Self::D2(e) => e.observe_points(axis, points, observers),
+            Self::D3(e) => e.observe_points(axis, points, observers),
+        }
+    }
+
+    /// Advances all replicas to `until` without observing.
+    pub(crate) fn advance_all(&mut self, axis: Axis, until: f64) {
+        match self {
+            Self::D2(e) => e.advance_all(axis, until),
+            Self::D3(e) => e.advance_all(axis, until),
+        }
+    }
+
+    /// The checkpointable states.
+    pub(crate) fn states(&self) -> ReplicaStates {
+        match self {
+            Self::D2(e) => ReplicaStates::D2(e.states()),
+            Self::D3(e) => ReplicaStates::D3(e.states()),
+        }
+    }
+}
