@@ -28,7 +28,8 @@ const FONT_CANDIDATES: &[&str] = &[
 ];
 
 /// Registers a TTF as "sans-serif" once; returns whether text can be drawn.
-fn font_available() -> bool {
+/// Shared by every command that draws (tail plots, validation figures).
+pub(crate) fn font_available() -> bool {
     static OK: OnceLock<bool> = OnceLock::new();
     *OK.get_or_init(|| {
         let mut paths: Vec<String> = Vec::new();

@@ -10,7 +10,6 @@ use granular_validation::{
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 /// Flags of `granular validate`.
 #[derive(Debug, Clone, Args)]
@@ -129,7 +128,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
                 }
             }
         }
-        if !font_available() {
+        if !crate::plot::font_available() {
             notes.push("no TrueType font found (set GRANULAR_FONT): figures have no text".into());
         }
         write_atomic(&dir.join("report.md"), markdown(&report, &notes).as_bytes())?;
@@ -662,30 +661,6 @@ fn discussion(section: &str, r: &Report) -> Option<String> {
 
 // ---- figures ----
 
-const FONT_CANDIDATES: &[&str] = &[
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-    "/usr/share/fonts/truetype/noto/NotoSans-Regular.ttf",
-];
-
-/// Registers a TTF as "sans-serif" once (the same search as `plot.rs`, whose
-/// helper is private; `$GRANULAR_FONT` first).
-fn font_available() -> bool {
-    static OK: OnceLock<bool> = OnceLock::new();
-    *OK.get_or_init(|| {
-        let mut paths: Vec<String> = std::env::var("GRANULAR_FONT").into_iter().collect();
-        paths.extend(FONT_CANDIDATES.iter().map(|s| s.to_string()));
-        paths.into_iter().any(|p| {
-            std::fs::read(&p).is_ok_and(|bytes| {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok()
-            })
-        })
-    })
-}
-
 type PlotResult = Result<(), Box<dyn std::error::Error>>;
 
 const COLORS: [RGBColor; 7] = [
@@ -699,7 +674,7 @@ const COLORS: [RGBColor; 7] = [
 ];
 
 fn plot(path: &Path, f: &Figure) -> PlotResult {
-    let text = font_available();
+    let text = crate::plot::font_available();
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE)?;
     let pts = || f.series.iter().flat_map(|s| s.points.iter());
