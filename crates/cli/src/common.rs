@@ -147,3 +147,25 @@ pub fn progress_bar(quiet: bool, what: &str) -> indicatif::ProgressBar {
     pb.set_message(what.to_string());
     pb
 }
+
+/// One-line description of the gas for the summaries: the dilute Boltzmann
+/// limit (χ = 1) or the Enskog gas at packing fraction η.
+pub fn gas_summary(gas: &GasProperties) -> String {
+    if gas.chi() == 1.0 {
+        format!(
+            "dilute (Boltzmann limit, χ = 1), n = {:.4}, σ = {}, m = {}",
+            gas.density(),
+            gas.diameter(),
+            gas.mass()
+        )
+    } else {
+        format!(
+            "Enskog gas at η = {:.4} (χ = {:.4}), n = {:.4}, σ = {}, m = {}",
+            gas.packing_fraction(),
+            gas.chi(),
+            gas.density(),
+            gas.diameter(),
+            gas.mass()
+        )
+    }
+}

@@ -322,16 +322,15 @@ fn csv_table(r: &CoolingResult) -> anyhow::Result<String> {
 fn print_summary(s: &CoolingStudy, r: &CoolingResult, wall: f64) {
     let d = s.gas.dim();
     println!(
-        "granular cool: d = {d}, r = {}, {}, N = {} × {} replicas, η = {:.4} (χ = {:.4}), n = {:.4}, σ = {}, m = {}",
+        "granular cool: d = {d}, r = {}, {}, N = {} × {} replicas, {}",
         s.restitution,
-        match s.model { Model::HardSphere => "hard spheres", Model::Maxwell => "Maxwell model" },
+        match s.model {
+            Model::HardSphere => "hard spheres",
+            Model::Maxwell => "Maxwell model",
+        },
         s.particles,
         s.replicas,
-        s.gas.packing_fraction(),
-        s.gas.chi(),
-        s.gas.density(),
-        s.gas.diameter(),
-        s.gas.mass()
+        crate::common::gas_summary(&s.gas)
     );
     let first = r.trace.first().expect("trace");
     let last = r.trace.last().expect("trace");

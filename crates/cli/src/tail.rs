@@ -514,7 +514,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
     let t = &r.theory;
     let white = matches!(s.drive, HcsDrive::WhiteNoise { .. });
     println!(
-        "granular tail: d = {d}, r = {}, {}, {}, N = {} × {} replicas, η = {:.4} (χ = {:.4})",
+        "granular tail: d = {d}, r = {}, {}, {}, N = {} × {} replicas, {}",
         s.restitution,
         match s.model {
             Model::HardSphere => "hard spheres",
@@ -527,8 +527,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
         },
         s.particles,
         s.replicas,
-        s.gas.packing_fraction(),
-        s.gas.chi(),
+        crate::common::gas_summary(&s.gas),
     );
     println!(
         "  sampled {:.0} collisions per particle ({} collisions), {} snapshots, {:.3e} values of z, {} blocks",
