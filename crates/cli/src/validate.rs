@@ -389,6 +389,9 @@ fn combine_fig2(r: &mut Report) {
             vec![(tc, 1e-6), (tc, 1.0)],
         ));
     }
+    // idempotent: re-rendering a report (--from-json) replaces, never duplicates
+    r.cases[i5].figures.retain(|f| f.file != "paper-fig2.png");
+    r.cases[i5].notes.retain(|n| !n.contains("E(5000) ="));
     r.cases[i5].figures.insert(
         0,
         Figure {
@@ -663,6 +666,16 @@ fn discussion(section: &str, r: &Report) -> Option<String> {
 
 type PlotResult = Result<(), Box<dyn std::error::Error>>;
 
+/// Axis tick text: plain for moderate magnitudes, else scientific (1e-5).
+fn tick(v: &f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && !(1e-2..1e4).contains(&a) {
+        format!("{v:.0e}")
+    } else {
+        format!("{}", (v * 1e6).round() / 1e6)
+    }
+}
+
 const COLORS: [RGBColor; 7] = [
     RGBColor(0, 90, 200),
     RGBColor(220, 50, 32),
@@ -706,7 +719,10 @@ fn plot(path: &Path, f: &Figure) -> PlotResult {
             let mut chart = $chart;
             let mut mesh = chart.configure_mesh();
             if text {
-                mesh.x_desc(f.x_label.as_str()).y_desc(f.y_label.as_str());
+                mesh.x_desc(f.x_label.as_str())
+                    .y_desc(f.y_label.as_str())
+                    .x_label_formatter(&tick)
+                    .y_label_formatter(&tick);
             } else {
                 mesh.disable_x_axis().disable_y_axis();
             }
