@@ -184,6 +184,12 @@ fn every_command_refuses_bad_input() {
         (s(&["md", "--json", &missing]), "json"),
         (a("md --csv /"), "csv"),
         (a("md --bogus"), "bogus"),
+        (a("md --checkpoint-every 5"), "checkpoint"),
+        (s(&["md", "--checkpoint", &missing]), "checkpoint"),
+        (
+            a("md --checkpoint /tmp/x.ck --checkpoint-every nan"),
+            "checkpoint-every",
+        ),
         // ---- bench
         (a("bench dsmc --particles 1"), "particles"),
         (a("bench dsmc --threads 0"), "threads"),

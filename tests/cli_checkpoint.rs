@@ -1,6 +1,7 @@
-//! Long runs lose nothing: a `cool` run killed with SIGKILL or interrupted
-//! with SIGINT and resumed from its checkpoint ends with exactly the JSON of
-//! the uninterrupted run (timing aside); damaged checkpoints are refused.
+//! Long runs lose nothing: a `cool`, `tail` or `md` run killed with SIGKILL
+//! or interrupted with SIGINT and resumed from its checkpoint ends with
+//! exactly the JSON of the uninterrupted run (timing aside); damaged
+//! checkpoints are refused.
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -8,32 +9,87 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_granular");
 
-fn args(json: &Path) -> Vec<String> {
-    [
-        "cool",
-        "--dim",
-        "3",
-        "--particles",
-        "40000",
-        "--replicas",
-        "2",
-        "--collisions",
-        "60",
-        "--samples",
-        "60",
-        "--quiet",
-        "--threads",
-        "1",
-        "--seed",
-        "3",
-        "--json",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .chain([json.to_str().unwrap().to_string()])
-    .collect()
+fn strings(args: &[&str], json: &Path) -> Vec<String> {
+    args.iter()
+        .map(|s| s.to_string())
+        .chain(["--json".to_string(), json.to_str().unwrap().to_string()])
+        .collect()
 }
 
+fn args(json: &Path) -> Vec<String> {
+    strings(
+        &[
+            "cool",
+            "--dim",
+            "3",
+            "--particles",
+            "40000",
+            "--replicas",
+            "2",
+            "--collisions",
+            "60",
+            "--samples",
+            "60",
+            "--quiet",
+            "--threads",
+            "1",
+            "--seed",
+            "3",
+        ],
+        json,
+    )
+}
+
+fn tail_args(json: &Path) -> Vec<String> {
+    strings(
+        &[
+            "tail",
+            "--particles",
+            "20000",
+            "--replicas",
+            "2",
+            "--collisions",
+            "400",
+            "--warmup",
+            "10",
+            "--quiet",
+            "--threads",
+            "1",
+            "--seed",
+            "4",
+        ],
+        json,
+    )
+}
+
+/// The paper's circle, smaller: its thermal wall draws random numbers, so the
+/// random stream is part of the checkpoint; the collision window and radial
+/// profile observers too.
+fn md_args(json: &Path) -> Vec<String> {
+    strings(
+        &[
+            "md",
+            "--particles",
+            "3000",
+            "--container-radius",
+            "100",
+            "--wall",
+            "thermal",
+            "--restitution",
+            "0.99",
+            "--t-end",
+            "2500",
+            "--snapshot-window",
+            "20",
+            "--quiet",
+            "--seed",
+            "5",
+        ],
+        json,
+    )
+}
+
+/// The JSON document at `path` without its timing block.
 fn doc(path: &Path) -> serde_json::Value {
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
@@ -41,11 +97,7 @@ fn doc(path: &Path) -> serde_json::Value {
     v
 }
 
-fn spawn_with_checkpoint(json: &Path, ck: &Path) -> Child {
-    spawn_args_with_checkpoint(args(json), ck)
-}
-
-fn spawn_args_with_checkpoint(args: Vec<String>, ck: &Path) -> Child {
+fn spawn_with_checkpoint(args: Vec<String>, ck: &Path) -> Child {
     Command::new(BIN)
         .args(args)
         .args([
@@ -75,24 +127,19 @@ fn wait_for(ck: &Path, child: &mut Child) -> bool {
     false
 }
 
-fn reference(dir: &Path) -> serde_json::Value {
+/// The uninterrupted run's document.
+fn reference(dir: &Path, args: fn(&Path) -> Vec<String>) -> serde_json::Value {
     let full = dir.join("full.json");
     let out = Command::new(BIN).args(args(&full)).output().unwrap();
-    assert!(out.status.success());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     doc(&full)
 }
 
-#[test]
-fn sigkill_then_resume_is_identical() {
-    let dir = tempfile::tempdir().unwrap();
-    let expected = reference(dir.path());
-    let (json, ck) = (dir.path().join("run.json"), dir.path().join("run.ck"));
-    let mut child = spawn_with_checkpoint(&json, &ck);
-    let started = wait_for(&ck, &mut child);
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
-    assert!(started, "the run finished before a checkpoint was written");
-    assert!(!json.exists(), "killed before the end: no final JSON yet");
+fn resume(ck: &Path) {
     let out = Command::new(BIN)
         .args(["resume", ck.to_str().unwrap()])
         .output()
@@ -102,15 +149,31 @@ fn sigkill_then_resume_is_identical() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// Kills the run with SIGKILL after its first checkpoint, resumes it, and
+/// checks that the result is the uninterrupted run's.
+fn sigkill_then_resume(args: fn(&Path) -> Vec<String>) {
+    let dir = tempfile::tempdir().unwrap();
+    let expected = reference(dir.path(), args);
+    let (json, ck) = (dir.path().join("run.json"), dir.path().join("run.ck"));
+    let mut child = spawn_with_checkpoint(args(&json), &ck);
+    let started = wait_for(&ck, &mut child);
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(started, "the run finished before a checkpoint was written");
+    assert!(!json.exists(), "killed before the end: no final JSON yet");
+    resume(&ck);
     assert_eq!(doc(&json), expected);
 }
 
-#[test]
-fn sigint_writes_checkpoint_and_partial_results() {
+/// Interrupts the run with SIGINT: exit code 130, a final checkpoint and
+/// partial results marked as such; the resumed run ends as the uninterrupted one.
+fn sigint_then_resume(args: fn(&Path) -> Vec<String>) {
     let dir = tempfile::tempdir().unwrap();
-    let expected = reference(dir.path());
+    let expected = reference(dir.path(), args);
     let (json, ck) = (dir.path().join("run.json"), dir.path().join("run.ck"));
-    let mut child = spawn_with_checkpoint(&json, &ck);
+    let mut child = spawn_with_checkpoint(args(&json), &ck);
     assert!(wait_for(&ck, &mut child));
     std::thread::sleep(Duration::from_millis(50));
     let status = Command::new("kill")
@@ -128,18 +191,39 @@ fn sigint_writes_checkpoint_and_partial_results() {
     assert!(err.contains("resume"), "{err}");
     let partial = doc(&json);
     assert_eq!(partial["partial"], true);
-    let out = Command::new(BIN)
-        .args(["resume", ck.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    resume(&ck);
     let done = doc(&json);
     assert_eq!(done["partial"], false);
     assert_eq!(done, expected);
+}
+
+#[test]
+fn sigkill_then_resume_is_identical() {
+    sigkill_then_resume(args);
+}
+
+#[test]
+fn sigint_writes_checkpoint_and_partial_results() {
+    sigint_then_resume(args);
+}
+
+/// The same for `tail`: its accumulators (φ histogram blocks, cooling-rate
+/// blocks) are part of the checkpoint.
+#[test]
+fn tail_sigkill_then_resume_is_identical() {
+    sigkill_then_resume(tail_args);
+}
+
+/// The same for `md`: the engine is resumed from its canonical
+/// (synchronised) state, the observers from their records.
+#[test]
+fn md_sigkill_then_resume_is_identical() {
+    sigkill_then_resume(md_args);
+}
+
+#[test]
+fn md_sigint_writes_checkpoint_and_partial_results() {
+    sigint_then_resume(md_args);
 }
 
 #[test]
@@ -203,57 +287,86 @@ fn damaged_checkpoints_are_refused() {
     assert_eq!(out.status.code(), Some(2));
 }
 
-fn tail_args(json: &Path) -> Vec<String> {
-    [
-        "tail",
-        "--particles",
-        "20000",
-        "--replicas",
-        "2",
-        "--collisions",
-        "400",
-        "--warmup",
-        "10",
-        "--quiet",
-        "--threads",
-        "1",
-        "--seed",
-        "4",
-        "--json",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .chain([json.to_str().unwrap().to_string()])
-    .collect()
+/// Writes a checkpoint of `command` with `payload` and a valid header and
+/// checksum (what a damaged-but-checksummed file, or another build, gives).
+fn forge(path: &Path, command: &str, payload: &[u8]) {
+    let header = serde_json::json!({
+        "format": "granular-checkpoint",
+        "format_version": 1,
+        "version": env!("CARGO_PKG_VERSION"),
+        "command": command,
+        "payload_bytes": payload.len(),
+        "crc32": crc32fast::hash(payload),
+    });
+    let mut bytes = serde_json::to_vec(&header).unwrap();
+    bytes.push(b'\n');
+    bytes.extend_from_slice(payload);
+    std::fs::write(path, bytes).unwrap();
 }
 
-/// The same for `tail`: its accumulators (φ histogram blocks, cooling-rate
-/// blocks) are part of the checkpoint.
+/// An `md` checkpoint whose checksum is right but whose state is not (two
+/// particles with the same id, a particle on top of another, a wrong
+/// dimension, a payload of another shape) is refused with exit code 2.
 #[test]
-fn tail_sigkill_then_resume_is_identical() {
+fn inconsistent_md_checkpoints_are_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let full = dir.path().join("full.json");
-    let out = Command::new(BIN).args(tail_args(&full)).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let expected = doc(&full);
-    let (json, ck) = (dir.path().join("run.json"), dir.path().join("run.ck"));
-    let mut child = spawn_args_with_checkpoint(tail_args(&json), &ck);
-    let started = wait_for(&ck, &mut child);
-    child.kill().unwrap();
-    child.wait().unwrap();
-    assert!(started, "the run finished before a checkpoint was written");
+    let ck = dir.path().join("md.ck");
     let out = Command::new(BIN)
-        .args(["resume", ck.to_str().unwrap()])
+        .args([
+            "md",
+            "--particles",
+            "300",
+            "--container",
+            "box",
+            "--collisions",
+            "200",
+            "--quiet",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+            "--checkpoint-every",
+            "1e-9",
+        ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(doc(&json), expected);
+    assert!(out.status.success());
+    let bytes = std::fs::read(&ck).unwrap();
+    let nl = bytes.iter().position(|&b| b == b'\n').unwrap();
+    let payload: serde_json::Value = serde_json::from_slice(&bytes[nl + 1..]).unwrap();
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut p = payload.clone();
+        f(&mut p);
+        serde_json::to_vec(&p).unwrap()
+    };
+    let cases: Vec<(Vec<u8>, &str)> = vec![
+        (
+            edit(&|p| p["sim"]["ids"][0] = p["sim"]["ids"][1].clone()),
+            "permutation",
+        ),
+        (
+            edit(&|p| {
+                for k in 0..2 {
+                    p["sim"]["positions"][2 + k] = p["sim"]["positions"][k].clone();
+                    p["sim"]["cells"][2 + k] = p["sim"]["cells"][k].clone();
+                }
+            }),
+            "overlap",
+        ),
+        (edit(&|p| p["dim"] = 5.into()), "dimension"),
+        (
+            edit(&|p| p["sim"]["velocities"] = serde_json::json!([1.0])),
+            "lengths",
+        ),
+        (b"{\"dim\": 2}".to_vec(), "does not decode"),
+    ];
+    for (payload, word) in cases {
+        let p = dir.path().join("bad.ck");
+        forge(&p, "md", &payload);
+        let out = Command::new(BIN)
+            .args(["resume", p.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{word}: {err}");
+        assert!(err.contains(word), "{word}: {err}");
+    }
 }

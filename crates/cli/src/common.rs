@@ -81,7 +81,7 @@ impl GasArgs {
 }
 
 /// Output flags.
-#[derive(Debug, Clone, Args)]
+#[derive(Debug, Clone, Args, serde::Serialize, serde::Deserialize)]
 pub struct OutputArgs {
     /// Write the JSON document to FILE (atomically).
     #[arg(long, value_name = "FILE")]

@@ -83,6 +83,7 @@ fn resume(a: ResumeArgs) -> anyhow::Result<()> {
     match command.as_str() {
         "cool" => cool::resume(&a.file, &body, threads),
         "tail" => tail::resume(&a.file, &body, threads),
+        "md" => md::resume(&a.file, &body),
         other => Err(usage(format!(
             "checkpoint {} is of command `{other}`, which cannot be resumed by this build",
             a.file.display()

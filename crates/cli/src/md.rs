@@ -1,6 +1,7 @@
 //! `granular md`: event-driven MD of inelastic hard disks/spheres (the
 //! paper's experiments), and `granular bench md`.
 
+use crate::checkpoint;
 use crate::common::{est, num, OutputArgs};
 use crate::output::{check_writable, write_atomic, write_json};
 use crate::usage;
@@ -8,17 +9,20 @@ use clap::{Args, ValueEnum};
 use granular_kinetics::{theory, ConstantRestitution, GasProperties};
 use granular_md::observe::{
     self, collision_concentration, pressure_estimate, CollisionWindow, Observer, RadialProfile,
-    RunPlan, TemperatureTrace, View,
+    RunOutcome, RunPlan, Runner, TemperatureTrace, View,
 };
-use granular_md::{Container, Counters, InitialVelocities, MdConfig, MdError, Simulation, Wall};
+use granular_md::{
+    Container, Counters, InitialVelocities, MdConfig, MdError, MdState, Simulation, Wall,
+};
 use granular_similarity::haff::{FitStart, HaffErrors};
 use granular_similarity::{fit_haff, HaffOptions, HaffTrace};
+use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Container flag.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
 pub enum ContainerArg {
     /// Periodic square/cube (homogeneous cooling state).
     Box,
@@ -27,7 +31,7 @@ pub enum ContainerArg {
 }
 
 /// Wall flag.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
 pub enum WallArg {
     /// Specular reflection.
     Elastic,
@@ -36,7 +40,7 @@ pub enum WallArg {
 }
 
 /// Initial velocities flag.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
 pub enum MdInitArg {
     /// Uniform in [−1, 1]^d (the paper; T0 = 1/3).
     Uniform,
@@ -46,7 +50,7 @@ pub enum MdInitArg {
 
 /// Flags of `granular md`. Defaults: the paper's 5000 disks of radius 1 in a
 /// circle of radius 130 (η = 50/169), r = 0.999, elastic wall, uniform start.
-#[derive(Debug, Clone, Args)]
+#[derive(Debug, Clone, Args, Serialize, Deserialize)]
 #[command(allow_negative_numbers = true)]
 pub struct MdArgs {
     /// Spatial dimension (2 = disks, 3 = spheres).
@@ -114,10 +118,16 @@ pub struct MdArgs {
     collapse_threshold: f64,
     #[command(flatten)]
     out: OutputArgs,
+    /// Write a checkpoint to FILE periodically and on Ctrl-C; continue with `granular resume FILE`.
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Seconds of wall-clock time between checkpoints (default 300 with --checkpoint).
+    #[arg(long = "checkpoint-every", value_name = "SECONDS")]
+    checkpoint_every: Option<f64>,
 }
 
 /// Records (t, T, counters) at every sample, for the pressure estimate.
-#[derive(Default)]
+#[derive(Default, Serialize, Deserialize)]
 struct Readings(Vec<(f64, f64, Counters)>);
 
 impl<const D: usize> Observer<D> for Readings {
@@ -232,128 +242,306 @@ impl MdArgs {
 /// Runs `granular md`.
 pub fn run(args: MdArgs) -> anyhow::Result<()> {
     args.check()?;
+    let every = checkpoint::period(args.checkpoint.as_deref(), args.checkpoint_every)?;
+    if let Some(p) = &args.checkpoint {
+        check_writable("checkpoint", p)?;
+    }
     match args.dim {
-        2 => run_dim::<2>(&args),
-        _ => run_dim::<3>(&args),
+        2 => MdRun::<2>::new(args, every)?.finish(),
+        _ => MdRun::<3>::new(args, every)?.finish(),
     }
 }
 
-fn run_dim<const D: usize>(args: &MdArgs) -> anyhow::Result<()> {
-    let cfg = args.config::<D>()?;
-    let restitution = ConstantRestitution::new(args.restitution)?;
-    crate::resources::check_memory(args.particles as f64 * 400.0)?;
-    let start = Instant::now();
-    let mut sim = Simulation::new(cfg, restitution).map_err(md_err)?;
-    let n = args.particles;
-    let (targets, max_collisions) = match (args.t_end, args.collisions) {
-        (t, None) => (
-            observe::log_times(t.unwrap_or(1e4), args.samples, 3.0),
-            u64::MAX,
-        ),
-        (Some(t), Some(c)) => (
-            observe::log_times(t, args.samples, 3.0),
-            (c * n as f64 / 2.0).round() as u64,
-        ),
-        (None, Some(c)) => (
-            observe::linear_collisions((c * n as f64 / 2.0).round() as u64, args.samples),
-            u64::MAX,
-        ),
-    };
-    let plan = RunPlan {
-        targets,
-        max_collisions,
-        checkpoint_every: Some(args.snapshot_window / 8.0),
-    };
-    let mut trace = TemperatureTrace::default();
-    let mut window = CollisionWindow::new(args.snapshot_window);
-    let mut profile = RadialProfile::new(args.profile_bins);
-    let mut readings = Readings::default();
-    let outcome = observe::run(
-        &mut sim,
-        &plan,
-        &mut [&mut trace, &mut window, &mut profile, &mut readings],
-    )
-    .map_err(md_err)?;
-    let wall_seconds = start.elapsed().as_secs_f64();
+/// Continues an `md` run from a checkpoint payload.
+pub fn resume(path: &Path, body: &[u8]) -> anyhow::Result<()> {
+    #[derive(Deserialize)]
+    struct Dim {
+        dim: usize,
+    }
+    let Dim { dim } = checkpoint::decode(path, body)?;
+    match dim {
+        2 => MdRun::<2>::resume(path, checkpoint::decode(path, body)?)?.finish(),
+        3 => MdRun::<3>::resume(path, checkpoint::decode(path, body)?)?.finish(),
+        d => Err(usage(format!(
+            "checkpoint {} refused: dimension {d} is not 2 or 3",
+            path.display()
+        ))),
+    }
+}
 
-    // Haff fit of T^{-1/2} linear in t (similarity crate; increments
-    // estimator with block-jackknife errors, honest for one cooling trace).
-    let fit = haff_fit(&trace, cfg.wall);
-    let gas = GasProperties::enskog(
-        D,
-        cfg.container.packing_fraction(n, cfg.radius),
-        2.0 * cfg.radius,
-        1.0,
-    )
-    .ok();
-    let a2 = theory::a2_hcs_vne(D, args.restitution);
-    let haff_theory = gas.map(|g| theory::haff_a(&g, args.restitution, a2));
+/// Pair collisions per particle between synchronisation points (the
+/// possible checkpoints). One costs about one prediction per particle and
+/// renumbers the particles in cell order; side by side at N = 5000 and 20000
+/// the difference from an unsynchronised run was within the timing noise
+/// (−19 % … +23 %, no systematic sign).
+const STEP_COLLISIONS_PER_PARTICLE: f64 = 50.0;
 
-    let (share, window_span, window_counts) = match window.window_counts() {
-        Some((c, span)) => (
-            collision_concentration(&c, args.top_fraction),
-            span,
-            Some(c),
-        ),
-        None => (f64::NAN, 0.0, None),
-    };
-    if let Some(p) = &args.snapshot {
-        let weights: Vec<f64> = match &window_counts {
-            Some(c) => c.iter().map(|&x| x as f64).collect(),
-            None => vec![0.0; n],
+/// The payload of an `md` checkpoint: the (canonical, synchronised)
+/// simulation, the run's progress and every observer.
+#[derive(Serialize, Deserialize)]
+struct MdCheckpoint<const D: usize> {
+    dim: usize,
+    args: MdArgs,
+    every: f64,
+    sim: MdState<D>,
+    runner: Runner,
+    trace: TemperatureTrace,
+    window: CollisionWindow,
+    profile: RadialProfile,
+    readings: Readings,
+    wall_seconds: f64,
+}
+
+/// An `md` run in progress, driven by [`checkpoint::drive`].
+struct MdRun<const D: usize> {
+    args: MdArgs,
+    every: f64,
+    cfg: MdConfig<D>,
+    sim: Simulation<D, ConstantRestitution>,
+    runner: Runner,
+    trace: TemperatureTrace,
+    window: CollisionWindow,
+    profile: RadialProfile,
+    readings: Readings,
+    /// Wall-clock seconds of earlier segments (before a resume).
+    wall_before: f64,
+    start: Instant,
+}
+
+impl<const D: usize> MdRun<D> {
+    fn new(args: MdArgs, every: f64) -> anyhow::Result<Self> {
+        let start = Instant::now();
+        let cfg = args.config::<D>()?;
+        let restitution = ConstantRestitution::new(args.restitution)?;
+        crate::resources::check_memory(args.particles as f64 * 400.0)?;
+        let sim = Simulation::new(cfg, restitution).map_err(md_err)?;
+        let n = args.particles;
+        let (targets, max_collisions) = match (args.t_end, args.collisions) {
+            (t, None) => (
+                observe::log_times(t.unwrap_or(1e4), args.samples, 3.0),
+                u64::MAX,
+            ),
+            (Some(t), Some(c)) => (
+                observe::log_times(t, args.samples, 3.0),
+                (c * n as f64 / 2.0).round() as u64,
+            ),
+            (None, Some(c)) => (
+                observe::linear_collisions((c * n as f64 / 2.0).round() as u64, args.samples),
+                u64::MAX,
+            ),
         };
-        write_snapshot(p, &sim, &weights)?;
+        let plan = RunPlan {
+            targets,
+            max_collisions,
+            checkpoint_every: Some(args.snapshot_window / 8.0),
+        };
+        Ok(Self {
+            runner: Runner::new(plan, n),
+            trace: TemperatureTrace::default(),
+            window: CollisionWindow::new(args.snapshot_window),
+            profile: RadialProfile::new(args.profile_bins),
+            readings: Readings::default(),
+            args,
+            every,
+            cfg,
+            sim,
+            wall_before: 0.0,
+            start,
+        })
     }
-    let pressure = pressure_second_half(&readings, &cfg.container, n);
-    let collapse = outcome.collapse.as_ref().map(|e| e.to_string());
-    let doc = json!({
-        "command": "md",
-        "version": env!("CARGO_PKG_VERSION"),
-        "parameters": parameters(args, &cfg),
-        "collisions": sim.counters().collisions,
-        "events": sim.counters().events,
-        "time": sim.time(),
-        "collisions_per_particle": sim.collisions_per_particle(),
-        "temperature": sim.temperature(),
-        "counters": sim.counters(),
-        "trace": trace.samples.iter().map(|s| json!({
-            "t": s.t,
-            "temperature": s.temperature,
-            "collisions_per_particle": s.collisions_per_particle,
-        })).collect::<Vec<_>>(),
-        "fit": fit_json(&fit, haff_theory, gas.as_ref()),
-        "collision_concentration": {
-            "top_fraction": args.top_fraction,
-            "share": num(share),
-            "window_collisions_per_particle": window_span,
-        },
-        "collapse": {
-            "detected": collapse.is_some(),
-            "message": collapse,
-            "time": outcome.collapse.as_ref().map(|_| sim.time()),
-        },
-        "radial_profile": profile.profile_tail(0.5).iter().map(|b| json!({
-            "r_inner": b.r_inner, "r_outer": b.r_outer,
-            "density": num(b.density), "packing_fraction": num(b.packing_fraction),
-            "temperature": num(b.temperature),
-        })).collect::<Vec<_>>(),
-        "pressure": pressure,
-        "capped": outcome.capped,
-        "wall_seconds": wall_seconds,
-        "collisions_per_second": sim.counters().collisions as f64 / wall_seconds,
-        "bytes_per_particle": sim.bytes_per_particle(),
-    });
-    print_summary(&doc);
-    if let Some(p) = &args.out.json {
-        write_json(p, &doc)?;
+
+    fn resume(path: &Path, cp: MdCheckpoint<D>) -> anyhow::Result<Self> {
+        let mut args = cp.args;
+        if args.checkpoint.is_none() {
+            args.checkpoint = Some(path.to_path_buf());
+        }
+        let restitution = ConstantRestitution::new(args.restitution)?;
+        let sim = Simulation::from_state_record(cp.sim, restitution).map_err(|e| {
+            usage(format!(
+                "checkpoint {} refused: inconsistent MD state ({e})",
+                path.display()
+            ))
+        })?;
+        Ok(Self {
+            cfg: *sim.config(),
+            sim,
+            runner: cp.runner,
+            trace: cp.trace,
+            window: cp.window,
+            profile: cp.profile,
+            readings: cp.readings,
+            args,
+            every: cp.every,
+            wall_before: cp.wall_seconds,
+            start: Instant::now(),
+        })
     }
-    if let Some(p) = &args.out.csv {
-        write_atomic(p, csv_trace(&trace)?.as_bytes())?;
+
+    fn wall_seconds(&self) -> f64 {
+        self.wall_before + self.start.elapsed().as_secs_f64()
     }
-    if let Some(msg) = collapse {
-        eprintln!("warning: {msg}");
+
+    /// Runs to the end (checkpointing, interruptible), then writes the outputs.
+    fn finish(mut self) -> anyhow::Result<()> {
+        let ck = self.args.checkpoint.clone();
+        let how = checkpoint::Driving {
+            quiet: self.args.out.quiet,
+            label: "md",
+            checkpoint: ck.as_deref(),
+            every: self.every,
+        };
+        checkpoint::drive(&mut self, &how)?;
+        let outcome = self.runner.outcome();
+        let doc = self.document(&outcome);
+        let (_, window_counts) = self.concentration();
+        if let Some(p) = &self.args.snapshot {
+            let weights: Vec<f64> = match &window_counts {
+                Some(c) => c.iter().map(|&x| x as f64).collect(),
+                None => vec![0.0; self.args.particles],
+            };
+            write_snapshot(p, &self.sim, &weights)?;
+        }
+        print_summary(&doc);
+        if let Some(p) = &self.args.out.json {
+            write_json(p, &doc)?;
+        }
+        if let Some(p) = &self.args.out.csv {
+            write_atomic(p, csv_trace(&self.trace)?.as_bytes())?;
+        }
+        if let Some(e) = &outcome.collapse {
+            eprintln!("warning: {e}");
+        }
+        Ok(())
     }
-    Ok(())
+
+    /// The collision concentration in the current window and the counts.
+    fn concentration(&self) -> ((f64, f64), Option<Vec<u64>>) {
+        match self.window.window_counts() {
+            Some((c, span)) => (
+                (collision_concentration(&c, self.args.top_fraction), span),
+                Some(c),
+            ),
+            None => ((f64::NAN, 0.0), None),
+        }
+    }
+
+    /// The JSON document of the run so far.
+    fn document(&self, outcome: &RunOutcome) -> Value {
+        let (args, cfg, sim, n) = (&self.args, &self.cfg, &self.sim, self.args.particles);
+        // Haff fit of T^{-1/2} linear in t (similarity crate; increments
+        // estimator with block-jackknife errors, honest for one cooling trace).
+        let fit = haff_fit(&self.trace, cfg.wall);
+        let gas = GasProperties::enskog(
+            D,
+            cfg.container.packing_fraction(n, cfg.radius),
+            2.0 * cfg.radius,
+            1.0,
+        )
+        .ok();
+        let a2 = theory::a2_hcs_vne(D, args.restitution);
+        let haff_theory = gas.map(|g| theory::haff_a(&g, args.restitution, a2));
+        let ((share, window_span), _) = self.concentration();
+        let pressure = pressure_second_half(&self.readings, &cfg.container, n);
+        let collapse = outcome.collapse.as_ref().map(|e| e.to_string());
+        let wall_seconds = self.wall_seconds();
+        json!({
+            "command": "md",
+            "version": env!("CARGO_PKG_VERSION"),
+            "parameters": parameters(args, cfg),
+            "collisions": sim.counters().collisions,
+            "events": sim.counters().events,
+            "time": sim.time(),
+            "collisions_per_particle": sim.collisions_per_particle(),
+            "temperature": sim.temperature(),
+            "counters": sim.counters(),
+            "trace": self.trace.samples.iter().map(|s| json!({
+                "t": s.t,
+                "temperature": s.temperature,
+                "collisions_per_particle": s.collisions_per_particle,
+            })).collect::<Vec<_>>(),
+            "fit": fit_json(&fit, haff_theory, gas.as_ref()),
+            "collision_concentration": {
+                "top_fraction": args.top_fraction,
+                "share": num(share),
+                "window_collisions_per_particle": window_span,
+            },
+            "collapse": {
+                "detected": collapse.is_some(),
+                "message": collapse,
+                "time": outcome.collapse.as_ref().map(|_| sim.time()),
+            },
+            "radial_profile": self.profile.profile_tail(0.5).iter().map(|b| json!({
+                "r_inner": b.r_inner, "r_outer": b.r_outer,
+                "density": num(b.density), "packing_fraction": num(b.packing_fraction),
+                "temperature": num(b.temperature),
+            })).collect::<Vec<_>>(),
+            "pressure": pressure,
+            "capped": outcome.capped,
+            "partial": false,
+            "bytes_per_particle": sim.bytes_per_particle(),
+            "timing": {
+                "wall_seconds": wall_seconds,
+                "collisions_per_second": sim.counters().collisions as f64 / wall_seconds,
+            },
+        })
+    }
+}
+
+impl<const D: usize> checkpoint::Stepper for MdRun<D> {
+    fn step(&mut self) -> anyhow::Result<bool> {
+        let budget =
+            ((STEP_COLLISIONS_PER_PARTICLE * self.args.particles as f64 / 2.0) as u64).max(1);
+        let done = self
+            .runner
+            .step(
+                &mut self.sim,
+                &mut [
+                    &mut self.trace,
+                    &mut self.window,
+                    &mut self.profile,
+                    &mut self.readings,
+                ],
+                budget,
+            )
+            .map_err(md_err)?;
+        if !done {
+            // the canonical state at every step boundary, checkpointed or
+            // not: a resumed run continues bit-identically
+            self.sim.synchronize();
+        }
+        Ok(done)
+    }
+    fn fraction_done(&self) -> f64 {
+        self.runner.fraction_done(&self.sim)
+    }
+    fn save(&self, path: &Path) -> anyhow::Result<()> {
+        // the simulation is synchronised at every step boundary, so
+        // exporting it from a clone changes nothing
+        let payload = MdCheckpoint {
+            dim: D,
+            args: self.args.clone(),
+            every: self.every,
+            sim: self.sim.clone().state(),
+            runner: self.runner.clone(),
+            trace: self.trace.clone(),
+            window: self.window.clone(),
+            profile: self.profile.clone(),
+            readings: Readings(self.readings.0.clone()),
+            wall_seconds: self.wall_seconds(),
+        };
+        checkpoint::write(path, "md", &payload)
+    }
+    fn write_partial(&self) -> anyhow::Result<Option<String>> {
+        match &self.args.out.json {
+            Some(p) => {
+                let mut doc = self.document(&self.runner.outcome());
+                doc["partial"] = json!(true);
+                write_json(p, &doc)?;
+                Ok(Some(p.display().to_string()))
+            }
+            None => Ok(None),
+        }
+    }
 }
 
 fn haff_fit(trace: &TemperatureTrace, wall: Wall) -> Result<granular_similarity::HaffFit, String> {
@@ -538,7 +726,9 @@ fn print_summary(doc: &Value) {
         doc["collisions"],
         doc["collisions_per_particle"].as_f64().unwrap_or(f64::NAN),
         doc["events"],
-        doc["collisions_per_second"].as_f64().unwrap_or(f64::NAN),
+        doc["timing"]["collisions_per_second"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
     );
     let f = &doc["fit"];
     if let Some(a) = f["haff_a"]["value"].as_f64() {

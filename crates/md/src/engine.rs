@@ -34,6 +34,9 @@ use rand_xoshiro::rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
+mod state;
+pub use state::{CollapseRecord, MdState};
+
 const NONE: u32 = u32::MAX;
 const WALL: u32 = u32::MAX - 1;
 /// Square of the grazing cut-off: collisions with |g·σ̂| < 10⁻⁸ |g| at
@@ -43,6 +46,8 @@ const GRAZE2: f64 = 1e-16;
 /// Particles are renumbered in cell order every this many collapse windows
 /// (10 max(N, 1000) events each).
 const RESORT_WINDOWS: u64 = 2;
+/// `last` of a particle that never collided (TC model: never within t_c).
+const NEVER_COLLIDED: f64 = f64::NEG_INFINITY;
 
 /// Configuration of an MD system (mass m = 1; k_B = 1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -310,7 +315,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             cfg.container.is_periodic(),
             &mut rng,
         );
-        Self::from_state(cfg, restitution, pos, vel, rng)
+        Self::build(cfg, restitution, pos, vel, rng)
     }
 
     /// Builds the system from given positions and velocities (at time 0).
@@ -332,15 +337,37 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             .into());
         }
         let rng = Xoshiro256PlusPlus::seed_from_u64(cfg.seed);
-        let sim = Self::from_state(cfg, restitution, pos, vel, rng)?;
+        let sim = Self::build(cfg, restitution, pos, vel, rng)?;
         sim.check_invariants()?;
         Ok(sim)
     }
 
-    fn from_state(
+    /// A new system at time 0 (positions wrapped into the periodic box).
+    fn build(
         cfg: MdConfig<D>,
         restitution: R,
         mut pos: Vec<Vector<D>>,
+        vel: Vec<Vector<D>>,
+        rng: Xoshiro256PlusPlus,
+    ) -> Result<Self, MdError> {
+        if let Container::PeriodicBox { side } = cfg.container {
+            for x in pos.iter_mut() {
+                for xk in x.iter_mut() {
+                    *xk = xk.rem_euclid(side);
+                }
+            }
+        }
+        let mut sim = Self::assemble(cfg, restitution, pos, vel, rng)?;
+        sim.resort(true);
+        Ok(sim)
+    }
+
+    /// The system with the given particles at time 0, cells from the
+    /// positions, before the first [`Simulation::resort`] (no events yet).
+    fn assemble(
+        cfg: MdConfig<D>,
+        restitution: R,
+        pos: Vec<Vector<D>>,
         vel: Vec<Vector<D>>,
         rng: Xoshiro256PlusPlus,
     ) -> Result<Self, MdError> {
@@ -363,13 +390,6 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                     "at most 2^28 cells of side σ",
                 )
             })?;
-        if periodic {
-            for x in pos.iter_mut() {
-                for xk in x.iter_mut() {
-                    *xk = xk.rem_euclid(side);
-                }
-            }
-        }
         let window = 10 * n.max(1000) as u64;
         let mut sim = Self {
             cfg,
@@ -394,7 +414,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             id: (0..n as u32).collect(),
             slot: (0..n as u32).collect(),
             ncoll: vec![0; n],
-            last: vec![f64::NEG_INFINITY; n],
+            last: vec![NEVER_COLLIDED; n],
             nc,
             w,
             origin,
@@ -427,9 +447,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 c[k] = (ck.max(0.0) as usize).min(nc - 1) as u32;
             }
             sim.cell[i] = c;
-            sim.insert(i);
         }
-        sim.resort(true);
         Ok(sim)
     }
 

@@ -56,7 +56,7 @@ pub mod queue;
 pub mod snapshot;
 
 pub use container::{Container, Wall};
-pub use engine::{Counters, MdConfig, Simulation};
+pub use engine::{CollapseRecord, Counters, MdConfig, MdState, Simulation};
 pub use error::MdError;
 pub use init::InitialVelocities;
 pub use observe::{Observer, RunPlan, Target, View};

@@ -108,81 +108,187 @@ pub fn linear_collisions(total: u64, n: usize) -> Vec<Target> {
 
 /// Drives `sim` through `plan`, calling the observers. Collapse ends the run
 /// early and is reported in the outcome (the observers keep what they saw);
-/// other errors propagate.
+/// other errors propagate. The same as stepping a [`Runner`] to the end in one
+/// step.
 pub fn run<const D: usize, R: Restitution>(
     sim: &mut Simulation<D, R>,
     plan: &RunPlan,
     observers: &mut [&mut dyn Observer<D>],
 ) -> Result<RunOutcome, MdError> {
-    let n = sim.len() as f64;
-    let chk_step = plan
-        .checkpoint_every
-        .map(|c| ((c * n / 2.0).round() as u64).max(1));
-    let mut next_chk = chk_step.unwrap_or(u64::MAX);
-    let mut outcome = RunOutcome {
-        samples: 0,
-        capped: false,
-        collapse: None,
-    };
-    let mut pos = Vec::with_capacity(sim.len());
-    let mut vel = Vec::with_capacity(sim.len());
-    let mut notify =
-        |sim: &Simulation<D, R>, kind: ObservationKind, observers: &mut [&mut dyn Observer<D>]| {
-            pos.clear();
-            vel.clear();
-            pos.extend((0..sim.len()).map(|i| sim.position(i)));
-            vel.extend((0..sim.len()).map(|i| sim.velocity(i)));
-            let pc = sim.particle_collisions();
-            let view = View {
-                kind,
-                time: sim.time(),
-                temperature: sim.temperature(),
-                collisions_per_particle: sim.collisions_per_particle(),
-                positions: &pos,
-                velocities: &vel,
-                particle_collisions: &pc,
-                counters: *sim.counters(),
-                container: sim.config().container,
-                radius: sim.config().radius,
-            };
-            for o in observers.iter_mut() {
-                o.observe(&view);
-            }
-        };
-    'targets: for target in &plan.targets {
-        loop {
-            let cap = plan.max_collisions.min(next_chk);
-            let res = match *target {
-                Target::Time(t) => sim.advance_until(t, cap),
-                Target::Collisions(c) => sim.advance_until(f64::INFINITY, c.min(cap)),
-            };
-            if let Err(e) = res {
-                match e {
-                    MdError::Collapse { .. } => {
-                        outcome.collapse = Some(e);
-                        notify(sim, ObservationKind::Sample, observers);
-                        outcome.samples += 1;
-                        break 'targets;
-                    }
-                    other => return Err(other),
-                }
-            }
-            let c = sim.counters().collisions;
-            if c >= next_chk {
-                notify(sim, ObservationKind::Checkpoint, observers);
-                next_chk = next_chk.saturating_add(chk_step.unwrap_or(u64::MAX));
-                continue;
-            }
-            break;
-        }
-        notify(sim, ObservationKind::Sample, observers);
-        outcome.samples += 1;
-        if sim.counters().collisions >= plan.max_collisions {
-            outcome.capped = !matches!(plan.targets.last(), Some(t) if t == target);
-            break;
+    let mut runner = Runner::new(plan.clone(), sim.len());
+    runner.step(sim, observers, u64::MAX)?;
+    Ok(runner.outcome())
+}
+
+/// A [`RunPlan`] in progress: [`run`] in steps, so that a long run can be
+/// checkpointed between them. Serialisable (a checkpoint holds it together
+/// with the simulation's [`crate::MdState`] and the observers).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Runner {
+    plan: RunPlan,
+    /// Checkpoint spacing in pair collisions.
+    chk_step: Option<u64>,
+    /// Pair collisions of the next checkpoint observation.
+    next_chk: u64,
+    /// Index of the next target.
+    target: usize,
+    samples: usize,
+    capped: bool,
+    done: bool,
+    /// Set when collapse ended the run (not stored: a finished run is not
+    /// checkpointed).
+    #[serde(skip)]
+    collapse: Option<MdError>,
+}
+
+impl Runner {
+    /// A runner at the start of `plan` for `particles` particles.
+    pub fn new(plan: RunPlan, particles: usize) -> Self {
+        let n = particles as f64;
+        let chk_step = plan
+            .checkpoint_every
+            .map(|c| ((c * n / 2.0).round() as u64).max(1));
+        let done = plan.targets.is_empty();
+        Self {
+            plan,
+            next_chk: chk_step.unwrap_or(u64::MAX),
+            chk_step,
+            target: 0,
+            samples: 0,
+            capped: false,
+            done,
+            collapse: None,
         }
     }
-    Ok(outcome)
+
+    /// The plan.
+    pub fn plan(&self) -> &RunPlan {
+        &self.plan
+    }
+
+    /// True when the run is complete.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// Samples taken so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// How the run ended (so far).
+    pub fn outcome(&self) -> RunOutcome {
+        RunOutcome {
+            samples: self.samples,
+            capped: self.capped,
+            collapse: self.collapse.clone(),
+        }
+    }
+
+    /// Advances through observation points (samples and checkpoints) until
+    /// at least `budget` pair collisions have been processed in this step or
+    /// the run is complete; returns true when it is complete. The step ends
+    /// at an observation point, so the boundaries are a deterministic
+    /// function of the plan and `budget`.
+    pub fn step<const D: usize, R: Restitution>(
+        &mut self,
+        sim: &mut Simulation<D, R>,
+        observers: &mut [&mut dyn Observer<D>],
+        budget: u64,
+    ) -> Result<bool, MdError> {
+        let stop = sim.counters().collisions.saturating_add(budget);
+        while !self.done {
+            self.next_point(sim, observers)?;
+            if sim.counters().collisions >= stop {
+                break;
+            }
+        }
+        Ok(self.done)
+    }
+
+    /// Advances to the next observation point and notifies the observers.
+    fn next_point<const D: usize, R: Restitution>(
+        &mut self,
+        sim: &mut Simulation<D, R>,
+        observers: &mut [&mut dyn Observer<D>],
+    ) -> Result<(), MdError> {
+        let target = self.plan.targets[self.target];
+        let cap = self.plan.max_collisions.min(self.next_chk);
+        let res = match target {
+            Target::Time(t) => sim.advance_until(t, cap),
+            Target::Collisions(c) => sim.advance_until(f64::INFINITY, c.min(cap)),
+        };
+        match res {
+            Err(e @ MdError::Collapse { .. }) => {
+                self.collapse = Some(e);
+                notify(sim, ObservationKind::Sample, observers);
+                self.samples += 1;
+                self.done = true;
+                return Ok(());
+            }
+            Err(other) => return Err(other),
+            Ok(()) => {}
+        }
+        let c = sim.counters().collisions;
+        if c >= self.next_chk {
+            notify(sim, ObservationKind::Checkpoint, observers);
+            self.next_chk = self
+                .next_chk
+                .saturating_add(self.chk_step.unwrap_or(u64::MAX));
+            return Ok(());
+        }
+        notify(sim, ObservationKind::Sample, observers);
+        self.samples += 1;
+        self.target += 1;
+        if c >= self.plan.max_collisions {
+            self.capped = self.target < self.plan.targets.len();
+            self.done = true;
+        } else if self.target == self.plan.targets.len() {
+            self.done = true;
+        }
+        Ok(())
+    }
+
+    /// Fraction of the plan done (by simulated time for time targets, by
+    /// collisions otherwise; the collision cap counts too).
+    pub fn fraction_done<const D: usize, R: Restitution>(&self, sim: &Simulation<D, R>) -> f64 {
+        if self.done {
+            return 1.0;
+        }
+        let by_cap = sim.counters().collisions as f64 / self.plan.max_collisions as f64;
+        let by_target = match self.plan.targets.last() {
+            Some(Target::Time(t)) if *t > 0.0 => sim.time() / t,
+            Some(Target::Collisions(c)) if *c > 0 => sim.counters().collisions as f64 / *c as f64,
+            _ => 0.0,
+        };
+        by_cap.max(by_target).clamp(0.0, 1.0)
+    }
+}
+
+/// Hands a [`View`] of the current state to every observer.
+fn notify<const D: usize, R: Restitution>(
+    sim: &Simulation<D, R>,
+    kind: ObservationKind,
+    observers: &mut [&mut dyn Observer<D>],
+) {
+    let pos: Vec<Vector<D>> = (0..sim.len()).map(|i| sim.position(i)).collect();
+    let vel = sim.velocities();
+    let pc = sim.particle_collisions();
+    let view = View {
+        kind,
+        time: sim.time(),
+        temperature: sim.temperature(),
+        collisions_per_particle: sim.collisions_per_particle(),
+        positions: &pos,
+        velocities: &vel,
+        particle_collisions: &pc,
+        counters: *sim.counters(),
+        container: sim.config().container,
+        radius: sim.config().radius,
+    };
+    for o in observers.iter_mut() {
+        o.observe(&view);
+    }
 }
 
 /// One point of a [`TemperatureTrace`].
@@ -201,7 +307,7 @@ pub struct TraceSample {
 }
 
 /// Records T(t) and the collisions per particle at every sample.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct TemperatureTrace {
     /// The samples, in time order.
     pub samples: Vec<TraceSample>,
@@ -289,7 +395,7 @@ impl<const D: usize> Observer<D> for VelocitySnapshots<D> {
 /// checkpoints and differences the newest against the newest one that is at
 /// least `window` older (the window is therefore ≥ `window`, by at most the
 /// checkpoint spacing; use checkpoints every `window/8` or finer).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CollisionWindow {
     window: f64,
     history: VecDeque<(f64, Vec<u64>)>,
@@ -370,7 +476,7 @@ pub struct ProfileBin {
 /// observed sample is binned in equal-width shells of the centre distance
 /// from 0 to R − a; [`RadialProfile::profile`] averages the samples at times
 /// ≥ `t_min`, [`RadialProfile::profile_tail`] the last fraction of them.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RadialProfile {
     bins: usize,
     /// (time, counts per shell, Σ v² per shell) of every sample.
@@ -378,7 +484,8 @@ pub struct RadialProfile {
     rmax: f64,
     dim: usize,
     radius: f64,
-    t_min: f64,
+    /// Samples before this time are not averaged (None: all are).
+    t_min: Option<f64>,
 }
 
 impl RadialProfile {
@@ -390,13 +497,13 @@ impl RadialProfile {
             rmax: 0.0,
             dim: 0,
             radius: 0.0,
-            t_min: f64::NEG_INFINITY,
+            t_min: None,
         }
     }
 
     /// [`RadialProfile::profile`] averages only samples at times ≥ `t_min`.
     pub fn starting_at(mut self, t_min: f64) -> Self {
-        self.t_min = t_min;
+        self.t_min = Some(t_min);
         self
     }
 
@@ -407,7 +514,9 @@ impl RadialProfile {
 
     /// The profile averaged over the samples at times ≥ `t_min` (empty if none).
     pub fn profile(&self) -> Vec<ProfileBin> {
-        let from = self.history.partition_point(|h| h.0 < self.t_min);
+        let from = self
+            .t_min
+            .map_or(0, |t| self.history.partition_point(|h| h.0 < t));
         self.average(from)
     }
 
