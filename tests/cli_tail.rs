@@ -122,7 +122,7 @@ fn without_timing(path: &std::path::Path) -> serde_json::Value {
 fn tail_json_is_thread_independent_and_complete() {
     let dir = tempfile::tempdir().unwrap();
     let mut docs = Vec::new();
-    for threads in ["1", "3"] {
+    for threads in ["1", "2", "4"] {
         let p = dir.path().join(format!("t{threads}.json"));
         let mut args = vec![
             "tail",
@@ -170,6 +170,7 @@ fn tail_json_is_thread_independent_and_complete() {
         docs.push(without_timing(&p));
     }
     assert_eq!(docs[0], docs[1]);
+    assert_eq!(docs[0], docs[2]);
     let d = &docs[0];
     assert_eq!(d["command"], "tail");
     assert!(d["version"].is_string());
