@@ -116,8 +116,54 @@ impl<const D: usize> Observer<D> for MdRecord {
     }
 }
 
+impl MdRecord {
+    /// Mean of the snapshot a2 over the samples with τ ≥ `tau_from`.
+    fn window_a2(&self, tau_from: f64) -> f64 {
+        let v: Vec<f64> = self
+            .tau
+            .iter()
+            .zip(&self.a2)
+            .filter(|(t, _)| **t >= tau_from)
+            .map(|(_, a)| *a)
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// Particles of the dilute small-box EDMD runs (see [`dilute_a2`]).
+const DILUTE_PARTICLES: usize = 2000;
+/// Packing fraction of the dilute small-box EDMD runs.
+const DILUTE_ETA: f64 = 0.01;
+
+/// a2 of EDMD in a dilute small box (η = 0.01, N = 2000: the box is ≈ 14
+/// (d = 2) or ≈ 4 (d = 3) mean free paths wide, below the length at which
+/// long-wavelength fluctuations grow), averaged over τ ∈ [τ_skip, τ_end] of
+/// `replicas` independent runs from the Maxwellian: mean and replica-scatter
+/// standard error. Where the Boltzmann equation holds (molecular chaos, a
+/// homogeneous gas) this must equal the DSMC value of the same window.
+fn dilute_a2<const D: usize>(r: f64, s: &Sizes, replicas: usize) -> Result<(f64, f64), String> {
+    let per: Vec<Result<f64, String>> = (0..replicas)
+        .into_par_iter()
+        .map(|k| {
+            md_replica::<D>(
+                DILUTE_PARTICLES,
+                DILUTE_ETA,
+                r,
+                s,
+                5000 + k as u64,
+                1.0,
+                1e9,
+            )
+            .map(|rec| rec.window_a2(s.tau_skip))
+        })
+        .collect();
+    let per: Vec<f64> = per.into_iter().collect::<Result<_, _>>()?;
+    Ok(mean_se(&per))
+}
+
 fn md_replica<const D: usize>(
     n: usize,
+    eta: f64,
     r: f64,
     s: &Sizes,
     seed: u64,
@@ -125,7 +171,7 @@ fn md_replica<const D: usize>(
     z_every_tau: f64,
 ) -> Result<MdRecord, String> {
     let a = 0.5;
-    let container = Container::<D>::box_for_packing(n, a, ETA).map_err(|e| e.to_string())?;
+    let container = Container::<D>::box_for_packing(n, a, eta).map_err(|e| e.to_string())?;
     let cfg = MdConfig::<D>::new(n, a, container)
         .with_velocities(InitialVelocities::Maxwell { temperature: 1.0 })
         .with_seed(seed);
@@ -241,7 +287,7 @@ fn run_dim<const D: usize>(mode: Mode, r: f64) -> Result<Vec<Case>, ValidationEr
     // --- EDMD replicas (parallel) ---
     let recs: Vec<Result<MdRecord, String>> = (0..s.md_replicas)
         .into_par_iter()
-        .map(|k| md_replica::<D>(s.md_particles, r, &s, 1000 + k as u64, 2.0, 5.0))
+        .map(|k| md_replica::<D>(s.md_particles, ETA, r, &s, 1000 + k as u64, 2.0, 5.0))
         .collect();
     let recs: Vec<MdRecord> = recs.into_iter().collect::<Result<_, _>>().map_err(e)?;
     let nb = 8;
@@ -252,19 +298,7 @@ fn run_dim<const D: usize>(mode: Mode, r: f64) -> Result<Vec<Case>, ValidationEr
     let (zo_md, zo_md_se) = mean_se(&bl.iter().map(|b| b.0).collect::<Vec<_>>());
     let (a_md, a_md_se) = mean_se(&bl.iter().map(|b| b.1).collect::<Vec<_>>());
     let (w_md, w_md_se) = mean_se(&bl.iter().map(|b| b.2).collect::<Vec<_>>());
-    let a2_md_per: Vec<f64> = recs
-        .iter()
-        .map(|x| {
-            let v: Vec<f64> = x
-                .tau
-                .iter()
-                .zip(&x.a2)
-                .filter(|(t, _)| **t >= s.tau_skip)
-                .map(|(_, a)| *a)
-                .collect();
-            v.iter().sum::<f64>() / v.len() as f64
-        })
-        .collect();
+    let a2_md_per: Vec<f64> = recs.iter().map(|x| x.window_a2(s.tau_skip)).collect();
     let (a2_md, a2_md_se) = mean_se(&a2_md_per);
 
     // --- DSMC scaled HCS and free cooling (Enskog χ of the same η) ---
@@ -583,6 +617,60 @@ fn run_dim<const D: usize>(mode: Mode, r: f64) -> Result<Vec<Case>, ValidationEr
         "3σ combined",
         Expect::Agree,
     ));
+    if r < 0.95 {
+        // The a2 difference above is a many-body effect of the large box at
+        // η = 0.1 (validation/results/a2-md-vs-dsmc.md); in a dilute small
+        // box EDMD must reproduce the Boltzmann a2 of the same τ window.
+        let reps = match mode {
+            Mode::Quick => 60,
+            Mode::Full => 240,
+        };
+        // the window starts once the relaxation from the Maxwellian is over:
+        // the DSMC trace relaxes as a2(τ) ≈ a2*(1 − e^{−λτ}) with λ ≈ 0.42
+        // (d = 2, r = 0.9), so over τ ∈ [10, 30] the mean lags by < 0.2 %
+        let ds = Sizes {
+            tau_skip: 10.0,
+            tau_end: 30.0,
+            ..s
+        };
+        let (a2_dil, a2_dil_se) = dilute_a2::<D>(r, &ds, reps).map_err(&e)?;
+        let finite_n = 2.0 / (d as f64 * DILUTE_PARTICLES as f64 + 2.0);
+        let band = finite_n + 0.005 * a2_dsmc.value.abs();
+        let just = format!(
+            "3σ combined (EDMD: {reps} replicas) + 2/(dN + 2) = {finite_n:.1e} (the a2 of a closed N-particle system, microcanonical marginal) + 0.5 % of a2 for the relaxation from the Maxwellian start"
+        );
+        pc.checks.push(Check::new(
+            format!("a2: EDMD in a dilute small box (η = {DILUTE_ETA}, N = {DILUTE_PARTICLES}, τ ∈ [{}, {}]) vs DSMC scaled HCS", ds.tau_skip, ds.tau_end),
+            a2_dil,
+            a2_dil_se,
+            a2_dsmc.value,
+            a2_dsmc.stderr,
+            3.0,
+            band,
+            &just,
+            Expect::Agree,
+        ));
+        pc.checks.push(Check::new(
+            "negative control: dilute EDMD a2 vs the Maxwellian a2 = 0 (must fail: the check resolves the non-Gaussianity)",
+            a2_dil,
+            a2_dil_se,
+            0.0,
+            0.0,
+            3.0,
+            band,
+            "same tolerance as the real comparison",
+            Expect::Disagree,
+        ));
+        pc.set(
+            "md_dilute_a2",
+            json!({"value": a2_dil, "stderr": a2_dil_se, "particles": DILUTE_PARTICLES,
+                   "packing_fraction": DILUTE_ETA, "replicas": reps}),
+        );
+        pc.notes.push(format!(
+            "EDMD a2 depends on the box: η = {ETA}, N = {} gives {:.5} ± {:.5}; η = {DILUTE_ETA}, N = {DILUTE_PARTICLES} gives {a2_dil:.5} ± {a2_dil_se:.5}; DSMC {:.5} ± {:.5}. See validation/results/a2-md-vs-dsmc.md.",
+            s.md_particles, sm.a2.value, sm.a2.stderr, a2_dsmc.value, a2_dsmc.stderr
+        ));
+    }
     pc.checks.push(Check::report(
         "a2 vs van Noije–Ernst (first Sonine; sanity band only)",
         a2_dsmc.value,

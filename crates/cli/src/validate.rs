@@ -550,16 +550,29 @@ fn discussion(section: &str, r: &Report) -> Option<String> {
         }
         "Scaled distribution: EDMD vs DSMC" => {
             let mut s = String::from(
-                "| case | KS p | φ χ² p | a2 EDMD | a2 DSMC | (EDMD − DSMC)/σ |\n|---|---|---|---|---|---|\n",
+                "| case | KS p | φ χ² p | a2 EDMD | a2 DSMC | (EDMD − DSMC)/σ | a2 EDMD, dilute small box |\n|---|---|---|---|---|---|---|\n",
             );
             for c in r.cases.iter().filter(|c| c.section == section) {
                 let ks = c.checks.first().map_or(f64::NAN, |k| k.measured);
                 let chi = c.checks.get(1).map_or(f64::NAN, |k| k.measured);
                 if let Some(k) = c.checks.get(2) {
                     let sig = (k.stderr.powi(2) + k.reference_stderr.powi(2)).sqrt();
+                    let dilute = c
+                        .checks
+                        .iter()
+                        .find(|x| x.quantity.starts_with("a2: EDMD in a dilute small box"))
+                        .map_or("–".to_string(), |x| {
+                            format!(
+                                "{} ± {} ({:+.1}σ)",
+                                fmt(x.measured),
+                                fmt(x.stderr),
+                                (x.measured - x.reference)
+                                    / (x.stderr.powi(2) + x.reference_stderr.powi(2)).sqrt()
+                            )
+                        });
                     let _ = writeln!(
                         s,
-                        "| {} | {} | {} | {} ± {} | {} ± {} | {:+.1} |",
+                        "| {} | {} | {} | {} ± {} | {} ± {} | {:+.1} | {} |",
                         c.name,
                         fmt(ks),
                         fmt(chi),
@@ -567,20 +580,26 @@ fn discussion(section: &str, r: &Report) -> Option<String> {
                         fmt(k.stderr),
                         fmt(k.reference),
                         fmt(k.reference_stderr),
-                        (k.measured - k.reference) / sig
+                        (k.measured - k.reference) / sig,
+                        dilute
                     );
                 }
             }
             s.push_str(
                 "\nThe shape of φ(z) agrees between EDMD and DSMC (KS and χ²) in every case. The a2 comparison is the \
-                 sharpest test, and it shows a systematic difference: in all four cases the EDMD a2 is *less negative* than \
-                 the DSMC's (Enskog, molecular chaos), by 20–35 % of a2 (0.001–0.005; see the last column). At the quick \
-                 sizes this is inside 3σ; at the full sizes it is resolved in 2D at r = 0.9 (the case fails), and it is the \
-                 same with N = 5000 × 16 replicas (−0.0244 ± 0.0016) as with N = 20000 × 6 (−0.0252 ± 0.0012), i.e. not a \
-                 finite-box or shear-instability effect. It also appears at r = 0.99 (window from τ = 10), so it is not the \
-                 relaxation from the Maxwellian start either. The likely cause is the pre-collisional velocity correlation \
-                 of the dense (η = 0.1) inelastic gas, absent from the Enskog description — the same runs show the ζ/ω and \
-                 χ deficits of the Haff table. It is reported as a finding, not hidden by a wider tolerance.",
+                 sharpest test, and it shows a systematic difference: in all four cases the EDMD a2 at η = 0.1 is *less \
+                 negative* than the DSMC's (Enskog, molecular chaos), by 20–35 % of a2 (0.001–0.005; see the \
+                 (EDMD − DSMC)/σ column). At the quick sizes this is inside 3σ; at the full sizes it is resolved in 2D at \
+                 r = 0.9 (the case fails). It is the same with N = 5000 × 16 replicas (−0.0244 ± 0.0016) as with \
+                 N = 20000 × 6 (−0.0252 ± 0.0012), and it appears at r = 0.99 with the window from τ = 10, so it is neither \
+                 the relaxation from the Maxwellian start nor a 1/N effect. It is a many-body effect of large boxes: in a \
+                 dilute box (η = 0.01, N = 2000, ≈ 14 mean free paths wide in 2D, ≈ 4 in 3D) the EDMD reproduces the \
+                 Boltzmann a2 (last column), and at the same η = 0.01 in a box 46 mean free paths wide (N = 20000) the \
+                 difference is back (−0.0274 ± 0.0007 against −0.0295). The box-size study, with the commands to rerun it, \
+                 is validation/results/a2-md-vs-dsmc.md: pre-collisional velocity correlations (long-wavelength precursors \
+                 of the shear instability; ring collisions at η = 0.1), which the Enskog–Boltzmann description excludes and \
+                 which also give the ζ/ω and χ deficits of the Haff table. The η = 0.1 failure is reported as a finding, \
+                 not hidden by a wider tolerance.",
             );
             Some(s)
         }
