@@ -272,19 +272,25 @@ fn damaged_checkpoints_are_refused() {
     for (bytes, word) in cases {
         let p = dir.path().join("bad.ck");
         std::fs::write(&p, bytes).unwrap();
-        let out = Command::new(BIN)
-            .args(["resume", p.to_str().unwrap()])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{word}: {err}");
-        assert!(err.contains(word), "{word}: {err}");
+        refused(&p, word);
     }
     let out = Command::new(BIN)
         .args(["resume", "/no/such/file"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
+}
+
+/// `granular resume` refuses the checkpoint at `path` with exit code 2 and a
+/// message containing `word`.
+fn refused(path: &Path, word: &str) {
+    let out = Command::new(BIN)
+        .args(["resume", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{word}: {err}");
+    assert!(err.contains(word), "{word}: {err}");
 }
 
 /// Writes a checkpoint of `command` with `payload` and a valid header and
@@ -361,12 +367,6 @@ fn inconsistent_md_checkpoints_are_refused() {
     for (payload, word) in cases {
         let p = dir.path().join("bad.ck");
         forge(&p, "md", &payload);
-        let out = Command::new(BIN)
-            .args(["resume", p.to_str().unwrap()])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{word}: {err}");
-        assert!(err.contains(word), "{word}: {err}");
+        refused(&p, word);
     }
 }
