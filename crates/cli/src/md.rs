@@ -733,17 +733,18 @@ fn print_summary(doc: &Value) {
     let f = &doc["fit"];
     if let Some(a) = f["haff_a"]["value"].as_f64() {
         println!(
-            "  Haff fit: A = {:.5e} ± {:.1e} (Enskog theory {}), T0 = {:.4}",
+            "  Haff fit: A = {:.5e} ± {:.1e} (Enskog theory {:.5e}), T0 = {:.4}",
             a,
             f["haff_a"]["stderr"].as_f64().unwrap_or(f64::NAN),
-            f["theory"]["haff_a_enskog"],
+            f["theory"]["haff_a_enskog"].as_f64().unwrap_or(f64::NAN),
             f["t0"]["value"].as_f64().unwrap_or(f64::NAN),
         );
     }
     let c = &doc["collision_concentration"];
     println!(
-        "  top {} of the particles carry {} of the collisions (window {:.1} collisions per particle)",
-        c["top_fraction"], c["share"],
+        "  the top {:.1} % of the particles carry {:.1} % of the collisions (window {:.1} collisions per particle)",
+        100.0 * c["top_fraction"].as_f64().unwrap_or(f64::NAN),
+        100.0 * c["share"].as_f64().unwrap_or(f64::NAN),
         c["window_collisions_per_particle"].as_f64().unwrap_or(0.0)
     );
     if doc["collapse"]["detected"].as_bool() == Some(true) {
