@@ -230,6 +230,151 @@ fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
     *v = order.iter().map(|&o| old[o as usize]).collect();
 }
 
+/// Cell slots are copied in chunks of this many (one fixed-size copy per
+/// cell when the capacity is at most `CHUNK`: 4 in 2D, 8 in 3D).
+const CHUNK: usize = 8;
+
+/// Slots per cell: an upper bound on the number of particles (centres at
+/// mutual distances ≥ σ) that a cell of side `w_over_sigma` σ can hold.
+/// Split the cell into m^d sub-cells of side w/m with √d w/m < σ: each
+/// holds at most one centre (two centres in one sub-cell would be closer
+/// than σ), so m^d is a bound. The factor 1.001 keeps the argument valid
+/// for positions that are off their logical cell or overlapping by rounding.
+fn cell_capacity(d: usize, w_over_sigma: f64) -> usize {
+    let m = (w_over_sigma * (d as f64).sqrt() * 1.001).floor() as usize + 1;
+    m.pow(d as u32)
+}
+
+/// Scratch buffers of the neighbour scan: gathered candidates, the
+/// neighbour cell (ordinal) each came from, the periodic shift of each cell.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    cand: Vec<u32>,
+    cell: Vec<u8>,
+    shift: Vec<[f64; 3]>,
+}
+
+impl Scratch {
+    fn new(cap: usize) -> Self {
+        // At most 3^3 cells; every copy writes whole chunks.
+        let len = 27 * cap + cap + CHUNK;
+        Self {
+            cand: vec![NONE; len],
+            cell: vec![0; len],
+            shift: vec![[0.0; 3]; 27],
+        }
+    }
+}
+
+/// Offset bounds per dimension of stencil `which` (see `Simulation::scan`).
+fn stencil_bounds<const D: usize>(which: usize) -> ([i64; D], [i64; D]) {
+    let mut lo = [-1; D];
+    let mut hi = [1; D];
+    if which < 2 * D {
+        let o = if which & 1 == 1 { 1 } else { -1 };
+        lo[which >> 1] = o;
+        hi[which >> 1] = o;
+    }
+    (lo, hi)
+}
+
+/// Linear cell-index offsets of the stencils (index as in
+/// `Simulation::scan`), for cells away from the grid faces.
+fn stencils<const D: usize>(nc: usize) -> Vec<Vec<isize>> {
+    (0..=2 * D)
+        .map(|which| {
+            let (lo, hi) = stencil_bounds::<D>(which);
+            let mut offs = vec![0isize];
+            for k in 0..D {
+                let mut next = Vec::new();
+                for &o in &offs {
+                    for d in lo[k]..=hi[k] {
+                        next.push(o * nc as isize + d as isize);
+                    }
+                }
+                offs = next;
+            }
+            offs
+        })
+        .collect()
+}
+
+/// The pair tests of `i` (at time `now`) against the gathered candidates
+/// `cand`, improving `best` = (time, partner, partner's changes). With
+/// `SHIFT`, candidate q is seen through the shift `shift[from[q]]` (which
+/// includes −r_i); without, directly.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_tests<const D: usize, const SHIFT: bool>(
+    p: &[Particle<D>],
+    i: usize,
+    pi: &Particle<D>,
+    now: f64,
+    sigma2: f64,
+    cand: &[u32],
+    from: &[u8],
+    shift: &[[f64; 3]],
+    best: (f64, u32, u64),
+) -> (f64, u32, u64) {
+    let (mut bt, mut bp, mut bc) = best;
+    for (q, &j) in cand.iter().enumerate() {
+        debug_assert!((j as usize) < p.len());
+        // SAFETY: the cell slots hold particle indices < N.
+        let pj = unsafe { p.get_unchecked(j as usize) };
+        let dtj = now - pj.time;
+        let mut dr = [0.0; D];
+        let mut dv = [0.0; D];
+        if SHIFT {
+            let sh = &shift[from[q] as usize];
+            for k in 0..D {
+                dv[k] = pj.vel[k] - pi.vel[k];
+                dr[k] = pj.pos[k] + pj.vel[k] * dtj + sh[k];
+            }
+        } else {
+            for k in 0..D {
+                dv[k] = pj.vel[k] - pi.vel[k];
+                dr[k] = pj.pos[k] + pj.vel[k] * dtj - pi.pos[k];
+            }
+        }
+        let b = dot(&dr, &dv);
+        let c = norm2(&dr) - sigma2;
+        let v2 = norm2(&dv);
+        // Grazing guard: |g·σ̂| at contact must exceed GRAZE·|g|, far above
+        // rounding, so that the collision always finds the pair approaching.
+        let tol = GRAZE2 * v2 * sigma2;
+        let disc = b * b - v2 * c;
+        // c ≤ 0 (overlap by rounding) gives dt ≤ 0: collide now.
+        let dt = (c / (-b + disc.max(0.0).sqrt())).max(0.0);
+        // Branch-free candidate test (the outcome of b < 0 is unpredictable):
+        // receding pairs and misses get ∞. (disc ≥ b² when overlapping:
+        // require b² > tol as well; i itself has dr = dv = 0 and is excluded
+        // explicitly.)
+        let ok = (b < 0.0) & (disc.min(b * b) > tol) & (j as usize != i);
+        let m = 0u64.wrapping_sub(ok as u64);
+        let t = f64::from_bits(((now + dt).to_bits() & m) | (f64::INFINITY.to_bits() & !m));
+        if t < bt {
+            bt = t;
+            bp = j;
+            bc = pj.changes;
+        }
+    }
+    (bt, bp, bc)
+}
+
+/// A hint to load the cache line of `x` (no effect on results).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is only a hint; it never faults and reads nothing
+    // observable (the address comes from a valid reference anyway).
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>(x as *const T as *const i8);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// An elastic restitution (r = 1), used by the TC model.
 #[derive(Debug, Clone, Copy)]
 struct Elastic;
@@ -281,9 +426,20 @@ pub struct Simulation<const D: usize, R: Restitution> {
     w: f64,
     origin: f64,
     cell: Vec<[u32; D]>,
-    head: Vec<u32>,
-    next: Vec<u32>,
-    prev: Vec<u32>,
+    /// Slots per cell: an upper bound on the particles one cell can hold
+    /// ([`cell_capacity`]).
+    cap: usize,
+    /// Number of particles in each cell.
+    count: Vec<u8>,
+    /// The particles of cell `l` are `slots[l cap .. l cap + count[l]]`
+    /// (contiguous, so a scan gathers them without chasing list links;
+    /// `CHUNK` slots of padding at the end).
+    slots: Vec<u32>,
+    /// Scratch buffers of the neighbour scans (no allocation per event; two,
+    /// so that both partners of a collision are gathered before testing).
+    scratch: [Scratch; 2],
+    /// Linear offsets of the neighbour stencils (`stencils`).
+    stencils: Vec<Vec<isize>>,
     // events
     ev: Vec<Predicted>,
     tree: EventTree,
@@ -370,6 +526,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 }
             }
         }
+        let cap = cell_capacity(D, w / sigma);
         let window = 10 * n.max(1000) as u64;
         let mut sim = Self {
             cfg,
@@ -399,9 +556,11 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             w,
             origin,
             cell: vec![[0; D]; n],
-            head: vec![NONE; ncells],
-            next: vec![NONE; n],
-            prev: vec![NONE; n],
+            cap,
+            count: vec![0; ncells],
+            slots: vec![NONE; ncells * cap + CHUNK],
+            scratch: [Scratch::new(cap), Scratch::new(cap)],
+            stencils: stencils::<D>(nc),
             ev: vec![
                 Predicted {
                     t: f64::INFINITY,
@@ -427,7 +586,9 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 c[k] = (ck.max(0.0) as usize).min(nc - 1) as u32;
             }
             sim.cell[i] = c;
-            sim.insert(i);
+            if !sim.insert(i) {
+                return Err(sim.overlap_in_cell(i));
+            }
         }
         sim.resort(true);
         Ok(sim)
@@ -460,9 +621,10 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 e.partner = new_of[e.partner as usize];
             }
         }
-        self.head.iter_mut().for_each(|h| *h = NONE);
-        for i in (0..n).rev() {
-            self.insert(i);
+        self.count.iter_mut().for_each(|c| *c = 0);
+        for i in 0..n {
+            let ok = self.insert(i);
+            assert!(ok, "cell capacity exceeded: overlapping particles");
         }
         self.tree = EventTree::new(n);
         for i in 0..n {
@@ -486,29 +648,62 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         l
     }
 
+    /// Appends `i` to the slots of its cell; false (and nothing changed) if
+    /// the cell is full, which only overlapping particles can cause.
     #[inline]
-    fn insert(&mut self, i: usize) {
+    fn insert(&mut self, i: usize) -> bool {
         let l = self.lin(&self.cell[i]);
-        let h = self.head[l];
-        self.next[i] = h;
-        self.prev[i] = NONE;
-        if h != NONE {
-            self.prev[h as usize] = i as u32;
+        let c = self.count[l] as usize;
+        if c == self.cap {
+            return false;
         }
-        self.head[l] = i as u32;
+        self.slots[l * self.cap + c] = i as u32;
+        self.count[l] = (c + 1) as u8;
+        true
     }
 
+    /// Removes `i` from the slots of its cell (the last slot fills the gap).
     #[inline]
     fn remove(&mut self, i: usize) {
-        let (pr, nx) = (self.prev[i], self.next[i]);
-        if pr != NONE {
-            self.next[pr as usize] = nx;
-        } else {
-            let l = self.lin(&self.cell[i]);
-            self.head[l] = nx;
+        let l = self.lin(&self.cell[i]);
+        let c = self.count[l] as usize;
+        let s = &mut self.slots[l * self.cap..l * self.cap + c];
+        let k = s.iter().position(|&x| x == i as u32);
+        debug_assert!(k.is_some(), "particle {i} not in its cell");
+        if let Some(k) = k {
+            s[k] = s[c - 1];
+            self.count[l] = (c - 1) as u8;
         }
-        if nx != NONE {
-            self.prev[nx as usize] = pr;
+    }
+
+    /// The error for a cell that is full when `i` is inserted: the closest
+    /// pair among its particles and `i` (by pigeonhole closer than σ).
+    fn overlap_in_cell(&self, i: usize) -> MdError {
+        let l = self.lin(&self.cell[i]);
+        let mut m: Vec<usize> = self.slots[l * self.cap..(l + 1) * self.cap]
+            .iter()
+            .map(|&x| x as usize)
+            .collect();
+        m.push(i);
+        let mut best = (f64::INFINITY, i, i);
+        for (a, &x) in m.iter().enumerate() {
+            for &y in &m[a + 1..] {
+                let mut dr = [0.0; D];
+                for k in 0..D {
+                    dr[k] = self.p[y].pos[k] - self.p[x].pos[k];
+                }
+                let d = norm2(&dr).sqrt();
+                if d < best.0 {
+                    best = (d, x, y);
+                }
+            }
+        }
+        MdError::Overlap {
+            i: self.id[best.1] as usize,
+            j: self.id[best.2] as usize,
+            time: self.now,
+            distance: best.0,
+            sigma: self.sigma,
         }
     }
 
@@ -548,17 +743,40 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// Predicts the next events of particle `i` (which must be at time `now`):
     /// full scan of the 3^d neighbour cells and the wall.
     fn predict(&mut self, i: usize) {
-        let now = self.now;
         let pi = self.p[i];
-        let mut best = (f64::INFINITY, NONE, 0u64);
+        let mut best = self.wall_event(&pi);
+        self.scan(i, &pi, 2 * D, &mut best);
+        self.finish_prediction(i, &pi, best);
+    }
+
+    /// The wall event of a particle (none in the periodic box), as the
+    /// initial best candidate of a prediction.
+    #[inline(always)]
+    fn wall_event(&self, pi: &Particle<D>) -> (f64, u32, u64) {
         if !self.periodic {
             let dt = self.wall_dt(&pi.pos, &pi.vel);
             if dt.is_finite() {
-                best = (now + dt, WALL, 0);
+                return (self.now + dt, WALL, 0);
             }
         }
-        self.scan(i, &pi, [-1; D], [1; D], &mut best);
-        self.finish_prediction(i, &pi, best);
+        (f64::INFINITY, NONE, 0)
+    }
+
+    /// [`Self::predict`] of both partners after a collision, with both
+    /// neighbourhoods gathered first (their memory loads overlap) and the
+    /// particles of the second prefetched before the first is tested.
+    /// Identical results to `predict(i); predict(j)`.
+    fn predict_pair(&mut self, i: usize, j: usize) {
+        let (pi, pj) = (self.p[i], self.p[j]);
+        let gi = self.gather(0, i, &pi, 2 * D);
+        let gj = self.gather(1, j, &pj, 2 * D);
+        for &k in &self.scratch[1].cand[..gj.0] {
+            prefetch(&self.p[k as usize]);
+        }
+        let bi = self.tests(0, i, &pi, gi, self.wall_event(&pi));
+        self.finish_prediction(i, &pi, bi);
+        let bj = self.tests(1, j, &pj, gj, self.wall_event(&pj));
+        self.finish_prediction(j, &pj, bj);
     }
 
     /// After a cell crossing of `i` in dimension `k` (upwards if `up`): only
@@ -569,29 +787,72 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let pi = self.p[i];
         let e = self.ev[i];
         let mut best = (e.t, e.partner, e.partner_changes);
-        let mut lo = [-1; D];
-        let mut hi = [1; D];
-        let o = if up { 1 } else { -1 };
-        lo[k] = o;
-        hi[k] = o;
-        self.scan(i, &pi, lo, hi, &mut best);
+        self.scan(i, &pi, 2 * k + up as usize, &mut best);
         self.finish_prediction(i, &pi, best);
     }
 
-    /// Scans the neighbour cells with offsets in `lo..=hi` per dimension for
-    /// the earliest pair collision of `i`, improving `best`.
+    /// Scans the neighbour cells of stencil `which` (`2 D`: all 3^d
+    /// neighbour cells; `2 k + up`: the layer entered by a crossing in
+    /// dimension k) for the earliest pair collision of `i`, improving `best`.
+    ///
+    /// Two passes: the candidates of all cells are first gathered from the
+    /// contiguous cell slots (a fixed-size copy per cell, no data-dependent
+    /// branch), then tested in one straight loop whose particle loads are
+    /// independent of each other, so that their cache misses overlap. Cells
+    /// away from the box faces take a fast path with precomputed offsets and
+    /// no periodic shifts.
     #[inline(always)]
-    fn scan(
-        &self,
-        i: usize,
-        pi: &Particle<D>,
-        lo: [i64; D],
-        hi: [i64; D],
-        best: &mut (f64, u32, u64),
-    ) {
-        let now = self.now;
+    fn scan(&mut self, i: usize, pi: &Particle<D>, which: usize, best: &mut (f64, u32, u64)) {
+        let g = self.gather(0, i, pi, which);
+        *best = self.tests(0, i, pi, g, *best);
+    }
+
+    /// Pass 1 of [`Self::scan`] into scratch buffer `buf`: the number of
+    /// candidates and whether they need periodic shifts.
+    #[inline(always)]
+    fn gather(&mut self, buf: usize, i: usize, pi: &Particle<D>, which: usize) -> (usize, bool) {
         let ci = self.cell[i];
-        let nc = self.nc as i64;
+        let nc = self.nc;
+        let cap = self.cap;
+        let interior = ci.iter().all(|&c| c >= 1 && c as usize + 2 <= nc);
+        let sc = &mut self.scratch[buf];
+        let cand = sc.cand.as_mut_ptr();
+        let slots = self.slots.as_ptr();
+        let mut w = 0usize;
+        if interior {
+            let l0 = self.lin(&ci);
+            for &off in &self.stencils[which] {
+                let l = l0.wrapping_add_signed(off);
+                debug_assert!(l < self.count.len());
+                // SAFETY: an interior cell has all 3^d neighbours inside the
+                // grid, so l < nc^D = count.len().
+                let c = unsafe { *self.count.get_unchecked(l) } as usize;
+                let mut s = 0;
+                loop {
+                    // SAFETY: slots has nc^D cap + CHUNK entries and
+                    // s < max(c, 1) ≤ cap, so l cap + s + CHUNK is in
+                    // bounds; w ≤ 26 cap before the last cell, and the
+                    // buffers have 28 cap + CHUNK entries.
+                    unsafe {
+                        std::ptr::copy_nonoverlapping(
+                            slots.add(l * cap + s),
+                            cand.add(w + s),
+                            CHUNK,
+                        );
+                    }
+                    s += CHUNK;
+                    if s >= c {
+                        break;
+                    }
+                }
+                w += c;
+            }
+            return (w, false);
+        }
+        // Boundary cells: odometer with periodic shifts (or cells outside
+        // the grid skipped).
+        let (lo, hi) = stencil_bounds::<D>(which);
+        let nc = nc as i64;
         let mut idx = [[0usize; 3]; D];
         let mut sh = [[0.0f64; 3]; D];
         let mut cnt = [0usize; D];
@@ -618,16 +879,17 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 cnt[k] += 1;
             }
             if cnt[k] == 0 {
-                return;
+                return (0, false);
             }
             stride *= self.nc;
         }
-        let (mut bt, mut bp, mut bc) = *best;
+        let from = sc.cell.as_mut_ptr();
         // Odometer over the first D − 1 dimensions; the last dimension's
-        // cells are contiguous in memory and scanned in the inner loop.
+        // cells are contiguous in memory (inner loop).
         let last = D - 1;
         let mut dig = [0usize; D];
         let mut shift = [0.0; D];
+        let mut ncell = 0usize;
         'cells: loop {
             let mut base = 0usize;
             for k in 0..last {
@@ -637,49 +899,27 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             for m in 0..cnt[last] {
                 shift[last] = sh[last][m] - pi.pos[last];
                 let l = base + idx[last][m];
-                debug_assert!(l < self.head.len());
-                // SAFETY: l < nc^D = head.len() by construction of idx.
-                let mut j = unsafe { *self.head.get_unchecked(l) };
-                while j != NONE {
-                    let ju = j as usize;
-                    debug_assert!(ju < self.p.len());
-                    // SAFETY: list entries are particle indices < N.
-                    let pj = unsafe { self.p.get_unchecked(ju) };
-                    if ju != i {
-                        let dtj = now - pj.time;
-                        let mut dr = [0.0; D];
-                        let mut dv = [0.0; D];
-                        for k in 0..D {
-                            dv[k] = pj.vel[k] - pi.vel[k];
-                            dr[k] = pj.pos[k] + pj.vel[k] * dtj + shift[k];
-                        }
-                        // Branch-free candidate test (the outcome of b < 0 is
-                        // unpredictable): receding pairs and misses get ∞.
-                        let b = dot(&dr, &dv);
-                        let c = norm2(&dr) - self.sigma2;
-                        let v2 = norm2(&dv);
-                        // Grazing guard: |g·σ̂| at contact must exceed
-                        // GRAZE·|g|, far above rounding, so that the
-                        // collision always finds the pair approaching.
-                        let tol = GRAZE2 * v2 * self.sigma2;
-                        let disc = b * b - v2 * c;
-                        // c ≤ 0 (overlap by rounding) gives dt ≤ 0: collide now.
-                        let dt = (c / (-b + disc.max(0.0).sqrt())).max(0.0);
-                        // (disc ≥ b² when overlapping: require b² > tol as well.)
-                        let t = if b < 0.0 && disc.min(b * b) > tol {
-                            now + dt
-                        } else {
-                            f64::INFINITY
-                        };
-                        if t < bt {
-                            bt = t;
-                            bp = j;
-                            bc = pj.changes;
-                        }
+                sc.shift[ncell][..D].copy_from_slice(&shift);
+                let c = self.count[l] as usize;
+                let mut s = 0;
+                loop {
+                    // SAFETY: as in the interior path (l < nc^D by
+                    // construction of idx).
+                    unsafe {
+                        std::ptr::copy_nonoverlapping(
+                            slots.add(l * cap + s),
+                            cand.add(w + s),
+                            CHUNK,
+                        );
+                        std::ptr::write_bytes(from.add(w + s), ncell as u8, CHUNK);
                     }
-                    // SAFETY: as above.
-                    j = unsafe { *self.next.get_unchecked(ju) };
+                    s += CHUNK;
+                    if s >= c {
+                        break;
+                    }
                 }
+                w += c;
+                ncell += 1;
             }
             let mut k = 0;
             loop {
@@ -694,7 +934,46 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 k += 1;
             }
         }
-        *best = (bt, bp, bc);
+        (w, true)
+    }
+
+    /// Pass 2 of [`Self::scan`] on the candidates `g` gathered into scratch
+    /// buffer `buf`.
+    #[inline(always)]
+    fn tests(
+        &self,
+        buf: usize,
+        i: usize,
+        pi: &Particle<D>,
+        (w, shifted): (usize, bool),
+        best: (f64, u32, u64),
+    ) -> (f64, u32, u64) {
+        let sc = &self.scratch[buf];
+        if shifted {
+            pair_tests::<D, true>(
+                &self.p,
+                i,
+                pi,
+                self.now,
+                self.sigma2,
+                &sc.cand[..w],
+                &sc.cell[..w],
+                &sc.shift,
+                best,
+            )
+        } else {
+            pair_tests::<D, false>(
+                &self.p,
+                i,
+                pi,
+                self.now,
+                self.sigma2,
+                &sc.cand[..w],
+                &[],
+                &[],
+                best,
+            )
+        }
     }
 
     /// Computes the next cell crossing of `i` (from the logical cell index)
@@ -705,26 +984,21 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let ci = self.cell[i];
         let mut cross_t = f64::INFINITY;
         let mut cross_dir = 0u32;
+        // Branch-free (the signs of the velocity components are
+        // unpredictable): invalid directions get ∞.
         for k in 0..D {
             let v = pi.vel[k];
             let ck = ci[k] as usize;
-            let (bound, up) = if v > 0.0 {
-                if !self.periodic && ck + 1 == self.nc {
-                    continue;
-                }
-                (self.origin + (ck + 1) as f64 * self.w, 1)
-            } else if v < 0.0 {
-                if !self.periodic && ck == 0 {
-                    continue;
-                }
-                (self.origin + ck as f64 * self.w, 0)
-            } else {
-                continue;
-            };
+            let up = v > 0.0;
+            let open = if up { ck + 1 < self.nc } else { ck > 0 };
+            let valid = (v != 0.0) & (self.periodic | open);
+            let bound = self.origin + (ck + up as usize) as f64 * self.w;
             let t = now + ((bound - pi.pos[k]) / v).max(0.0);
+            let m = 0u64.wrapping_sub(valid as u64);
+            let t = f64::from_bits((t.to_bits() & m) | (f64::INFINITY.to_bits() & !m));
             if t < cross_t {
                 cross_t = t;
-                cross_dir = 2 * k as u32 + up;
+                cross_dir = 2 * k as u32 + up as u32;
             }
         }
         self.ev[i] = Predicted {
@@ -751,6 +1025,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         self.now = t;
         self.counters.events += 1;
+        // (the cell of i is needed only after the event's own work)
+        prefetch(&self.cell[i]);
         let ev = self.ev[i];
         if ev.cross_t <= ev.t {
             self.cross(i, ev.cross_dir);
@@ -758,6 +1034,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             self.wall_collision(i);
         } else {
             let j = ev.partner as usize;
+            prefetch(&self.cell[j]);
             if self.p[j].changes != ev.partner_changes {
                 self.counters.stale_events += 1;
                 self.advance(i);
@@ -798,7 +1075,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         } else {
             *c -= 1;
         }
-        self.insert(i);
+        let ok = self.insert(i);
+        assert!(ok, "cell capacity exceeded: overlapping particles");
         self.predict_after_crossing(i, k, dir & 1 == 1);
     }
 
@@ -891,8 +1169,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         self.p[i].changes += 1;
         self.p[j].changes += 1;
-        self.predict(i);
-        self.predict(j);
+        self.predict_pair(i, j);
     }
 
     fn check_collapse(&mut self) -> Result<(), MdError> {
@@ -1063,9 +1340,9 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 + std::mem::size_of::<Predicted>()
                 + 8
                 + 8
-                + std::mem::size_of::<[u32; D]>()
-                + 8)
-            + self.head.len() * 4
+                + std::mem::size_of::<[u32; D]>())
+            + self.count.len()
+            + self.slots.len() * 4
             + self.tree.bytes();
         b as f64 / n as f64
     }
@@ -1136,8 +1413,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 if !inside {
                     continue;
                 }
-                let mut j = self.head[l];
-                while j != NONE {
+                for &j in &self.slots[l * self.cap..l * self.cap + self.count[l] as usize] {
                     let ju = j as usize;
                     if ju > i {
                         let mut dr = [0.0; D];
@@ -1158,7 +1434,6 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                             });
                         }
                     }
-                    j = self.next[ju];
                 }
             }
         }

@@ -49,15 +49,34 @@ impl EventTree {
     }
 
     /// Sets key `i` to `k` and restores the tournament, O(log N).
+    ///
+    /// If `i` is the current minimum (the particle of the event just
+    /// processed, the common case), every node on its path changes: the walk
+    /// goes to the root without the early-exit test, whose outcome would be
+    /// mispredicted once per level otherwise.
     #[inline]
     pub fn update(&mut self, i: usize, k: f64) {
         let mut p = i + self.size;
         debug_assert!(p < self.node.len());
+        let full = self.node[1].idx as usize == i;
         let node = &mut self.node[..];
         node[p] = Node {
             key: k,
             idx: i as u32,
         };
+        if full {
+            while p > 1 {
+                let l = p & !1;
+                // SAFETY: 2 ≤ l < l + 1 < 2 size = node.len().
+                let (a, b) = unsafe { (*node.get_unchecked(l), *node.get_unchecked(l + 1)) };
+                p >>= 1;
+                // SAFETY: 1 ≤ p < size.
+                let dst = unsafe { node.get_unchecked_mut(p) };
+                // `<=` breaks ties towards the lower index (left subtree).
+                *dst = if b.key < a.key { b } else { a };
+            }
+            return;
+        }
         while p > 1 {
             let l = p & !1;
             // SAFETY: 2 ≤ l < l + 1 < 2 size = node.len().
