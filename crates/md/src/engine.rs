@@ -325,7 +325,10 @@ fn pair_tests<const D: usize, const SHIFT: bool>(
         let mut dr = [0.0; D];
         let mut dv = [0.0; D];
         if SHIFT {
-            let sh = &shift[from[q] as usize];
+            debug_assert!(q < from.len() && (from[q] as usize) < shift.len());
+            // SAFETY: `from` has one entry per candidate, each a cell
+            // ordinal < 27 = shift.len() (pass 1).
+            let sh = unsafe { shift.get_unchecked(*from.get_unchecked(q) as usize) };
             for k in 0..D {
                 dv[k] = pj.vel[k] - pi.vel[k];
                 dr[k] = pj.pos[k] + pj.vel[k] * dtj + sh[k];
@@ -349,7 +352,10 @@ fn pair_tests<const D: usize, const SHIFT: bool>(
         // receding pairs and misses get ∞. (disc ≥ b² when overlapping:
         // require b² > tol as well; i itself has dr = dv = 0 and is excluded
         // explicitly.)
-        let ok = (b < 0.0) & (disc.min(b * b) > tol) & (j as usize != i);
+        // (min without the NaN rule of f64::min: all terms are finite)
+        let b2 = b * b;
+        let m2 = if disc < b2 { disc } else { b2 };
+        let ok = (b < 0.0) & (m2 > tol) & (j as usize != i);
         let m = 0u64.wrapping_sub(ok as u64);
         let t = f64::from_bits(((now + dt).to_bits() & m) | (f64::INFINITY.to_bits() & !m));
         if t < bt {
