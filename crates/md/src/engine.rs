@@ -533,6 +533,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             }
         }
         let cap = cell_capacity(D, w / sigma);
+        // (w < 2σ: at most 4^3 = 64 slots, counted in a u8)
+        assert!(cap <= u8::MAX as usize, "cell capacity {cap}");
         let window = 10 * n.max(1000) as u64;
         let mut sim = Self {
             cfg,

@@ -69,9 +69,10 @@ impl EventTree {
     /// the lower index.
     #[inline(always)]
     fn group_min(&self, g: usize) -> Node {
-        let k: &[f64; GROUP] = self.keys[g * GROUP..(g + 1) * GROUP]
-            .try_into()
-            .expect("group of GROUP keys");
+        debug_assert!((g + 1) * GROUP <= self.keys.len());
+        // SAFETY: callers pass g = i / GROUP with i < keys.len() = GROUP size.
+        let k: &[f64; GROUP] =
+            unsafe { &*(self.keys.as_ptr().add(g * GROUP) as *const [f64; GROUP]) };
         let base = (g * GROUP) as u32;
         let pick = |a: Node, b: Node| if b.key < a.key { b } else { a };
         let leaf = |m: usize| Node {
@@ -93,6 +94,7 @@ impl EventTree {
     /// would be mispredicted once per level otherwise.
     #[inline]
     pub fn update(&mut self, i: usize, k: f64) {
+        assert!(i < self.keys.len(), "key index out of range");
         self.keys[i] = k;
         let g = i / GROUP;
         let win = self.group_min(g);
