@@ -316,6 +316,119 @@ fn pair_tests<const D: usize, const SHIFT: bool>(
     shift: &[[f64; 3]],
     best: (f64, u32, u64),
 ) -> (f64, u32, u64) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let pairs = cand.len() & !1;
+        let best =
+            pair_tests_x2::<D, SHIFT>(p, i, pi, now, sigma2, &cand[..pairs], from, shift, best);
+        let from = if SHIFT { &from[pairs..] } else { from };
+        pair_tests_scalar::<D, SHIFT>(p, i, pi, now, sigma2, &cand[pairs..], from, shift, best)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    pair_tests_scalar::<D, SHIFT>(p, i, pi, now, sigma2, cand, from, shift, best)
+}
+
+/// [`pair_tests`] on two candidates at a time in the two lanes of SSE2
+/// registers (part of the x86_64 baseline). Every lane performs exactly the
+/// operations of [`pair_tests_scalar`] in the same order (IEEE arithmetic,
+/// no fused operations), so the results are bit-identical; the candidates
+/// are then taken in order. `cand.len()` must be even.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_tests_x2<const D: usize, const SHIFT: bool>(
+    p: &[Particle<D>],
+    i: usize,
+    pi: &Particle<D>,
+    now: f64,
+    sigma2: f64,
+    cand: &[u32],
+    from: &[u8],
+    shift: &[[f64; 3]],
+    best: (f64, u32, u64),
+) -> (f64, u32, u64) {
+    use std::arch::x86_64::*;
+    debug_assert!(cand.len() % 2 == 0);
+    let (mut bt, mut bp, mut bc) = best;
+    // SAFETY: SSE2 is enabled on every x86_64 target; the intrinsics below
+    // only read the values passed to them. The particle indices are < N
+    // (cell slots) and the cell ordinals < 27 = shift.len() (pass 1).
+    unsafe {
+        let nowv = _mm_set1_pd(now);
+        let sig2 = _mm_set1_pd(sigma2);
+        let graze = _mm_set1_pd(GRAZE2);
+        let zero = _mm_setzero_pd();
+        let inf = _mm_set1_pd(f64::INFINITY);
+        let sign = _mm_set1_pd(-0.0);
+        for (q, pair) in cand.chunks_exact(2).enumerate() {
+            let (j0, j1) = (pair[0], pair[1]);
+            debug_assert!((j0 as usize) < p.len() && (j1 as usize) < p.len());
+            let p0 = p.get_unchecked(j0 as usize);
+            let p1 = p.get_unchecked(j1 as usize);
+            // lane 0: candidate j0, lane 1: candidate j1
+            let dtj = _mm_sub_pd(nowv, _mm_set_pd(p1.time, p0.time));
+            let mut b = zero;
+            let mut rr = zero;
+            let mut v2 = zero;
+            for k in 0..D {
+                let vel = _mm_set_pd(p1.vel[k], p0.vel[k]);
+                let dv = _mm_sub_pd(vel, _mm_set1_pd(pi.vel[k]));
+                let x = _mm_add_pd(_mm_set_pd(p1.pos[k], p0.pos[k]), _mm_mul_pd(vel, dtj));
+                let dr = if SHIFT {
+                    debug_assert!(2 * q + 1 < from.len());
+                    let s0 = shift.get_unchecked(*from.get_unchecked(2 * q) as usize)[k];
+                    let s1 = shift.get_unchecked(*from.get_unchecked(2 * q + 1) as usize)[k];
+                    _mm_add_pd(x, _mm_set_pd(s1, s0))
+                } else {
+                    _mm_sub_pd(x, _mm_set1_pd(pi.pos[k]))
+                };
+                b = _mm_add_pd(b, _mm_mul_pd(dr, dv));
+                rr = _mm_add_pd(rr, _mm_mul_pd(dr, dr));
+                v2 = _mm_add_pd(v2, _mm_mul_pd(dv, dv));
+            }
+            let c = _mm_sub_pd(rr, sig2);
+            let tol = _mm_mul_pd(_mm_mul_pd(graze, v2), sig2);
+            let b2 = _mm_mul_pd(b, b);
+            let disc = _mm_sub_pd(b2, _mm_mul_pd(v2, c));
+            let root = _mm_sqrt_pd(_mm_max_pd(disc, zero));
+            let dt = _mm_max_pd(_mm_div_pd(c, _mm_add_pd(_mm_xor_pd(b, sign), root)), zero);
+            let m2 = _mm_min_pd(disc, b2);
+            let ok = _mm_and_pd(_mm_cmplt_pd(b, zero), _mm_cmpgt_pd(m2, tol));
+            let t = _mm_add_pd(nowv, dt);
+            let t = _mm_or_pd(_mm_and_pd(ok, t), _mm_andnot_pd(ok, inf));
+            let t0 = _mm_cvtsd_f64(t);
+            let t1 = _mm_cvtsd_f64(_mm_unpackhi_pd(t, t));
+            let t0 = if j0 as usize != i { t0 } else { f64::INFINITY };
+            let t1 = if j1 as usize != i { t1 } else { f64::INFINITY };
+            if t0 < bt {
+                bt = t0;
+                bp = j0;
+                bc = p0.changes;
+            }
+            if t1 < bt {
+                bt = t1;
+                bp = j1;
+                bc = p1.changes;
+            }
+        }
+    }
+    (bt, bp, bc)
+}
+
+/// [`pair_tests`], one candidate at a time.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_tests_scalar<const D: usize, const SHIFT: bool>(
+    p: &[Particle<D>],
+    i: usize,
+    pi: &Particle<D>,
+    now: f64,
+    sigma2: f64,
+    cand: &[u32],
+    from: &[u8],
+    shift: &[[f64; 3]],
+    best: (f64, u32, u64),
+) -> (f64, u32, u64) {
     let (mut bt, mut bp, mut bc) = best;
     for (q, &j) in cand.iter().enumerate() {
         debug_assert!((j as usize) < p.len());
@@ -1446,5 +1559,78 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::RngExt;
+
+    /// The two-lane pair tests give bit-identical results to the scalar
+    /// ones (and take the candidates in the same order), with and without
+    /// periodic shifts, over many random configurations with near contacts,
+    /// ties and the particle itself among the candidates.
+    fn lanes_match_scalar<const D: usize>() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+        let mut found = 0;
+        for round in 0..2000 {
+            let n = 1 + round % 23;
+            let now = 3.0;
+            let p: Vec<Particle<D>> = (0..n)
+                .map(|_| {
+                    let mut pos = [0.0; D];
+                    let mut vel = [0.0; D];
+                    for k in 0..D {
+                        pos[k] = rng.random::<f64>() * 3.0 - 1.5;
+                        vel[k] = rng.random::<f64>() * 2.0 - 1.0;
+                    }
+                    Particle {
+                        pos,
+                        vel,
+                        time: now - rng.random::<f64>() * 0.1,
+                        changes: rng.random::<u64>() % 5,
+                    }
+                })
+                .collect();
+            let i = round % n;
+            let mut pi = p[i];
+            pi.time = now;
+            let cand: Vec<u32> = (0..n as u32).chain(0..(round % 3) as u32).collect();
+            let from: Vec<u8> = (0..cand.len()).map(|q| (q % 27) as u8).collect();
+            let shift: Vec<[f64; 3]> = (0..27)
+                .map(|o| {
+                    let mut s = [0.0; 3];
+                    for (k, x) in s.iter_mut().enumerate().take(D) {
+                        *x = (o % 3) as f64 * 0.5 - pi.pos[k];
+                    }
+                    s
+                })
+                .collect();
+            let best = (f64::INFINITY, NONE, 0);
+            let a = pair_tests::<D, false>(&p, i, &pi, now, 1.0, &cand, &[], &[], best);
+            let b = pair_tests_scalar::<D, false>(&p, i, &pi, now, 1.0, &cand, &[], &[], best);
+            assert_eq!((a.0.to_bits(), a.1, a.2), (b.0.to_bits(), b.1, b.2));
+            let a = pair_tests::<D, true>(&p, i, &pi, now, 1.0, &cand, &from, &shift, best);
+            let b = pair_tests_scalar::<D, true>(&p, i, &pi, now, 1.0, &cand, &from, &shift, best);
+            assert_eq!((a.0.to_bits(), a.1, a.2), (b.0.to_bits(), b.1, b.2));
+            found += a.0.is_finite() as usize;
+        }
+        assert!(found > 500, "{found}");
+    }
+
+    #[test]
+    fn pair_test_lanes_match_scalar() {
+        lanes_match_scalar::<2>();
+        lanes_match_scalar::<3>();
+    }
+
+    #[test]
+    fn cell_capacity_bounds() {
+        assert_eq!(cell_capacity(2, 1.0), 4);
+        assert_eq!(cell_capacity(3, 1.0), 8);
+        assert_eq!(cell_capacity(3, 1.2), 27);
+        assert!(cell_capacity(3, 2.0) <= 64);
+        assert!(cell_capacity(2, 2.0) <= 9);
     }
 }
