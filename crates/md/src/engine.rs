@@ -940,6 +940,24 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let cand = sc.cand.as_mut_ptr();
         let slots = self.slots.as_ptr();
         let mut w = 0usize;
+        if interior && cap <= CHUNK {
+            // The common case: one fixed-size copy per cell.
+            let l0 = self.lin(&ci);
+            for &off in &self.stencils[which] {
+                let l = l0.wrapping_add_signed(off);
+                debug_assert!(l < self.count.len());
+                // SAFETY: an interior cell has all 3^d neighbours inside the
+                // grid, so l < nc^D = count.len(); slots has nc^D cap + CHUNK
+                // entries, so l cap + CHUNK is in bounds; w ≤ 26 cap before
+                // the last cell, and the buffers have 28 cap + CHUNK entries.
+                unsafe {
+                    let c = *self.count.get_unchecked(l) as usize;
+                    std::ptr::copy_nonoverlapping(slots.add(l * cap), cand.add(w), CHUNK);
+                    w += c;
+                }
+            }
+            return (w, false);
+        }
         if interior {
             let l0 = self.lin(&ci);
             for &off in &self.stencils[which] {
