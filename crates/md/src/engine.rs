@@ -1275,7 +1275,16 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         for k in 0..D {
             dr[k] = self.p[j].pos[k] - self.p[i].pos[k];
             if self.periodic {
-                dr[k] -= self.side * (dr[k] / self.side).round();
+                // Minimum image: partners are at most two cells apart, so
+                // |dr| < 1.5 L and one shift by ±L suffices (no division,
+                // no call to `round`; the same values as
+                // dr − L round(dr/L) away from the exact half).
+                let h = 0.5 * self.side;
+                if dr[k] > h {
+                    dr[k] -= self.side;
+                } else if dr[k] < -h {
+                    dr[k] += self.side;
+                }
             }
         }
         let d = norm2(&dr).sqrt();
