@@ -1623,7 +1623,7 @@ mod tests {
             let i = round % n;
             let mut pi = p[i];
             pi.time = now;
-            let cand: Vec<u32> = (0..n as u32).chain(0..(round % 3) as u32).collect();
+            let cand: Vec<u32> = (0..n as u32).chain(0..(round % 3).min(n) as u32).collect();
             let from: Vec<u8> = (0..cand.len()).map(|q| (q % 27) as u8).collect();
             let shift: Vec<[f64; 3]> = (0..27)
                 .map(|o| {
