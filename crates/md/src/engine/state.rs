@@ -205,6 +205,18 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         sim.next_check = state.next_check;
         sim.win_t0 = state.window_start_time;
         sim.win_coll0 = state.window_start_collisions;
+        // every cell must hold its particles (only overlaps can overfill one)
+        let mut count = vec![0usize; sim.count.len()];
+        for c in &sim.cell {
+            let l = sim.lin(c);
+            count[l] += 1;
+            if count[l] > sim.cap {
+                return Err(inconsistent(format!(
+                    "more than {} particles in one cell: overlapping particles",
+                    sim.cap
+                )));
+            }
+        }
         sim.collapse = state.collapse.map(|c| MdError::Collapse {
             time: c.time,
             collisions: c.collisions,
