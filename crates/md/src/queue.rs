@@ -25,7 +25,7 @@ const GROUP: usize = 8;
 
 /// Tournament tree of `f64` keys, one per particle.
 ///
-/// The keys live in a flat array; groups of [`GROUP`] consecutive keys (one
+/// The keys live in a flat array; groups of 8 consecutive keys (one
 /// cache line) are the leaves of a binary tournament over the groups. An
 /// update rewrites one key, reduces its group pairwise (exactly the lowest
 /// three levels of a full binary tournament, with the same tie rule) and
