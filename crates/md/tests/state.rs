@@ -74,5 +74,15 @@ fn inconsistent_states_are_refused() {
     s.cells[3] = s.cells[1];
     let e = Simulation::from_state_record(s, rest).unwrap_err();
     assert!(e.to_string().contains("overlap"), "{e}");
+    // many particles stacked in one cell overfill it: refused, no panic
+    let mut s = good.clone();
+    for i in 1..70 {
+        for k in 0..2 {
+            s.positions[2 * i + k] = s.positions[k];
+            s.cells[2 * i + k] = s.cells[k];
+        }
+    }
+    let e = Simulation::from_state_record(s, rest).unwrap_err();
+    assert!(e.to_string().contains("overlap"), "{e}");
     assert!(Simulation::from_state_record(good, rest).is_ok());
 }
