@@ -28,3 +28,7 @@ else
         --json tail-r05.json --csv tail-r05.csv --plot tail-r05.png \
         --checkpoint "$CK" --checkpoint-every 1800
 fi
+# A phase-diagram sweep distributes its runs the same way (by cost, the
+# JSON is the single-process one):
+#   srun "$BIN" phase --full --quiet --json phase.json --plot phase.png \
+#       --checkpoint phase.ck --checkpoint-every 1800

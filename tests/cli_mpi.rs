@@ -1,4 +1,4 @@
-//! MPI jobs (feature `mpi`): `cool` and `tail` started by `mpirun -n 1/2/3`
+//! MPI jobs (feature `mpi`): `cool`, `tail` and `phase` started by `mpirun -n 1/2/3`
 //! write the JSON of the single-process run (timing aside); a job killed
 //! with SIGKILL at 2 ranks and resumed at 3, or stopped with SIGTERM at 3
 //! and resumed as one process, ends identical; bad input, an unwritable
@@ -222,6 +222,16 @@ mod with_mpi {
         identical_for_1_2_3_ranks(line);
     }
 
+    /// The runs of a phase sweep are spread over the ranks by cost (not in
+    /// blocks) and gathered in job order: the document, boundary fits and
+    /// bootstrap included, is the single-process one.
+    #[test]
+    fn phase_json_is_identical_for_1_2_3_ranks() {
+        let line = "phase --quick --points 3 --collisions 40 --bootstrap 40 --quiet --threads 1 \
+                    --seed 5";
+        identical_for_1_2_3_ranks(line);
+    }
+
     /// The run's command line with a checkpoint every 0.05 s.
     fn with_checkpoint(line: &str, json: &Path, ck: &Path) -> Vec<String> {
         let mut a = strings(line, json);
@@ -286,10 +296,24 @@ mod with_mpi {
     /// the uninterrupted single-process document.
     #[test]
     fn sigkilled_2_ranks_resumed_with_3_is_identical() {
+        killed_at_2_ranks_resumed_with_3(LONG_TAIL);
+    }
+
+    /// The same for a phase sweep: the checkpoint holds the finished runs
+    /// of both ranks, and the runs left are assigned anew over 3.
+    #[test]
+    fn sigkilled_phase_at_2_ranks_resumed_with_3_is_identical() {
+        killed_at_2_ranks_resumed_with_3(
+            "phase --quick --points 3 --collisions 200 --bootstrap 40 --quiet --threads 1 \
+             --seed 6",
+        );
+    }
+
+    fn killed_at_2_ranks_resumed_with_3(line: &str) {
         let dir = tempfile::tempdir().unwrap();
-        let expected = reference(dir.path(), LONG_TAIL);
+        let expected = reference(dir.path(), line);
         let (json, ck) = (dir.path().join("run.json"), dir.path().join("run.ck"));
-        let mut child = mpirun(2, &with_checkpoint(LONG_TAIL, &json, &ck))
+        let mut child = mpirun(2, &with_checkpoint(line, &json, &ck))
             .spawn()
             .unwrap();
         let started = wait_for_checkpoints(&ck, &mut child);
@@ -372,6 +396,11 @@ mod with_mpi {
             (a("tail --particles 5 --replicas 3 --quiet"), 3, "particles"),
             // more ranks than replicas
             (small("--particles 500 --replicas 2"), 3, "replicas"),
+            (
+                a("phase --quick --restitution-range 0.9,0.5"),
+                2,
+                "restitution-range",
+            ),
             // commands that do not split over ranks
             (a("md --particles 100 --quiet"), 2, "not distributed"),
         ];

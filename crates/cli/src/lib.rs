@@ -121,11 +121,9 @@ fn resume(a: ResumeArgs, g: &dyn ranks::Group) -> anyhow::Result<()> {
     match command.as_str() {
         "cool" => cool::resume(&a.file, body, threads, a.quiet, g),
         "tail" => tail::resume(&a.file, body, threads, a.quiet, g),
+        "phase" => phase::resume(&a.file, body, threads, a.quiet, g),
         "md" if g.size() == 1 => md::resume(&a.file, body.unwrap_or_default(), a.quiet),
-        "phase" if g.size() == 1 => {
-            phase::resume(&a.file, body.unwrap_or_default(), threads, a.quiet)
-        }
-        "md" | "phase" => Err(not_distributed(&format!("resume of a {command} run"))),
+        "md" => Err(not_distributed("resume of an md run")),
         other => Err(usage(format!(
             "checkpoint {} is of command `{other}`, which cannot be resumed by this build",
             a.file.display()
@@ -136,7 +134,7 @@ fn resume(a: ResumeArgs, g: &dyn ranks::Group) -> anyhow::Result<()> {
 /// The refusal of a command that does not split over MPI ranks.
 fn not_distributed(what: &str) -> anyhow::Error {
     usage(format!(
-        "{what} is not distributed over MPI ranks (only cool, tail and their resume are): \
+        "{what} is not distributed over MPI ranks (only cool, tail, phase and their resume are): \
          start it as one process"
     ))
 }
@@ -247,7 +245,11 @@ fn report(g: &dyn ranks::Group, err: anyhow::Error) -> ExitCode {
 pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
     if matches!(
         cli.command,
-        Command::Cool(_) | Command::Tail(_) | Command::Md(_) | Command::Resume(_)
+        Command::Cool(_)
+            | Command::Tail(_)
+            | Command::Md(_)
+            | Command::Phase(_)
+            | Command::Resume(_)
     ) {
         // from the start: a Ctrl-C while the run is being set up is acted on
         // at its first step (partial results, checkpoint), not lost
@@ -255,12 +257,11 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
     }
     let distributed = matches!(
         cli.command,
-        Command::Cool(_) | Command::Tail(_) | Command::Resume(_)
+        Command::Cool(_) | Command::Tail(_) | Command::Phase(_) | Command::Resume(_)
     );
     if g.size() > 1 && !distributed {
         let what = match &cli.command {
             Command::Md(_) => "granular md",
-            Command::Phase(_) => "granular phase",
             Command::Validate(_) => "granular validate",
             _ => "granular bench",
         };
@@ -271,7 +272,7 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
         Command::Resume(a) => resume(a, g),
         Command::Tail(a) => tail::run(a, g),
         Command::Md(a) => md::run(a),
-        Command::Phase(a) => phase::run_cli(a),
+        Command::Phase(a) => phase::run_cli(a, g),
         Command::Validate(a) => validate::run(a),
         Command::Bench(b) => bench::run(b),
     }

@@ -5,8 +5,9 @@
 
 use crate::checkpoint;
 use crate::common::{est, num, threads};
-use crate::driver::{drive, Job, RunOutputs};
+use crate::driver::{self, drive, Job, RunOutputs};
 use crate::output::check_writable;
+use crate::ranks::{self, Channel, Group};
 use crate::usage;
 use clap::Args;
 use granular_studies::phase::{
@@ -213,6 +214,8 @@ impl PhaseArgs {
 
 /// The payload of a `phase` checkpoint: the flags, the grid and every
 /// finished run (the rest are rerun from their seeds, bit-identically).
+/// An MPI job gathers the finished runs of every rank into it, so it
+/// resumes with any number of ranks.
 #[derive(Serialize, Deserialize)]
 struct PhaseCheckpoint {
     args: PhaseArgs,
@@ -222,47 +225,101 @@ struct PhaseCheckpoint {
     wall_seconds: f64,
 }
 
-/// A sweep in progress, driven by [`drive`]: each step runs the
-/// next batch of jobs in parallel (largest first, for load balance).
-struct Sweep {
+/// What every rank of a resumed job learns from rank 0's checkpoint: all
+/// but the finished runs themselves (which stay on rank 0), and which
+/// runs those are.
+#[derive(Serialize, Deserialize)]
+struct ResumeSetup {
+    args: PhaseArgs,
+    grid: Grid,
+    every: f64,
+    done: Vec<usize>,
+    wall_seconds: f64,
+}
+
+/// A sweep in progress, driven by [`drive`]: each step runs the next
+/// batch of this process's runs in parallel (largest first). In an MPI job
+/// the runs are assigned to the ranks by cost
+/// ([`granular_studies::parts::balanced`]), and rank 0 gathers the
+/// finished ones for checkpoints and documents: every run is a function of
+/// its own seed and the document lists them in job order, so it is the
+/// single-process one whatever the number of ranks.
+struct Sweep<'g> {
     args: PhaseArgs,
     grid: Grid,
     every: f64,
     jobs: Vec<RunSpec>,
-    /// Job indices by decreasing cost.
-    order: Vec<usize>,
+    /// This rank's jobs (all of them for one process) by decreasing cost.
+    mine: Vec<usize>,
+    /// The finished runs this rank holds (rank 0: also those of the
+    /// checkpoint it resumed from).
     results: Vec<Option<RunResult>>,
+    /// The cost of the runs finished by all ranks.
+    done_cost: f64,
     pool: rayon::ThreadPool,
     batch: usize,
     wall_before: f64,
     start: Instant,
+    group: &'g dyn Group,
 }
 
-impl Sweep {
+/// A run's cost in whole units (for the all-reduce of the progress).
+fn cost_units(spec: &RunSpec) -> u64 {
+    Grid::cost(spec).round().max(1.0) as u64
+}
+
+impl<'g> Sweep<'g> {
+    /// The sweep of `grid` with the runs `done` finished (their indices;
+    /// `held`: the finished runs this rank holds, rank 0's checkpoint).
+    #[allow(clippy::too_many_arguments)]
     fn new(
         args: PhaseArgs,
         grid: Grid,
         every: f64,
-        done: Vec<(usize, RunResult)>,
+        done: &[usize],
+        held: Vec<(usize, RunResult)>,
         wall_before: f64,
         nthreads: usize,
+        group: &'g dyn Group,
     ) -> anyhow::Result<Self> {
         let jobs = grid.jobs();
-        let mut order: Vec<usize> = (0..jobs.len()).collect();
-        order.sort_by(|&a, &b| {
-            Grid::cost(&jobs[b])
-                .total_cmp(&Grid::cost(&jobs[a]))
-                .then(a.cmp(&b))
-        });
+        let mut finished = vec![false; jobs.len()];
+        for &i in done {
+            if i >= jobs.len() {
+                return Err(usage(
+                    "checkpoint refused: its finished runs do not match its grid",
+                ));
+            }
+            finished[i] = true;
+        }
         let mut results: Vec<Option<RunResult>> = vec![None; jobs.len()];
-        for (i, r) in done {
-            if i >= jobs.len() || r.spec != jobs[i] {
+        for (i, r) in held {
+            if i >= jobs.len() || r.spec != jobs[i] || !finished[i] {
                 return Err(usage(
                     "checkpoint refused: its finished runs do not match its grid",
                 ));
             }
             results[i] = Some(r);
         }
+        // the runs left, by decreasing cost, assigned to the ranks by cost
+        let mut left: Vec<usize> = (0..jobs.len()).filter(|&i| !finished[i]).collect();
+        left.sort_by(|&a, &b| {
+            Grid::cost(&jobs[b])
+                .total_cmp(&Grid::cost(&jobs[a]))
+                .then(a.cmp(&b))
+        });
+        let costs: Vec<f64> = left.iter().map(|&i| cost_units(&jobs[i]) as f64).collect();
+        let part = granular_studies::parts::balanced(&costs, group.size());
+        let mine: Vec<usize> = left
+            .iter()
+            .zip(&part)
+            .filter(|(_, &p)| p == group.rank())
+            .map(|(&i, _)| i)
+            .collect();
+        let done_cost = (0..jobs.len())
+            .filter(|&i| finished[i])
+            .map(|i| cost_units(&jobs[i]) as f64)
+            .sum();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(nthreads)
             .build()
@@ -272,12 +329,14 @@ impl Sweep {
             grid,
             every,
             jobs,
-            order,
+            mine,
             results,
+            done_cost,
             pool,
             batch: 2 * nthreads,
             wall_before,
             start: Instant::now(),
+            group,
         })
     }
 
@@ -286,14 +345,36 @@ impl Sweep {
     }
 
     fn total_cost(&self) -> f64 {
-        self.jobs.iter().map(Grid::cost).sum()
+        self.jobs.iter().map(|j| cost_units(j) as f64).sum()
+    }
+
+    /// The finished runs of all ranks, in job order, on rank 0 (None on
+    /// the others; collective).
+    fn gathered(&self, ch: Channel) -> anyhow::Result<Option<Vec<(usize, RunResult)>>> {
+        let held: Vec<(usize, RunResult)> = self
+            .results
+            .iter()
+            .enumerate()
+            .filter_map(|(i, r)| r.clone().map(|r| (i, r)))
+            .collect();
+        ranks::gather_join(
+            self.group,
+            held,
+            |parts| {
+                let mut all: Vec<(usize, RunResult)> = parts.into_iter().flatten().collect();
+                all.sort_by_key(|(i, _)| *i);
+                Ok(all)
+            },
+            ch,
+        )
     }
 }
 
 /// The sweep as the driver sees it: a step is the next batch of runs (two
-/// per thread), so Ctrl-C acts after the batch in progress; the checkpoint
-/// holds the finished runs (any point between batches is exact).
-impl Job for Sweep {
+/// per thread on every rank), so Ctrl-C acts after the batch in progress;
+/// the checkpoint holds the finished runs (any point between batches is
+/// exact).
+impl Job for Sweep<'_> {
     const COMMAND: &'static str = "phase";
     type Plan = f64;
     fn plan(&self, work: f64) -> f64 {
@@ -301,87 +382,138 @@ impl Job for Sweep {
     }
     fn step(&mut self, _work: f64) -> anyhow::Result<bool> {
         let next: Vec<usize> = self
-            .order
+            .mine
             .iter()
             .copied()
             .filter(|&i| self.results[i].is_none())
             .take(self.batch)
             .collect();
-        if next.is_empty() {
-            return Ok(true);
-        }
         let th = Thresholds::default();
         let jobs = &self.jobs;
         let out: Vec<(usize, Result<RunResult, granular_studies::StudyError>)> = self
             .pool
             .install(|| next.par_iter().map(|&i| (i, run(&jobs[i], &th))).collect());
+        let mut failed = None;
+        let mut finished = 0;
         for (i, r) in out {
-            self.results[i] = Some(r?);
+            match r {
+                Ok(r) => {
+                    finished += cost_units(&jobs[i]);
+                    self.results[i] = Some(r);
+                }
+                Err(e) => failed = failed.or(Some(e)),
+            }
         }
-        Ok(self.results.iter().all(Option::is_some))
+        // every rank takes part, failed or not (the ranks then agree on
+        // the failure): the runs left anywhere, and the progress
+        let left = self
+            .mine
+            .iter()
+            .filter(|&&i| self.results[i].is_none())
+            .count() as u64;
+        let all = self.group.sum_u64(&[left, finished], Channel::Control);
+        self.done_cost += all[1] as f64;
+        match failed {
+            Some(e) => Err(e.into()),
+            None => Ok(all[0] == 0),
+        }
     }
     fn initial_work(&self) -> f64 {
         1.0
     }
     fn fraction_done(&self) -> f64 {
-        let done: f64 = self
-            .jobs
-            .iter()
-            .zip(&self.results)
-            .filter(|(_, r)| r.is_some())
-            .map(|(j, _)| Grid::cost(j))
-            .sum();
-        done / self.total_cost().max(1.0)
+        self.done_cost / self.total_cost().max(1.0)
     }
     fn save(&self, path: &Path) -> anyhow::Result<()> {
-        let payload = PhaseCheckpoint {
-            args: self.args.clone(),
-            grid: self.grid.clone(),
-            every: self.every,
-            done: self
-                .results
-                .iter()
-                .enumerate()
-                .filter_map(|(i, r)| r.clone().map(|r| (i, r)))
-                .collect(),
-            wall_seconds: self.wall_seconds(),
-        };
-        checkpoint::write(path, "phase", &payload)
+        let written = self.gathered(Channel::Checkpoints)?.map_or(Ok(()), |done| {
+            let payload = PhaseCheckpoint {
+                args: self.args.clone(),
+                grid: self.grid.clone(),
+                every: self.every,
+                done,
+                wall_seconds: self.wall_seconds(),
+            };
+            checkpoint::write(path, "phase", &payload)
+        });
+        ranks::agree(self.group, written)
     }
     fn document(&self) -> anyhow::Result<Value> {
-        let done: Vec<RunResult> = self.results.iter().flatten().cloned().collect();
-        Ok(document(&self.args, &self.grid, &done, self.wall_seconds()))
+        let done = self.gathered(Channel::Results)?;
+        let traffic = ranks::traffic(self.group);
+        Ok(done.map_or(Value::Null, |done| {
+            let results: Vec<RunResult> = done.into_iter().map(|(_, r)| r).collect();
+            let doc = document(&self.args, &self.grid, &results, self.wall_seconds());
+            driver::with_traffic(doc, traffic)
+        }))
+    }
+    fn group(&self) -> &dyn Group {
+        self.group
     }
 }
 
-/// Runs `granular phase`.
-pub fn run_cli(args: PhaseArgs) -> anyhow::Result<()> {
-    let grid = args.grid()?;
-    args.check_outputs()?;
-    let every = checkpoint::period(args.checkpoint.as_deref(), args.checkpoint_every)?;
-    let n = threads(args.threads)?;
-    finish(Sweep::new(args, grid, every, Vec::new(), 0.0, n)?)
+/// Runs `granular phase` (in an MPI job: rank 0 checks the input, every
+/// rank runs its share of the grid).
+pub fn run_cli(args: PhaseArgs, g: &dyn Group) -> anyhow::Result<()> {
+    let setup = g.is_root().then(|| -> anyhow::Result<_> {
+        let grid = args.grid()?;
+        args.check_outputs()?;
+        let every = checkpoint::period(args.checkpoint.as_deref(), args.checkpoint_every)?;
+        Ok((grid, every))
+    });
+    let (grid, every): (Grid, f64) = ranks::share(g, setup, Channel::Setup)?;
+    let n = ranks::agree(g, threads(args.threads))?;
+    let sweep = ranks::agree(g, Sweep::new(args, grid, every, &[], Vec::new(), 0.0, n, g))?;
+    finish(sweep)
 }
 
-/// Continues a `phase` sweep from a checkpoint (`quiet`: no progress bar).
-pub fn resume(path: &Path, body: &[u8], nthreads: usize, quiet: bool) -> anyhow::Result<()> {
-    let cp: PhaseCheckpoint = checkpoint::decode(path, body)?;
-    let mut args = cp.args;
-    if args.checkpoint.is_none() {
-        args.checkpoint = Some(path.to_path_buf());
-    }
-    args.quiet |= quiet;
-    cp.grid.validate()?;
-    finish(Sweep::new(
-        args,
-        cp.grid,
-        cp.every,
-        cp.done,
-        cp.wall_seconds,
-        nthreads,
-    )?)
+/// Continues a `phase` sweep from a checkpoint payload (read by rank 0)
+/// with `nthreads` threads per rank (`quiet`: no progress bar), with any
+/// number of ranks: the runs left are assigned anew.
+pub fn resume(
+    path: &Path,
+    body: Option<&[u8]>,
+    nthreads: usize,
+    quiet: bool,
+    g: &dyn Group,
+) -> anyhow::Result<()> {
+    let mut held = Vec::new();
+    let setup = body.map(|body| -> anyhow::Result<ResumeSetup> {
+        let cp: PhaseCheckpoint = checkpoint::decode(path, body)?;
+        let mut args = cp.args;
+        if args.checkpoint.is_none() {
+            args.checkpoint = Some(path.to_path_buf());
+        }
+        args.quiet |= quiet;
+        cp.grid.validate()?;
+        let done = cp.done.iter().map(|(i, _)| *i).collect();
+        held = cp.done;
+        Ok(ResumeSetup {
+            args,
+            grid: cp.grid,
+            every: cp.every,
+            done,
+            wall_seconds: cp.wall_seconds,
+        })
+    });
+    let s: ResumeSetup = ranks::share(g, setup, Channel::Setup)?;
+    let sweep = ranks::agree(
+        g,
+        Sweep::new(
+            s.args,
+            s.grid,
+            s.every,
+            &s.done,
+            held,
+            s.wall_seconds,
+            nthreads,
+            g,
+        ),
+    )?;
+    finish(sweep)
 }
 
+/// Runs the sweep to the end (checkpointing, interruptible), then rank 0
+/// writes the outputs.
 fn finish(mut sweep: Sweep) -> anyhow::Result<()> {
     let out = RunOutputs {
         json: sweep.args.json.clone(),
@@ -393,17 +525,25 @@ fn finish(mut sweep: Sweep) -> anyhow::Result<()> {
         checkpoint_every: sweep.every,
     };
     drive(&mut sweep, &out)?;
-    let results: Vec<RunResult> = sweep.results.iter().flatten().cloned().collect();
-    let doc = sweep.document()?;
-    print_summary(&doc);
-    out.write_json(&doc)?;
-    out.write_csv(&doc, || csv(&doc))?;
-    if let Some(p) = &out.plot {
-        let points = summarise_points(&results);
-        let bounds = fit_boundaries(&results, sweep.args.bootstrap, sweep.grid.seed);
-        crate::phase_plot::plot(p, &sweep.grid, &points, &bounds)?;
-    }
-    Ok(())
+    let g = sweep.group;
+    let done = sweep.gathered(Channel::Results)?;
+    let traffic = ranks::traffic(g);
+    let written = done.map_or(Ok(()), |done| -> anyhow::Result<()> {
+        let results: Vec<RunResult> = done.into_iter().map(|(_, r)| r).collect();
+        let doc = document(&sweep.args, &sweep.grid, &results, sweep.wall_seconds());
+        print_summary(&doc);
+        driver::print_traffic(traffic.as_ref());
+        let doc = driver::with_traffic(doc, traffic);
+        out.write_json(&doc)?;
+        out.write_csv(&doc, || csv(&doc))?;
+        if let Some(p) = &out.plot {
+            let points = summarise_points(&results);
+            let bounds = fit_boundaries(&results, sweep.args.bootstrap, sweep.grid.seed);
+            crate::phase_plot::plot(p, &sweep.grid, &points, &bounds)?;
+        }
+        Ok(())
+    });
+    ranks::agree(g, written)
 }
 
 fn point_json(p: &PointSummary) -> Value {

@@ -33,6 +33,16 @@
 //! cost the same (same N, same number of collisions), so equal blocks
 //! balance the work without a scheduler, and contiguous blocks make "in
 //! rank order" the same as "in replica order".
+//!
+//! # Jobs of unequal cost
+//! The runs of a phase-diagram sweep differ in cost by orders of
+//! magnitude (N grows with X^d), so equal blocks would leave most parts
+//! idle. [`balanced`] assigns them by the longest-processing-time rule
+//! (Graham, *Bounds on multiprocessing timing anomalies*, SIAM J. Appl.
+//! Math. 17, 416 (1969): the makespan is at most 4/3 − 1/(3P) of the
+//! optimum). Each job's result is a function of its own seed, and the
+//! results are put back in job order, so the assignment changes nothing
+//! but the wall-clock time.
 
 use crate::StudyError;
 use granular_kinetics::ParameterError;
@@ -48,6 +58,38 @@ pub fn block(replicas: usize, parts: usize, index: usize) -> Range<usize> {
     let parts = parts.max(1);
     let at = |i: usize| (i as u128 * replicas as u128 / parts as u128) as usize;
     at(index.min(parts))..at((index + 1).min(parts))
+}
+
+/// The part (0 … `parts` − 1) of every job of cost `costs[i]`, by the
+/// longest-processing-time rule: the jobs by decreasing cost (ties: the
+/// lower index first) each go to the part with the least cost so far
+/// (ties: the lower part). Deterministic, so every rank of a job computes
+/// the same assignment; `parts` = 0 is taken as 1, and a cost that is not
+/// a finite positive number counts as 0.
+pub fn balanced(costs: &[f64], parts: usize) -> Vec<usize> {
+    let parts = parts.max(1);
+    let cost = |i: usize| {
+        let c = costs[i];
+        if c.is_finite() && c > 0.0 {
+            c
+        } else {
+            0.0
+        }
+    };
+    let mut order: Vec<usize> = (0..costs.len()).collect();
+    order.sort_by(|&a, &b| cost(b).total_cmp(&cost(a)).then(a.cmp(&b)));
+    let mut load = vec![0.0_f64; parts];
+    let mut part = vec![0; costs.len()];
+    for i in order {
+        let (least, _) = load
+            .iter()
+            .enumerate()
+            .min_by(|(a, x), (b, y)| x.total_cmp(y).then(a.cmp(b)))
+            .expect("at least one part");
+        part[i] = least;
+        load[least] += cost(i);
+    }
+    part
 }
 
 /// An inconsistency between parts (a bug or a foreign file, never bad
@@ -202,6 +244,49 @@ mod tests {
         assert!(
             block(2, 3, 0).is_empty() || block(2, 3, 1).is_empty() || block(2, 3, 2).is_empty()
         );
+    }
+
+    /// The longest-processing-time rule on hand-checked cases, and the
+    /// bound of any greedy list schedule (makespan ≤ total/P + largest
+    /// job) on a sweep-like spread of costs; an assignment in index order
+    /// (blocks) fails that bound here.
+    #[test]
+    fn balanced_assignment_follows_the_lpt_rule() {
+        // Graham's example: LPT gives 7 (3+2+2 | 3+2) where 6 is optimal
+        let part = balanced(&[3.0, 3.0, 2.0, 2.0, 2.0], 2);
+        assert_eq!(part, vec![0, 1, 0, 1, 0]);
+        // equal costs: round robin; a non-finite cost counts as 0
+        assert_eq!(balanced(&[1.0; 5], 3), vec![0, 1, 2, 0, 1]);
+        assert_eq!(balanced(&[f64::NAN, 1.0], 2), vec![1, 0]);
+        assert_eq!(balanced(&[1.0, 2.0], 0), vec![0, 0]);
+        assert!(balanced(&[], 4).is_empty());
+        // costs ∝ X² over a log-spaced X (a phase sweep), 3 replicas each
+        let costs: Vec<f64> = (0..8)
+            .flat_map(|i| [30f64.powf(i as f64 / 7.0).powi(2); 3])
+            .collect();
+        let total: f64 = costs.iter().sum();
+        let largest = costs.iter().cloned().fold(0.0, f64::max);
+        for parts in 1..=5 {
+            let part = balanced(&costs, parts);
+            let makespan = (0..parts)
+                .map(|p| {
+                    (0..costs.len())
+                        .filter(|&i| part[i] == p)
+                        .map(|i| costs[i])
+                        .sum::<f64>()
+                })
+                .fold(0.0, f64::max);
+            assert!(makespan <= total / parts as f64 + largest + 1e-9);
+            if parts == 2 {
+                // blocks in index order: the last third of the jobs holds most of the cost
+                let blocks: f64 = costs[costs.len() / 2..].iter().sum();
+                assert!(blocks > total / 2.0 + largest, "{blocks} {total}");
+                assert!(
+                    makespan < 0.51 * total + largest / 2.0,
+                    "{makespan} {total}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The processes of a run: this one alone, or the ranks of an MPI job
 //! (feature `mpi`), which split the replicas of `cool` and `tail` into
-//! static blocks ([`granular_studies::parts`]).
+//! static blocks ([`granular_studies::parts::block`]) and the runs of a
+//! `phase` sweep by cost ([`granular_studies::parts::balanced`]).
 //!
 //! # How a distributed run proceeds
 //! Every rank parses the same command line; rank 0 validates the
@@ -27,8 +28,8 @@
 //! Set-up: the command line and the study; control: one plan (a few
 //! bytes) and one status (5 integers) per step of ≈ 0.2 s; pilots: the
 //! pilot histograms of the deep sampler, once per pilot stage; results:
-//! the accumulators (φ histogram blocks, cooling-rate blocks, traces) at
-//! the end and for partial results; checkpoints: the engine states (the
+//! the accumulators (φ histogram blocks, cooling-rate blocks, traces;
+//! the finished runs of a sweep) at the end and for partial results; checkpoints: the engine states (the
 //! only traffic that grows with N), when a checkpoint is written.
 
 use crate::checkpoint::Interrupted;
