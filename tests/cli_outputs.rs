@@ -402,3 +402,40 @@ fn npz_arrays_and_csv_provenance() {
         assert_eq!(*a, p["temperature"].as_f64().unwrap());
     }
 }
+
+/// A standard output closed by its reader (`granular tail … | head -1`)
+/// loses the summary lines, not the run: exit code 0, no panic, and the
+/// JSON is written (before, `println!` panicked on the broken pipe and the
+/// files after the summary were never written).
+#[test]
+fn a_closed_stdout_loses_only_the_summary() {
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("tail.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_granular"))
+        .args([
+            "tail",
+            "--particles",
+            "500",
+            "--collisions",
+            "40",
+            "--warmup",
+            "5",
+            "--quiet",
+            "--json",
+            s(&json),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // the reader goes away before the first line
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {err}", out.status);
+    assert!(!err.contains("panicked"), "{err}");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(doc["command"], "tail");
+}

@@ -28,15 +28,15 @@ GIL and check for Ctrl-C about every 0.2 s (``KeyboardInterrupt``).
 
 Functions: :func:`estimate` (scaled HCS / white noise, ``granular tail``),
 :func:`cool` (free cooling and the Haff fit, ``granular cool``), :func:`md`
-(event-driven MD, ``granular md``). The phase diagram (``granular phase``)
-is not exposed yet: see :func:`phase`.
+(event-driven MD, ``granular md``), :func:`phase` (the phase diagram,
+``granular phase``).
 """
 
 from __future__ import annotations
 
 import copy
 import sys
-from typing import Any, Callable, Dict, Optional, Union
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple, Union
 
 from . import _granular
 
@@ -46,6 +46,7 @@ __all__ = [
     "HcsResult",
     "CoolResult",
     "MdResult",
+    "PhaseResult",
     "estimate",
     "cool",
     "md",
@@ -163,6 +164,25 @@ class CoolResult(Record):
     ``t0_temperature``, ``cooling_rate`` as :class:`Estimate`, ``t_min``,
     ``t_max``, ``error_kind``, ``a2_window``, ``a3_window``; None if the fit failed, then
     ``fit_error``); ``theory``; ``samples``; ``parameters``.
+    """
+
+
+class PhaseResult(Record):
+    """Result of :func:`phase`: the document of ``granular phase --json``.
+
+    Fields: ``points`` (one record per inelastic grid point and window:
+    ``restitution``, ``one_minus_r``, ``control``, ``particles``, ``box``,
+    ``window``, ``phase``, ``confidence``, ``replicas`` (counts per phase),
+    ``order`` (the order parameters' replica means as :class:`Estimate`));
+    ``boundaries`` (the last window's) and ``boundaries_by_window``
+    (``gas_cluster`` and ``cluster_collapse``: ``exponent``, ``prefactor``
+    as :class:`Estimate`, ``paper_exponent``, ``sigmas_from_paper``; None
+    where a boundary could not be fitted, see ``notes``);
+    ``threshold_sensitivity``; ``controls`` (``elastic`` points,
+    ``linear_stability``); ``runs`` (every run and window); ``samples``;
+    ``parameters``; ``timing``; and ``table`` (arrays ``restitution``,
+    ``one_minus_r``, ``control``, ``window``, ``confidence``, float64, and
+    the list ``phase``: the points, then the elastic controls).
     """
 
 
@@ -408,15 +428,56 @@ def md(
     )
 
 
-def phase(*args: Any, **kwargs: Any) -> Record:
-    """The granular phase diagram (``granular phase``): not wrapped yet.
-
-    Hook: the phase diagram is in the library (``granular_studies::phase``)
-    and in the command (``granular phase --json FILE``); this function will
-    wrap it like :func:`estimate` (a ``_granular.phase`` binding returning
-    its points and boundaries as arrays). Until then it raises
-    ``NotImplementedError``.
+def phase(
+    preset: str = "quick",
+    *,
+    dim: Optional[int] = None,
+    restitution_range: Optional[Tuple[float, float]] = None,
+    control_range: Optional[Tuple[float, float]] = None,
+    points: Union[None, int, Tuple[int, int]] = None,
+    replicas: Optional[int] = None,
+    windows: Optional[Sequence[float]] = None,
+    collisions: Optional[float] = None,
+    packing_fraction: Optional[float] = None,
+    tc: float = 0.0,
+    bootstrap: int = 200,
+    elastic_controls: bool = True,
+    seed: int = 1,
+    threads: Optional[int] = None,
+    progress: Progress = None,
+) -> PhaseResult:
+    """The granular phase diagram (``granular phase``): cooling MD runs in
+    a periodic box over a grid of 1 - r (log-spaced in ``restitution_range``)
+    and X = rho L a^(d-1) (log-spaced in ``control_range``), ``replicas``
+    per point, classified as gas, cluster or collapse at the end of every
+    observation window (``windows``, in collisions per particle), with the
+    boundaries 1 - r = C X^p fitted by logistic regression (``bootstrap``
+    resamples). ``preset`` "quick" (4 x 4 points, 2 replicas, windows 25
+    and 100) or "full" (8 x 8, 3 replicas, windows 50, 200, 800) sets what
+    is not given; ``points`` is K (K x K) or (KR, KX); ``collisions`` C
+    alone gives the windows C/16, C/4, C. The result is the command's
+    document (``granular phase --json``), the same numbers bit for bit, and
+    a ``table`` of the points as arrays. Ctrl-C is seen between batches of
+    two runs per thread.
     """
-    raise NotImplementedError(
-        "granular.phase: not wrapped yet; run `granular phase --json FILE` and read the JSON"
+    if isinstance(points, int) and not isinstance(points, bool):
+        points = (points, points)
+    return PhaseResult(
+        _granular.phase(
+            preset=preset,
+            dim=dim,
+            restitution_range=None if restitution_range is None else tuple(restitution_range),
+            control_range=None if control_range is None else tuple(control_range),
+            points=None if points is None else tuple(points),
+            replicas=replicas,
+            windows=None if windows is None else [float(w) for w in windows],
+            collisions=collisions,
+            packing_fraction=packing_fraction,
+            tc=tc,
+            bootstrap=bootstrap,
+            elastic_controls=elastic_controls,
+            seed=seed,
+            threads=threads,
+            progress=_progress(progress),
+        )
     )

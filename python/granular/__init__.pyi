@@ -2,7 +2,7 @@
 granular/__init__.py for the conventions: T = m<|v-u|^2>/d, z = E/T,
 phi the probability density of z with integral 1, k_B = m = sigma = 1)."""
 
-from typing import Any, Callable, Dict, Iterator, KeysView, Optional, Union
+from typing import Any, Callable, Dict, Iterator, KeysView, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -140,6 +140,30 @@ class MdState(Record):
     particle_collisions: U64
     window_collisions: U64
 
+class PhaseTable(Record):
+    restitution: F64
+    one_minus_r: F64
+    control: F64
+    window: F64
+    confidence: F64
+    phase: List[str]
+    """"gas", "cluster" or "collapse"; the points, then the elastic controls."""
+
+class PhaseResult(Record):
+    command: str
+    version: str
+    parameters: Record
+    points: List[Record]
+    boundaries: Optional[Record]
+    boundaries_by_window: List[Record]
+    threshold_sensitivity: List[Record]
+    controls: Record
+    runs: List[Record]
+    samples: Record
+    partial: bool
+    timing: Record
+    table: PhaseTable
+
 class MdResult(Record):
     parameters: Record
     dim: int
@@ -236,5 +260,21 @@ def md(
     seed: int = 1,
     progress: Progress = None,
 ) -> MdResult: ...
-def phase(*args: Any, **kwargs: Any) -> Record:
-    """Not wrapped yet (raises NotImplementedError): the hook for `granular phase`."""
+def phase(
+    preset: str = "quick",
+    *,
+    dim: Optional[int] = None,
+    restitution_range: Optional[Tuple[float, float]] = None,
+    control_range: Optional[Tuple[float, float]] = None,
+    points: Union[None, int, Tuple[int, int]] = None,
+    replicas: Optional[int] = None,
+    windows: Optional[Sequence[float]] = None,
+    collisions: Optional[float] = None,
+    packing_fraction: Optional[float] = None,
+    tc: float = 0.0,
+    bootstrap: int = 200,
+    elastic_controls: bool = True,
+    seed: int = 1,
+    threads: Optional[int] = None,
+    progress: Progress = None,
+) -> PhaseResult: ...

@@ -15,6 +15,8 @@ use granular_studies::hcs::{HcsDrive, HcsResult, HcsRun, HcsStudy, Precision};
 use granular_studies::md_haff::{md_haff, MdHaffOptions};
 use granular_studies::md_run::{MdContainer, MdInit, MdSpec, MdStudyRun, MdWall};
 use granular_studies::pacing::{first_step, next_work};
+use granular_studies::phase::report::{self, Preset, SweepOptions};
+use granular_studies::phase::{Grid, RunResult};
 use granular_studies::StudyError;
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -754,12 +756,123 @@ fn md_dim<'py, const D: usize>(
     Ok(d)
 }
 
+/// A phase-diagram sweep (`granular phase`): the runs in batches of two
+/// per thread with the GIL released (Ctrl-C between batches), the
+/// document of the command (its JSON as Python objects) plus a table of
+/// the points as arrays.
+#[pyfunction]
+#[pyo3(signature = (*, preset, dim, restitution_range, control_range, points, replicas, windows,
+    collisions, packing_fraction, tc, bootstrap, elastic_controls, seed, threads, progress))]
+#[allow(clippy::too_many_arguments)]
+fn phase<'py>(
+    py: Python<'py>,
+    preset: &str,
+    dim: Option<i64>,
+    restitution_range: Option<(f64, f64)>,
+    control_range: Option<(f64, f64)>,
+    points: Option<(i64, i64)>,
+    replicas: Option<i64>,
+    windows: Option<Vec<f64>>,
+    collisions: Option<f64>,
+    packing_fraction: Option<f64>,
+    tc: f64,
+    bootstrap: i64,
+    elastic_controls: bool,
+    seed: i128,
+    threads: Option<i64>,
+    progress: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let start = Instant::now();
+    let options = SweepOptions {
+        preset: match preset {
+            "quick" => Preset::Quick,
+            "full" => Preset::Full,
+            v => {
+                return Err(PyValueError::new_err(format!(
+                    "invalid preset = {v:?}: must be \"quick\" or \"full\""
+                )))
+            }
+        },
+        dim: dim.map(|d| count("dim", d)).transpose()?,
+        restitution_range: restitution_range.map(|(a, b)| [a, b]),
+        control_range: control_range.map(|(a, b)| [a, b]),
+        points: points
+            .map(|(a, b)| Ok::<_, PyErr>([count("points", a)?, count("points", b)?]))
+            .transpose()?,
+        replicas: replicas.map(|k| count("replicas", k)).transpose()?,
+        windows,
+        collisions,
+        packing_fraction,
+        tc,
+        bootstrap: count("bootstrap", bootstrap)?,
+        elastic_controls,
+        seed: self::seed(seed)?,
+    };
+    let grid = options.grid().map_err(py_err)?;
+    let nthreads = self::threads(threads)?;
+    if nthreads == 0 {
+        return Err(param_err(ParameterError::out_of_range(
+            "threads", 0, ">= 1",
+        )));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(nthreads)
+        .build()
+        .map_err(|e| PyRuntimeError::new_err(format!("thread pool: {e}")))?;
+    let jobs = grid.jobs();
+    let total: f64 = jobs.iter().map(Grid::cost).sum();
+    let mut done = 0.0;
+    let mut results: Vec<Option<RunResult>> = vec![None; jobs.len()];
+    for batch in report::by_decreasing_cost(&jobs).chunks(2 * nthreads) {
+        let out = py.detach(|| pool.install(|| report::run_batch(&jobs, batch)));
+        for (i, r) in out {
+            results[i] = Some(r.map_err(py_err)?);
+            done += Grid::cost(&jobs[i]);
+        }
+        if let Some(cb) = &progress {
+            cb.call1((done / total.max(1.0),))?;
+        }
+        py.check_signals()?;
+    }
+    let results: Vec<RunResult> = results.into_iter().flatten().collect();
+    let wall = start.elapsed().as_secs_f64();
+    let doc = report::document(options.preset, &grid, options.bootstrap, &results, wall);
+    let d = to_py(py, &doc)?.cast_into::<PyDict>()?;
+    // the points (inelastic, then the elastic controls) as columns
+    let rows: Vec<&serde_json::Value> = doc["points"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .chain(doc["controls"]["elastic"].as_array().into_iter().flatten())
+        .collect();
+    let col = |f: &dyn Fn(&serde_json::Value) -> f64| {
+        rows.iter()
+            .map(|p| f(p))
+            .collect::<Vec<f64>>()
+            .into_pyarray(py)
+    };
+    let x = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let table = PyDict::new(py);
+    table.set_item("restitution", col(&|p| x(&p["restitution"])))?;
+    table.set_item("one_minus_r", col(&|p| x(&p["one_minus_r"])))?;
+    table.set_item("control", col(&|p| x(&p["control"])))?;
+    table.set_item("window", col(&|p| x(&p["window"])))?;
+    table.set_item("confidence", col(&|p| x(&p["confidence"])))?;
+    table.set_item(
+        "phase",
+        PyList::new(py, rows.iter().map(|p| p["phase"].as_str().unwrap_or("")))?,
+    )?;
+    d.set_item("table", table)?;
+    Ok(d)
+}
+
 /// The extension module.
 #[pymodule]
 fn _granular(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(estimate, m)?)?;
     m.add_function(wrap_pyfunction!(cool, m)?)?;
     m.add_function(wrap_pyfunction!(md, m)?)?;
+    m.add_function(wrap_pyfunction!(phase, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -108,3 +108,22 @@ def test_md_equals_cli_json(run_cli, tmp_path):
     for k in ["positions", "velocities", "particle_collisions", "window_collisions"]:
         assert np.array_equal(saved[k], getattr(r.state, k)), k
     assert np.array_equal(saved["temperature"], r.trace.temperature)
+
+
+def test_phase_equals_cli_json(run_cli):
+    flags = ["--points", "2", "--collisions", "40", "--bootstrap", "40", "--seed", "3"]
+    doc, _ = run_cli("phase", *flags, "--threads", "1")
+    r = granular.phase(points=2, collisions=40, bootstrap=40, seed=3, threads=2)
+    d = r.to_dict()
+    table = d.pop("table")
+    d.pop("timing")
+    doc.pop("timing")
+    # the whole document: points, boundary fits with their bootstrap, runs
+    assert d == doc
+    rows = doc["points"] + doc["controls"]["elastic"]
+    assert r.table.phase == [p["phase"] for p in rows]
+    for name in ["restitution", "one_minus_r", "control", "window", "confidence"]:
+        col = table[name]
+        assert col.dtype == np.float64 and col.shape == (len(rows),), name
+        assert all(same(float(x), p[name]) for x, p in zip(col, rows)), name
+    assert r.samples.runs == 2 * 2 * 2 + 2 * 2  # points x replicas, and the elastic column

@@ -26,6 +26,12 @@ CASES = [
     (lambda: granular.md(radius=0.0), ["md", "--radius", "0"]),
     (lambda: granular.md(top_fraction=1.5), ["md", "--top-fraction", "1.5"]),
     (lambda: granular.md(container="box", wall="thermal"), ["md", "--container", "box", "--wall", "thermal"]),
+    (lambda: granular.phase(restitution_range=(0.9, 0.5)), ["phase", "--restitution-range", "0.9,0.5"]),
+    (lambda: granular.phase(control_range=(0, 5)), ["phase", "--control-range", "0,5"]),
+    (lambda: granular.phase(points=(4, 65)), ["phase", "--points", "4,65"]),
+    (lambda: granular.phase(bootstrap=5), ["phase", "--bootstrap", "5"]),
+    (lambda: granular.phase(collisions=50, windows=[10, 40]), ["phase", "--collisions", "50", "--windows", "10,40"]),
+    (lambda: granular.phase(packing_fraction=0.9), ["phase", "--packing-fraction", "0.9"]),
 ]
 
 
@@ -51,8 +57,8 @@ def test_unknown_choices_and_options():
         granular.estimate(deep=dict(deepness=3))
     with pytest.raises(ValueError, match="seed"):
         granular.estimate(seed=-1)
-    with pytest.raises(NotImplementedError):
-        granular.phase()
+    with pytest.raises(ValueError, match="preset"):
+        granular.phase("medium")
 
 
 def test_sigint_interrupts_a_run_within_a_second():

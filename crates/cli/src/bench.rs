@@ -76,16 +76,22 @@ fn bench_dsmc(a: BenchDsmcArgs) -> anyhow::Result<()> {
         return Err(crate::usage("invalid collisions-total = 0: must be >= 1"));
     }
     let mut results = Vec::new();
-    println!(
+    say!(
         "granular bench dsmc: d = {}, {}, r = {}, scaled HCS, {} timed collisions per replica",
         a.dim,
         crate::common::particles_name(a.dim as usize, a.model == ModelArg::Maxwell),
         a.restitution,
         a.collisions_total
     );
-    println!(
+    say!(
         "{:>10} {:>7} {:>14} {:>14} {:>14} {:>10} {:>8}",
-        "N", "threads", "coll/s", "coll/s/core", "cand/s", "ns/coll", "B/part"
+        "N",
+        "threads",
+        "coll/s",
+        "coll/s/core",
+        "cand/s",
+        "ns/coll",
+        "B/part"
     );
     for &n in &a.particles {
         crate::resources::check_memory(
@@ -97,7 +103,7 @@ fn bench_dsmc(a: BenchDsmcArgs) -> anyhow::Result<()> {
                 2 => measure::<2>(&a, n, t)?,
                 _ => measure::<3>(&a, n, t)?,
             };
-            println!(
+            say!(
                 "{:>10} {:>7} {:>14.4e} {:>14.4e} {:>14.4e} {:>10.1} {:>8.1}",
                 n,
                 t,

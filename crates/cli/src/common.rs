@@ -2,7 +2,6 @@
 
 use clap::{Args, ValueEnum};
 use granular_kinetics::GasProperties;
-use serde_json::{json, Value};
 use std::path::PathBuf;
 
 /// Collision model flag.
@@ -117,19 +116,7 @@ pub fn threads(flag: Option<usize>) -> anyhow::Result<usize> {
     }
 }
 
-/// `{"value": x, "stderr": s}`.
-pub fn est(e: granular_similarity::Estimate) -> Value {
-    json!({"value": num(e.value), "stderr": num(e.stderr)})
-}
-
-/// A number, or null if it is not finite (JSON has no NaN).
-pub fn num(x: f64) -> Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        Value::Null
-    }
-}
+pub use granular_studies::json::{est, num};
 
 /// A progress bar on stderr (hidden when stderr is not a terminal or `quiet`).
 pub fn progress_bar(quiet: bool, what: &str) -> indicatif::ProgressBar {

@@ -553,7 +553,7 @@ fn print_summary(
 ) {
     use crate::common::{rel_dev, sigma_dev};
     let d = s.gas.dim();
-    println!(
+    say!(
         "granular cool: d = {d}, r = {}, {}, N = {} × {} replicas, {}",
         s.restitution,
         crate::common::particles_name(d, s.model == Model::Maxwell),
@@ -562,30 +562,36 @@ fn print_summary(
         crate::common::gas_summary(&s.gas)
     );
     if let (Some(first), Some(last)) = (t.trace.first(), t.trace.last()) {
-        println!(
+        say!(
             "  T: {:.6} → {:.6e} over t = {:.4} ({:.1} collisions per particle)",
-            first.temperature, last.temperature, last.t, last.collisions_per_particle
+            first.temperature,
+            last.temperature,
+            last.t,
+            last.collisions_per_particle
         );
     }
     match (analysis, s.model) {
         (Err(e), _) => {
-            println!("  no fit: {e}");
+            say!("  no fit: {e}");
         }
         (Ok(r), Model::HardSphere) => {
-            println!(
+            say!(
                 "  Haff fit over t ∈ [{:.4}, {:.4}] ({}):",
-                r.fit.t_min, r.fit.t_max, r.fit.error_kind
+                r.fit.t_min,
+                r.fit.t_max,
+                r.fit.error_kind
             );
-            println!(
+            say!(
                 "    A  = {:.6} ± {:.6}   (dT/dt = −A T^{{3/2}}; units 1/(√T·time))",
-                r.fit.a.value, r.fit.a.stderr
+                r.fit.a.value,
+                r.fit.a.stderr
             );
-            println!("    T0 = {:.6} ± {:.6}", r.fit.t0.value, r.fit.t0.stderr);
-            println!(
+            say!("    T0 = {:.6} ± {:.6}", r.fit.t0.value, r.fit.t0.stderr);
+            say!(
                 "    a2 (window mean) = {:.5} ± {:.5}   (van Noije–Ernst, approximate: {:.5}); a3 = {:.5} ± {:.5}",
                 r.fit.a2_window.value, r.fit.a2_window.stderr, r.theory.a2, r.fit.a3_window.value, r.fit.a3_window.stderr
             );
-            println!(
+            say!(
                 "  approximate theory (Sonine, linear in a2, a3): A = {:.6} with the measured a2, a3 ({} from it), {:.6} with the vNE a2 ({})",
                 r.theory.haff_a,
                 rel_dev(r.fit.a.value, r.theory.haff_a),
@@ -594,7 +600,7 @@ fn print_summary(
             );
         }
         (Ok(r), Model::Maxwell) => {
-            println!(
+            say!(
                 "  ln T fit over t ∈ [{:.4}, {:.4}] ({}): rate = {:.6} ± {:.6}",
                 r.fit.t_min,
                 r.fit.t_max,
@@ -602,7 +608,7 @@ fn print_summary(
                 r.fit.cooling_rate.value,
                 r.fit.cooling_rate.stderr
             );
-            println!(
+            say!(
                 "  exact IMM rate (1 − r²)ω/(2d) = {:.6} ({}); a2 of the scaling state (exact) {:.5}, window mean {:.5} ± {:.5}",
                 r.theory.cooling_rate,
                 sigma_dev(r.fit.cooling_rate, r.theory.cooling_rate),
@@ -612,7 +618,7 @@ fn print_summary(
             );
         }
     }
-    println!(
+    say!(
         "  {} collisions, acceptance {:.3}, {:.2} s wall, {:.2e} collisions/s",
         t.collisions,
         t.collisions as f64 / t.candidates.max(1) as f64,

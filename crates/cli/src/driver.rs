@@ -158,7 +158,7 @@ pub fn with_traffic(mut doc: Value, traffic: Option<Value>) -> Value {
 pub fn print_traffic(traffic: Option<&Value>) {
     if let Some(t) = traffic {
         let b = &t["bytes_received"];
-        println!(
+        say!(
             "  MPI: {} ranks, {} bytes between them (set-up {}, control {}, pilots {}, results {}, checkpoints {})",
             t["ranks"], b["total"], b["setup"], b["control"], b["pilots"], b["results"], b["checkpoints"]
         );

@@ -15,6 +15,16 @@
 //! launcher split their replicas over the ranks ([`ranks`]); every rank
 //! ends with the same exit code, and rank 0 alone prints.
 
+/// `println!` that ignores a closed standard output (`granular tail | head
+/// -3`): the run goes on and writes its files; only summary lines are lost
+/// (`println!` would panic on the broken pipe).
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
 pub mod arrays;
 pub mod bench;
 pub mod checkpoint;

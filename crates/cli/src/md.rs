@@ -746,7 +746,7 @@ fn print_summary(doc: &Value) {
         (_, 2) => format!("circle ({} wall)", text(&p["wall"])),
         _ => format!("sphere ({} wall)", text(&p["wall"])),
     };
-    println!(
+    say!(
         "granular md: d = {dim}, N = {} {}, {container}, η = {:.4}, r = {}, t_c = {}",
         p["particles"],
         crate::common::particles_name(dim, false),
@@ -754,7 +754,7 @@ fn print_summary(doc: &Value) {
         f(&p["restitution"]),
         f(&p["tc"])
     );
-    println!(
+    say!(
         "  t = {:.4e}, T = {:.4e}, {} collisions ({:.1} per particle), {} events, {:.3e} collisions/s",
         f(&doc["time"]),
         f(&doc["temperature"]),
@@ -764,17 +764,17 @@ fn print_summary(doc: &Value) {
         f(&doc["timing"]["collisions_per_second"]),
     );
     for line in md_fit::summary(doc) {
-        println!("{line}");
+        say!("{line}");
     }
     let c = &doc["collision_concentration"];
-    println!(
+    say!(
         "  the top {:.1} % of the particles carry {:.1} % of the collisions (window {:.1} collisions per particle)",
         100.0 * f(&c["top_fraction"]),
         100.0 * f(&c["share"]),
         c["window_collisions_per_particle"].as_f64().unwrap_or(0.0)
     );
     if doc["collapse"]["detected"].as_bool() == Some(true) {
-        println!("  collapse detected: {}", text(&doc["collapse"]["message"]));
+        say!("  collapse detected: {}", text(&doc["collapse"]["message"]));
     }
 }
 
@@ -832,7 +832,7 @@ pub fn bench(a: BenchMdArgs) -> anyhow::Result<()> {
     let eta = a
         .packing_fraction
         .unwrap_or(if a.dim == 3 { 0.3 } else { 50.0 / 169.0 });
-    println!(
+    say!(
         "granular bench md: d = {}, {}, η = {eta:.4}, r = {}, periodic box, one core, {} × {} timed collisions",
         a.dim,
         crate::common::particles_name(a.dim as usize, false),
@@ -840,9 +840,15 @@ pub fn bench(a: BenchMdArgs) -> anyhow::Result<()> {
         a.repeat,
         a.collisions
     );
-    println!(
+    say!(
         "{:>9} {:>14} {:>14} {:>10} {:>16} {:>23} {:>8}",
-        "N", "coll/s", "events/s", "ns/coll", "coll/CPU-s", "segments: min – max", "B/part"
+        "N",
+        "coll/s",
+        "events/s",
+        "ns/coll",
+        "coll/CPU-s",
+        "segments: min – max",
+        "B/part"
     );
     let mut results = Vec::new();
     for &n in &particles {
@@ -874,7 +880,7 @@ pub fn bench(a: BenchMdArgs) -> anyhow::Result<()> {
             .copied()
             .fold(f64::INFINITY, f64::min);
         let hi = r.segment_rates.iter().copied().fold(0.0, f64::max);
-        println!(
+        say!(
             "{:>9} {:>14.4e} {:>14.4e} {:>10.1} {:>16.4e} {:>23} {:>8.1}",
             n,
             r.collisions_per_second,

@@ -4,19 +4,16 @@
 //! observation window, with fitted boundaries 1 − r = C X^p.
 
 use crate::checkpoint;
-use crate::common::{est, num, threads};
+use crate::common::threads;
 use crate::driver::{self, drive, Job, RunOutputs};
 use crate::output::check_writable;
 use crate::ranks::{self, Channel, Group};
 use crate::usage;
 use clap::Args;
-use granular_studies::phase::{
-    critical_control, fit_boundaries, reclassify, run, summarise_points, Boundaries, Grid, Phase,
-    PointSummary, RunResult, RunSpec, Thresholds,
-};
-use rayon::prelude::*;
+use granular_studies::phase::report::{self, Preset, SweepOptions};
+use granular_studies::phase::{fit_boundaries, summarise_points, Grid, Phase, RunResult, RunSpec};
 use serde::{Deserialize, Serialize};
-use serde_json::{json, Value};
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -89,110 +86,50 @@ pub struct PhaseArgs {
     checkpoint_every: Option<f64>,
 }
 
-fn log_space(lo: f64, hi: f64, k: usize) -> Vec<f64> {
-    if k == 1 {
-        return vec![(lo * hi).sqrt()];
-    }
-    (0..k)
-        .map(|i| lo * (hi / lo).powf(i as f64 / (k - 1) as f64))
-        .collect()
-}
-
 impl PhaseArgs {
-    /// The grid of the flags (presets: --quick, the default, and --full).
-    fn grid(&self) -> anyhow::Result<Grid> {
-        let full = self.full;
-        let dim = self.dim.unwrap_or(2) as usize;
-        let (r_rng, x_rng, pts, reps, wins, eta) = if full {
-            (
-                [0.3, 0.99],
-                [1.0, 30.0],
-                [8, 8],
-                3,
-                vec![50.0, 200.0, 800.0],
-                0.1,
-            )
-        } else {
-            ([0.5, 0.98], [1.5, 12.0], [4, 4], 2, vec![25.0, 100.0], 0.1)
-        };
-        let pair = |flag: &str, v: &Option<Vec<f64>>, d: [f64; 2]| -> anyhow::Result<Vec<f64>> {
+    /// The options of the flags (the two-number flags checked for their
+    /// count here, every value by [`SweepOptions::grid`]).
+    fn options(&self) -> anyhow::Result<SweepOptions> {
+        let pair = |flag: &str, v: &Option<Vec<f64>>| -> anyhow::Result<Option<[f64; 2]>> {
             match v {
-                None => Ok(d.to_vec()),
-                Some(v) if v.len() == 2 => Ok(v.clone()),
+                None => Ok(None),
+                Some(v) if v.len() == 2 => Ok(Some([v[0], v[1]])),
                 Some(v) => Err(usage(format!(
                     "invalid --{flag}: give two numbers LO,HI, got {}",
                     v.len()
                 ))),
             }
         };
-        let r = pair("restitution-range", &self.restitution_range, r_rng)?;
-        if !(r[0] > 0.0 && r[0] < r[1] && r[1] < 1.0) {
-            return Err(usage(format!(
-                "invalid --restitution-range {},{}: need 0 < LO < HI < 1",
-                r[0], r[1]
-            )));
-        }
-        let x = pair("control-range", &self.control_range, x_rng)?;
-        if !(x[0] > 0.0 && x[0] < x[1] && x[1].is_finite()) {
-            return Err(usage(format!(
-                "invalid --control-range {},{}: need 0 < LO < HI, finite",
-                x[0], x[1]
-            )));
-        }
-        let p = self.points.clone().unwrap_or(pts.to_vec());
-        if p.is_empty() || p.len() > 2 {
-            return Err(usage("invalid --points: give K or KR,KX"));
-        }
-        let (kr, kx) = (p[0], *p.get(1).unwrap_or(&p[0]));
-        if !(1..=64).contains(&kr) || !(1..=64).contains(&kx) {
-            return Err(usage(format!(
-                "invalid --points {kr},{kx}: each must be in [1, 64]"
-            )));
-        }
-        let windows = match (&self.windows, self.collisions) {
-            (Some(w), _) => w.clone(),
-            (None, Some(c)) => vec![c / 16.0, c / 4.0, c],
-            (None, None) => wins,
+        let points = match self.points.as_deref() {
+            None => None,
+            Some([k]) => Some([*k, *k]),
+            Some([kr, kx]) => Some([*kr, *kx]),
+            Some(_) => return Err(usage("invalid --points: give K or KR,KX")),
         };
-        if let Some(c) = self.collisions {
-            if !(c.is_finite() && c > 0.0) {
-                return Err(usage(format!(
-                    "invalid --collisions {c}: must be finite and > 0"
-                )));
-            }
-            if windows.last() != Some(&c) {
-                return Err(usage(format!(
-                    "--collisions {c} must equal the last of --windows"
-                )));
-            }
-        }
-        if !(1..=5000).contains(&self.bootstrap) || self.bootstrap < 20 {
-            return Err(usage(format!(
-                "invalid --bootstrap {}: must be in [20, 5000]",
-                self.bootstrap
-            )));
-        }
-        // 1 − r log-spaced from 1 − HI to 1 − LO, listed by increasing r
-        let mut rs: Vec<f64> = log_space(1.0 - r[1], 1.0 - r[0], kr)
-            .into_iter()
-            .map(|q| 1.0 - q)
-            .collect();
-        rs.sort_by(f64::total_cmp);
-        let grid = Grid {
-            dim,
-            packing_fraction: self.packing_fraction.unwrap_or(eta),
-            radius: 0.5,
-            restitutions: rs,
-            controls: log_space(x[0], x[1], kx),
-            replicas: self.replicas.unwrap_or(reps),
-            windows,
+        Ok(SweepOptions {
+            preset: if self.full {
+                Preset::Full
+            } else {
+                Preset::Quick
+            },
+            dim: self.dim.map(usize::from),
+            restitution_range: pair("restitution-range", &self.restitution_range)?,
+            control_range: pair("control-range", &self.control_range)?,
+            points,
+            replicas: self.replicas,
+            windows: self.windows.clone(),
+            collisions: self.collisions,
+            packing_fraction: self.packing_fraction,
             tc: self.tc,
-            samples_per_collision: 2.0,
-            seed: self.seed,
+            bootstrap: self.bootstrap,
             elastic_controls: !self.no_controls,
-        };
-        grid.validate()?;
-        Ok(grid)
+            seed: self.seed,
+        })
+    }
+
+    /// The grid of the flags (presets: --quick, the default, and --full).
+    fn grid(&self) -> anyhow::Result<Grid> {
+        Ok(self.options()?.grid()?)
     }
 
     fn check_outputs(&self) -> anyhow::Result<()> {
@@ -302,12 +239,10 @@ impl<'g> Sweep<'g> {
             results[i] = Some(r);
         }
         // the runs left, by decreasing cost, assigned to the ranks by cost
-        let mut left: Vec<usize> = (0..jobs.len()).filter(|&i| !finished[i]).collect();
-        left.sort_by(|&a, &b| {
-            Grid::cost(&jobs[b])
-                .total_cmp(&Grid::cost(&jobs[a]))
-                .then(a.cmp(&b))
-        });
+        let left: Vec<usize> = report::by_decreasing_cost(&jobs)
+            .into_iter()
+            .filter(|&i| !finished[i])
+            .collect();
         let costs: Vec<f64> = left.iter().map(|&i| cost_units(&jobs[i]) as f64).collect();
         let part = granular_studies::parts::balanced(&costs, group.size());
         let mine: Vec<usize> = left
@@ -342,6 +277,22 @@ impl<'g> Sweep<'g> {
 
     fn wall_seconds(&self) -> f64 {
         self.wall_before + self.start.elapsed().as_secs_f64()
+    }
+
+    /// The document of the finished `results` (in job order).
+    fn document_of(&self, results: &[RunResult]) -> Value {
+        let preset = self.options().map_or(Preset::Quick, |o| o.preset);
+        report::document(
+            preset,
+            &self.grid,
+            self.args.bootstrap,
+            results,
+            self.wall_seconds(),
+        )
+    }
+
+    fn options(&self) -> anyhow::Result<SweepOptions> {
+        self.args.options()
     }
 
     fn total_cost(&self) -> f64 {
@@ -388,11 +339,8 @@ impl Job for Sweep<'_> {
             .filter(|&i| self.results[i].is_none())
             .take(self.batch)
             .collect();
-        let th = Thresholds::default();
         let jobs = &self.jobs;
-        let out: Vec<(usize, Result<RunResult, granular_studies::StudyError>)> = self
-            .pool
-            .install(|| next.par_iter().map(|&i| (i, run(&jobs[i], &th))).collect());
+        let out = self.pool.install(|| report::run_batch(jobs, &next));
         let mut failed = None;
         let mut finished = 0;
         for (i, r) in out {
@@ -442,7 +390,7 @@ impl Job for Sweep<'_> {
         let traffic = ranks::traffic(self.group);
         Ok(done.map_or(Value::Null, |done| {
             let results: Vec<RunResult> = done.into_iter().map(|(_, r)| r).collect();
-            let doc = document(&self.args, &self.grid, &results, self.wall_seconds());
+            let doc = self.document_of(&results);
             driver::with_traffic(doc, traffic)
         }))
     }
@@ -530,7 +478,7 @@ fn finish(mut sweep: Sweep) -> anyhow::Result<()> {
     let traffic = ranks::traffic(g);
     let written = done.map_or(Ok(()), |done| -> anyhow::Result<()> {
         let results: Vec<RunResult> = done.into_iter().map(|(_, r)| r).collect();
-        let doc = document(&sweep.args, &sweep.grid, &results, sweep.wall_seconds());
+        let doc = sweep.document_of(&results);
         print_summary(&doc);
         driver::print_traffic(traffic.as_ref());
         let doc = driver::with_traffic(doc, traffic);
@@ -544,156 +492,6 @@ fn finish(mut sweep: Sweep) -> anyhow::Result<()> {
         Ok(())
     });
     ranks::agree(g, written)
-}
-
-fn point_json(p: &PointSummary) -> Value {
-    let o = &p.order;
-    json!({
-        "restitution": p.restitution,
-        "one_minus_r": 1.0 - p.restitution,
-        "control": p.control,
-        "particles": p.particles,
-        "box": p.box_side,
-        "packing_fraction": p.packing_fraction,
-        "window": p.window,
-        "phase": p.phase.as_str(),
-        "confidence": p.confidence,
-        "replicas": {"gas": p.counts[0], "cluster": p.counts[1], "collapse": p.counts[2]},
-        "order": {
-            "haff_deviation": est(o.haff_deviation),
-            "haff_departed": o.haff_departed,
-            "structure_factor": est(o.structure),
-            "shear_energy": est(o.transverse),
-            "longitudinal_energy": est(o.longitudinal),
-            "dispersion": est(o.dispersion),
-            "collision_concentration": est(o.concentration),
-            "chain_fraction": est(o.chain_fraction),
-            "largest_chain_cluster": est(o.largest_chain_cluster),
-            "collapse_detected": o.collapse_detected,
-            "stalled": o.stalled,
-        },
-    })
-}
-
-fn boundary_json(b: &Option<granular_similarity::logistic::PowerLawBoundary>, paper: f64) -> Value {
-    match b {
-        Some(b) => json!({
-            "exponent": est(b.exponent),
-            "prefactor": est(b.prefactor),
-            "observations": b.observations,
-            "bootstrap_resamples": b.resamples,
-            "paper_exponent": paper,
-            "sigmas_from_paper": num((b.exponent.value - paper) / b.exponent.stderr),
-        }),
-        None => Value::Null,
-    }
-}
-
-fn boundaries_json(b: &Boundaries) -> Value {
-    json!({
-        "window": b.window,
-        "gas_cluster": boundary_json(&b.gas_cluster, -2.0),
-        "cluster_collapse": boundary_json(&b.cluster_collapse, -1.0),
-        "notes": b.notes,
-    })
-}
-
-/// The JSON document of the (possibly partial) sweep.
-fn document(args: &PhaseArgs, grid: &Grid, results: &[RunResult], wall: f64) -> Value {
-    let points = summarise_points(results);
-    let bounds = fit_boundaries(results, args.bootstrap, grid.seed);
-    let (inel, elastic): (Vec<&PointSummary>, Vec<&PointSummary>) =
-        points.iter().partition(|p| p.restitution < 1.0);
-    let collisions: u64 = results.iter().map(|r| r.collisions).sum();
-    // threshold sensitivity: the structure thresholds halved and doubled,
-    // the concentration threshold at 0.4 and 0.6 (post-processing only)
-    let th = Thresholds::default();
-    let variant = |t: Thresholds, name: &str| -> Value {
-        let b = fit_boundaries(&reclassify(results, &t), args.bootstrap, grid.seed);
-        json!({
-            "variant": name,
-            "thresholds": t,
-            "boundaries_by_window": b.iter().map(boundaries_json).collect::<Vec<_>>(),
-        })
-    };
-    let inhomogeneity = |f: f64| Thresholds {
-        transverse: f * th.transverse,
-        structure: f * th.structure,
-        dispersion: f * (th.dispersion - 1.0) + 1.0,
-        ..th
-    };
-    let sensitivity = vec![
-        variant(
-            inhomogeneity(0.5),
-            "inhomogeneity thresholds halved (D: its excess over 1)",
-        ),
-        variant(inhomogeneity(2.0), "inhomogeneity thresholds doubled"),
-        variant(
-            Thresholds {
-                concentration: 0.4,
-                ..th
-            },
-            "collision share 0.4",
-        ),
-        variant(
-            Thresholds {
-                concentration: 0.6,
-                ..th
-            },
-            "collision share 0.6",
-        ),
-    ];
-    let linear: Vec<Value> = grid
-        .restitutions
-        .iter()
-        .map(|&r| {
-            json!({"restitution": r, "control": critical_control(grid.dim, grid.packing_fraction, grid.radius, r).map(num)})
-        })
-        .collect();
-    json!({
-        "command": "phase",
-        "version": env!("CARGO_PKG_VERSION"),
-        "parameters": {
-            "preset": if args.full { "full" } else { "quick" },
-            "grid": grid,
-            "thresholds": Thresholds::default(),
-            "bootstrap": args.bootstrap,
-            "control_definition": "X = ρ L a^(d−1): number density × box side × particle radius^(d−1)",
-        },
-        "points": inel.iter().map(|p| point_json(p)).collect::<Vec<_>>(),
-        "boundaries": bounds.last().map(boundaries_json),
-        "boundaries_by_window": bounds.iter().map(boundaries_json).collect::<Vec<_>>(),
-        "threshold_sensitivity": sensitivity,
-        "controls": {
-            "elastic": elastic.iter().map(|p| point_json(p)).collect::<Vec<_>>(),
-            "linear_stability": linear,
-        },
-        "runs": results.iter().map(|r| json!({
-            "restitution": r.spec.restitution, "particles": r.spec.particles, "seed": r.spec.seed,
-            "control": r.control, "collisions": r.collisions,
-            "collapse_at": r.collapse_at, "stalled_at": r.stalled_at,
-            "windows": r.windows.iter().map(|w| json!({
-                "window": w.window,
-                "phase": w.phase.as_str(),
-                "stalled": w.stalled,
-                "shear_energy": num(w.order.transverse.value),
-                "structure_factor": num(w.order.structure.value),
-                "dispersion": num(w.order.dispersion.value),
-                "dispersion_cells": w.order.dispersion_cells,
-                "collision_concentration": num(w.order.concentration),
-                "haff_deviation": num(w.order.haff_deviation),
-                "haff_departure": w.order.haff_departure,
-                "chains": w.order.chains.as_ref().map(|c| json!({
-                    "largest": c.largest, "clusters": c.clusters,
-                    "clustered_fraction": num(c.clustered_fraction),
-                    "chain_fraction": num(c.chain_fraction), "mean_aspect": c.mean_aspect.map(num),
-                })),
-            })).collect::<Vec<_>>(),
-        })).collect::<Vec<_>>(),
-        "samples": {"runs": results.len(), "collisions": collisions},
-        "partial": false,
-        "timing": {"wall_seconds": wall, "collisions_per_second": collisions as f64 / wall},
-    })
 }
 
 fn csv(doc: &Value) -> anyhow::Result<String> {
@@ -752,7 +550,7 @@ fn csv(doc: &Value) -> anyhow::Result<String> {
 
 fn print_summary(doc: &Value) {
     let g = &doc["parameters"]["grid"];
-    println!(
+    say!(
         "granular phase: d = {}, η = {}, {} × {} points × {} replicas, windows {} collisions per particle, {} runs, {} collisions, {:.1} s",
         g["dim"],
         g["packing_fraction"],
@@ -785,14 +583,14 @@ fn print_summary(doc: &Value) {
                 )
             }
         };
-        println!(
+        say!(
             "  window τ = {}: {}; {}",
             b["window"],
             line("gas–cluster", &b["gas_cluster"]),
             line("cluster–collapse", &b["cluster_collapse"])
         );
         for n in b["notes"].as_array().into_iter().flatten() {
-            println!("    note: {}", n.as_str().unwrap_or(""));
+            say!("    note: {}", n.as_str().unwrap_or(""));
         }
     }
     // the spread of the exponents over the threshold variants
@@ -822,7 +620,7 @@ fn print_summary(doc: &Value) {
         let show = |r: Option<(f64, f64)>| {
             r.map_or("–".to_string(), |(a, b)| format!("[{a:.2}, {b:.2}]"))
         };
-        println!(
+        say!(
             "  window τ = {}: exponents over the threshold variants: gas–cluster {}, cluster–collapse {}",
             b["window"],
             show(range("gas_cluster")),
@@ -837,7 +635,7 @@ fn print_summary(doc: &Value) {
             .iter()
             .filter(|p| p["phase"] != Phase::Gas.as_str())
             .count();
-        println!(
+        say!(
             "  elastic controls (r = 1): {} of {} points × windows classified gas",
             e.len() - non_gas,
             e.len()

@@ -777,7 +777,7 @@ fn deepest_resolved_slope(r: &HcsResult) -> Option<&granular_similarity::tail::L
 
 /// The deep sampler's lines of the summary.
 fn print_deep(d: &DeepTail, direct: Option<(f64, f64)>) {
-    println!(
+    say!(
         "  deep sampler: {} roots × {} replicas, {} levels (z {:.3} … {:.3}), partner threshold {}, tracer warm-up {:.0} collisions per particle, population {:.0} on average (largest {}, cap {})",
         d.tracers.roots,
         d.tracers.replicas,
@@ -791,13 +791,13 @@ fn print_deep(d: &DeepTail, direct: Option<(f64, f64)>) {
         d.tracers.cap
     );
     if let Some((_, phi)) = direct {
-        println!("    the direct estimator of the same run resolves φ to {phi:.3e}");
+        say!("    the direct estimator of the same run resolves φ to {phi:.3e}");
     }
     let test = |t: &Option<granular_similarity::tail::Chi2Test>| match t {
         Some(t) => format!("χ²/dof = {:.1}/{}, p = {:.3}", t.chi2, t.dof, t.p_value),
         None => "no bins".into(),
     };
-    println!(
+    say!(
         "    stationary: {} (first against second half of the sampling, z ≥ {:.1}: {}); deep against direct φ where the direct is resolved to 10 %: {}; largest share of one replica in the deepest decade {:.2}",
         if d.stationarity.stationary { "yes" } else { "NO — warm up longer (--deep-warmup)" },
         d.stationarity.z_from,
@@ -806,17 +806,17 @@ fn print_deep(d: &DeepTail, direct: Option<(f64, f64)>) {
         d.max_replica_share
     );
     if d.short_blocks {
-        println!(
+        say!(
             "    warning: the sampling is shorter than 16 relaxation times of the deep tail, so its blocks are short and its errors may be too small: raise --collisions"
         );
     }
     if d.tracers.roots < 100 {
-        println!(
+        say!(
             "    warning: fewer than 100 root tracers per replica: the errors were measured honest from 100 on (raise --tracers)"
         );
     }
     if d.tracers.counters.capped > 0 {
-        println!(
+        say!(
             "    {} splits skipped at the population cap (unbiased, less efficient; raise --split or lower --depth if many)",
             d.tracers.counters.capped
         );
@@ -829,7 +829,7 @@ fn print_deep(d: &DeepTail, direct: Option<(f64, f64)>) {
 fn print_asymptote(s: &HcsStudy, r: &HcsResult) {
     let Some(a) = &r.asymptote else {
         if let Some(e) = &r.asymptote_error {
-            println!("  asymptote: none ({e})");
+            say!("  asymptote: none ({e})");
         }
         return;
     };
@@ -854,7 +854,7 @@ fn print_asymptote(s: &HcsStudy, r: &HcsResult) {
             crate::common::rel_dev(n.value, theory)
         )
     };
-    println!(
+    say!(
         "  asymptote: {name} = {:.4} ± {:.4} (stat) ± {:.4} (sys), {} (plateau of {} windows of {} decades of φ){cmp}",
         n.value,
         n.stat_err,
@@ -869,7 +869,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
     let d = s.gas.dim();
     let t = &r.theory;
     let white = matches!(s.drive, HcsDrive::WhiteNoise { .. });
-    println!(
+    say!(
         "granular tail: d = {d}, r = {}, {}, {}, N = {} × {} replicas, {}",
         s.restitution,
         crate::common::particles_name(d, s.model == Model::Maxwell),
@@ -882,7 +882,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
         s.replicas,
         crate::common::gas_summary(&s.gas),
     );
-    println!(
+    say!(
         "  sampled {:.0} collisions per particle ({} collisions), {} snapshots, {:.3e} values of z, {} blocks",
         r.samples.collisions_per_particle,
         r.samples.collisions,
@@ -892,7 +892,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
     );
     // the IMM results are exact; every hard-sphere formula is approximate
     let imm = s.model == Model::Maxwell;
-    println!(
+    say!(
         "  a2 = {}   ({}{})",
         pm(r.a2),
         versus(r.a2, t.a2, imm && !white),
@@ -903,22 +903,22 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
         }
     );
     if t.a3.is_finite() {
-        println!(
+        say!(
             "  a3 = {}   ({})",
             pm(r.a3),
             versus(r.a3, t.a3, imm && !white)
         );
     } else {
-        println!("  a3 = {}", pm(r.a3));
+        say!("  a3 = {}", pm(r.a3));
     }
-    println!(
+    say!(
         "  ζ/ω = {}   ({}{})",
         pm(r.zeta_over_omega),
         versus(r.zeta_over_omega, t.zeta_over_omega, imm),
         if imm { "" } else { ", with the measured a2" }
     );
     if r.haff_a.value.is_finite() {
-        println!(
+        say!(
             "  A = ζ/√T = {}   ({} with the measured a2; with the vNE a2 {:.6}: {}); Â = A/(nχσ^(d−1)) = {}",
             pm(r.haff_a),
             versus(r.haff_a, t.haff_a, false),
@@ -928,7 +928,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
         );
     }
     if white {
-        println!(
+        say!(
             "  T = {}   ({}); ζT = {} vs the energy balance m ξ0² = {:.6} (exact: {})",
             pm(r.temperature),
             versus(r.temperature, t.temperature, false),
@@ -940,7 +940,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
     match &r.tail {
         Some(tf) => {
             if s.model == Model::Maxwell {
-                println!(
+                say!(
                     "  tail: f̃ ~ c^−(d+a) over z ∈ [{:.3}, {:.3}]: a = {}   ({}), χ²/dof = {:.2}",
                     tf.fit.z_min,
                     tf.fit.z_max,
@@ -949,14 +949,14 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
                     tf.fit.chi2_per_dof
                 );
             } else if white {
-                println!(
+                say!(
                     "  tail: ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}, χ²/dof = {:.2}",
                     tf.fit.z_min,
                     tf.fit.z_max,
                     pm(tf.slope),
                     tf.fit.chi2_per_dof
                 );
-                println!(
+                say!(
                     "        ln f̃ ≈ c0 − β'c^(3/2) (same window): β' = {}   (approximate theory (2/3)√(2dβ1/μ2) {:.4} with the measured μ2: {}; {:.4} first order)",
                     pm(tf.slope_3_2),
                     t.tail_slope,
@@ -964,7 +964,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
                     t.tail_slope_first_order
                 );
             } else {
-                println!(
+                say!(
                     "  tail: ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}   (approximate theory dβ1/μ2 {:.4} with the measured μ2: {}; {:.4} first order), χ²/dof = {:.2}",
                     tf.fit.z_min,
                     tf.fit.z_max,
@@ -976,24 +976,24 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
                 );
             }
         }
-        None => println!(
+        None => say!(
             "  tail: no fit ({})",
             r.tail_error.as_deref().unwrap_or("?")
         ),
     }
     match deepest_resolved_slope(r) {
-        Some(l) => println!(
+        Some(l) => say!(
             "  local slope −d ln f̃/d√z at z = {:.2} (the deepest bin resolved to 10 %): {}",
             l.z,
             pm(l.slope)
         ),
         None if !r.local_slopes.is_empty() => {
-            println!("  local slope −d ln f̃/d√z: no bin resolved to 10 %")
+            say!("  local slope −d ln f̃/d√z: no bin resolved to 10 %")
         }
         None => {}
     }
     match r.depth {
-        Some((z, phi)) => println!(
+        Some((z, phi)) => say!(
             "  depth{}: φ = {phi:.3e} resolved to 10 % at z = {z:.2} (largest z seen {:.2})",
             if r.deep.is_some() {
                 " (deep sampler)"
@@ -1002,13 +1002,13 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
             },
             r.deep.as_ref().map_or(r.phi.z_max, |d| d.phi.z_max)
         ),
-        None => println!("  depth: no bin resolved to 10 %"),
+        None => say!("  depth: no bin resolved to 10 %"),
     }
     if let Some(d) = &r.deep {
         print_deep(d, r.phi.depth(0.1));
     }
     print_asymptote(s, r);
-    println!(
+    say!(
         "  {:.2} s wall, {:.2e} collisions/s, {:.2e} z-values/s into the histograms ({:.2e} per CPU second of sampling)",
         wall,
         r.samples.collisions as f64 / wall,

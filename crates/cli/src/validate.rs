@@ -45,7 +45,7 @@ pub struct ValidateArgs {
 pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
     if a.list {
         for n in case_names() {
-            println!("{n}");
+            say!("{n}");
         }
         return Ok(());
     }
@@ -78,7 +78,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
                     p.display()
                 ))
             })?;
-            println!(
+            say!(
                 "granular validate: rendering the {} report {} ({} cases, a run of {:.0} s) into {} — no simulation",
                 mode_name(r.mode),
                 p.display(),
@@ -94,7 +94,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
         }
         None => {
             create_out(&dir)?;
-            println!(
+            say!(
                 "granular validate: {} suite{}, output to {}",
                 mode_name(mode),
                 a.case
@@ -168,7 +168,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
     }
     write_atomic(&dir.join("report.md"), markdown(&report, &notes).as_bytes())?;
     write_json(&dir.join("report.json"), &serde_json::to_value(&report)?)?;
-    println!(
+    say!(
         "report: {} (and report.json, figures)",
         dir.join("report.md").display()
     );
@@ -250,10 +250,10 @@ fn expect_str(e: Expect) -> &'static str {
 }
 
 fn print_table(r: &Report) {
-    println!("{:<28} {:>6} {:>8}  checks", "case", "verdict", "seconds");
+    say!("{:<28} {:>6} {:>8}  checks", "case", "verdict", "seconds");
     for c in &r.cases {
         let failed = c.checks.iter().filter(|k| !k.pass).count();
-        println!(
+        say!(
             "{:<28} {:>6} {:>8.1}  {} ({} failed)",
             c.name,
             if c.verdict == Verdict::Pass {
@@ -266,7 +266,7 @@ fn print_table(r: &Report) {
             failed
         );
         for k in c.checks.iter().filter(|k| !k.pass) {
-            println!(
+            say!(
                 "    FAILED: {}: measured {} ± {}, reference {}, tolerance {}",
                 k.quantity,
                 fmt(k.measured),
@@ -276,7 +276,7 @@ fn print_table(r: &Report) {
             );
         }
     }
-    println!(
+    say!(
         "{} of {} cases passed in {:.1} s",
         r.cases
             .iter()

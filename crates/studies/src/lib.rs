@@ -34,6 +34,7 @@ pub mod cooling;
 pub mod deep;
 pub mod ensemble;
 pub mod hcs;
+pub mod json;
 pub mod md_haff;
 pub mod md_run;
 pub mod pacing;

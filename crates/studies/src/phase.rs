@@ -36,6 +36,8 @@
 //! The default thresholds ([`Thresholds::default`]) are justified by
 //! measurements documented at each field.
 
+pub mod report;
+
 use crate::md_haff::{haff_regime, MdHaffOptions};
 use crate::StudyError;
 use granular_kinetics::{ConstantRestitution, ParameterError};
