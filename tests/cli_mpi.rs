@@ -3,7 +3,8 @@
 //! with SIGKILL at 2 ranks and resumed at 3, or stopped with SIGTERM at 3
 //! and resumed as one process, ends identical; bad input, an unwritable
 //! output, a rank with other arguments or a killed rank end the whole job
-//! with a non-zero exit code (2 for the user's input) within a time limit.
+//! with a non-zero exit code (2 for the user's input) within a time limit;
+//! where a Slurm cluster answers, the same under `srun --mpi=pmix`.
 //!
 //! Built without the feature (the default test command), only the refusal
 //! of a binary without MPI support that finds itself under an MPI launcher
@@ -431,6 +432,66 @@ mod with_mpi {
             assert!(err.contains("rank 1"), "{err}");
             assert!(err.contains("same command line"), "{err}");
         }
+    }
+
+    /// True if a Slurm cluster answers here (`sinfo` lists an idle or
+    /// mixed node) and `srun` has the PMIx plugin that Open MPI uses.
+    fn slurm() -> bool {
+        let answers = |cmd: &mut Command| {
+            cmd.stdin(Stdio::null())
+                .stderr(Stdio::null())
+                .output()
+                .is_ok_and(|o| o.status.success() && !o.stdout.is_empty())
+        };
+        answers(Command::new("timeout").args(["10", "sinfo", "-h", "-t", "idle,mix"]))
+            && Command::new("srun")
+                .arg("--mpi=list")
+                .output()
+                .is_ok_and(|o| {
+                    String::from_utf8_lossy(&o.stdout).contains("pmix")
+                        || String::from_utf8_lossy(&o.stderr).contains("pmix")
+                })
+    }
+
+    /// Under Slurm's `srun --mpi=pmix` (the launcher of clusters; found by
+    /// its PMIx environment): the same JSON as one process, and bad input
+    /// ends every task with exit code 2. Skipped, with a note, where no
+    /// Slurm cluster answers (the CI machine has none).
+    #[test]
+    fn under_srun_the_json_is_identical_and_bad_input_exits_2() {
+        if !slurm() {
+            eprintln!("note: skipped: no Slurm cluster with srun --mpi=pmix answers here");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let line = "tail --particles 2000 --replicas 3 --collisions 150 --warmup 10 --quiet \
+                    --threads 1 --seed 7";
+        let expected = reference(dir.path(), line);
+        let json = dir.path().join("srun.json");
+        let srun = |n: usize, args: &[String]| {
+            let mut c = Command::new("srun");
+            c.args(["--mpi=pmix", "--overcommit", "-n", &n.to_string(), BIN])
+                .args(args)
+                .stdin(Stdio::null())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .process_group(0);
+            c
+        };
+        let out = finish(srun(3, &strings(line, &json)), "srun -n 3");
+        ok(&out, "srun -n 3");
+        let (got, timing) = doc(&json);
+        assert_eq!(got, expected);
+        assert_eq!(timing["mpi"]["ranks"], 3, "{timing}");
+        let (code, err) = fails(
+            srun(2, &a("tail --restitution 2 --quiet")),
+            "srun bad input",
+        );
+        assert_eq!(code, Some(2), "{err}");
+        assert!(
+            err.contains("rank 0") && err.contains("restitution"),
+            "{err}"
+        );
     }
 
     /// A rank killed from outside ends the job (non-zero, no hang).
