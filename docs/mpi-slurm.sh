@@ -16,19 +16,21 @@
 
 set -euo pipefail
 BIN=./target/release/granular
+# the site's MPI plugin (Open MPI: pmix; MPICH: usually pmi2); see `srun --mpi=list`
+MPI=${GRANULAR_SRUN_MPI:-pmix}
 CK=tail-r05.ck
 
 if [ "${1:-}" = resume ]; then
     # any number of ranks (at most the number of replicas) continues the run
-    srun "$BIN" resume "$CK" --quiet
+    srun --mpi="$MPI" "$BIN" resume "$CK" --quiet
 else
     # 64 replicas: 16 per rank; the JSON is the single-process run's, bit for bit
-    srun "$BIN" tail --restitution 0.5 --particles 200000 --replicas 64 \
+    srun --mpi="$MPI" "$BIN" tail --restitution 0.5 --particles 200000 --replicas 64 \
         --collisions 20000 --seed 1 --quiet \
         --json tail-r05.json --csv tail-r05.csv --plot tail-r05.png \
         --checkpoint "$CK" --checkpoint-every 1800
 fi
 # A phase-diagram sweep distributes its runs the same way (by cost, the
 # JSON is the single-process one):
-#   srun "$BIN" phase --full --quiet --json phase.json --plot phase.png \
+#   srun --mpi="$MPI" "$BIN" phase --full --quiet --json phase.json --plot phase.png \
 #       --checkpoint phase.ck --checkpoint-every 1800
