@@ -225,8 +225,8 @@ fn maxwell_model_exact_3d() {
 }
 
 /// White-noise thermostat, d = 3, r = 0.9: energy balance in the steady state
-/// (dissipation rate = (d/2) m ξ0², i.e. m ξ0² = ζT) and a2 in the
-/// van Noije–Ernst band.
+/// (dissipation rate = (d/2) m ξ0², i.e. m ξ0² = ζT) and a2 near the
+/// (a2, a3) Sonine solution of the driven state.
 #[test]
 fn white_noise_steady_state() {
     const D: usize = 3;
@@ -275,10 +275,15 @@ fn white_noise_steady_state() {
         (temp - t_pred).abs() < 3.0 * temp_err + 0.01 * t_pred,
         "T = {temp} ± {temp_err}, m ξ0² = ζT predicts {t_pred}"
     );
-    let vne = theory::a2_white_noise_vne(D, r);
+    // the (a2, a3) Sonine solution of the driven state (approximate: 5 %);
+    // rejects the HCS a2 of the same r (a drive that does not act on the
+    // shape, −0.0157) and the Maxwellian a2 = 0
+    let (sonine, _) = theory::a2_a3_white_noise_sonine(D, r).unwrap();
+    let hcs = theory::a2_a3_hcs_sonine(D, r).unwrap().0;
+    let band = 3.0 * a2_err + 0.05 * sonine.abs();
     assert!(
-        (a2 - vne).abs() < 3.0 * a2_err + 0.3 * vne.abs(),
-        "a2 = {a2} ± {a2_err}, vNE {vne}"
+        (a2 - sonine).abs() < band && (hcs - sonine).abs() > band + 3.0 * a2_err,
+        "a2 = {a2} ± {a2_err}, (a2, a3) solution {sonine}, HCS {hcs}"
     );
 }
 

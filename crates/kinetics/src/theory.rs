@@ -411,6 +411,57 @@ pub fn a2_a3_hcs_sonine(d: usize, r: f64) -> Result<(f64, f64), ParameterError> 
     Ok(((e * dd - b * f) / det, (a * f - e * c) / det))
 }
 
+/// First-order (a2, a3) Sonine solution of the white-noise driven steady
+/// state (the thermostat of [`white_noise_temperature`]): the velocity
+/// diffusion (ξ0²/2)∇²_v f raises ⟨v^p⟩ at the rate
+/// (ξ0²/2) p(p + d − 2)⟨v^{p−2}⟩, so stationarity against the collisional
+/// moments of [`collisional_moments_linear`] reads
+/// μ_p = μ2 p(p + d − 2)⟨c^{p−2}⟩/(2d): μ4 = (d + 2) μ2 and
+/// μ6 = (3(d + 2)(d + 4)/4)(1 + a2) μ2, linearised in (a2, a3) as in
+/// [`a2_a3_hcs_sonine`] (the scheme of Brilliantov & Pöschel, EPL 74, 424
+/// (2006), here for the driven state; derived in this crate, not copied).
+/// With a3 ≡ 0 it is [`a2_white_noise_vne`] exactly (tested).
+///
+/// ```
+/// use granular_kinetics::theory::{a2_a3_white_noise_sonine, a2_white_noise_vne};
+/// let (a2, a3) = a2_a3_white_noise_sonine(3, 0.5)?;
+/// assert!(a2 > 0.0 && a3.abs() < a2);
+/// assert!((a2 - a2_white_noise_vne(3, 0.5)).abs() < 0.1 * a2);
+/// # Ok::<(), granular_kinetics::ParameterError>(())
+/// ```
+pub fn a2_a3_white_noise_sonine(d: usize, r: f64) -> Result<(f64, f64), ParameterError> {
+    let m = collisional_moments_linear(d, r)?;
+    let df = d as f64;
+    let k4 = df + 2.0;
+    let k6 = 3.0 * (df + 2.0) * (df + 4.0) / 4.0;
+    let (m2, m4, m6) = (m[0], m[1], m[2]);
+    // μ4 = k4 μ2; μ6 = k6 (1 + a2) μ2; linear in (a2, a3):
+    // [A B; C D] (a2, a3) = (e, f)
+    let a = m4[1] - k4 * m2[1];
+    let b = m4[2] - k4 * m2[2];
+    let e = k4 * m2[0] - m4[0];
+    let c = m6[1] - k6 * (m2[1] + m2[0]);
+    let dd = m6[2] - k6 * m2[2];
+    let f = k6 * m2[0] - m6[0];
+    let det = a * dd - b * c;
+    if det == 0.0 || !det.is_finite() {
+        return Err(ParameterError::Inconsistent(format!(
+            "singular (a2, a3) system at r = {r}"
+        )));
+    }
+    Ok(((e * dd - b * f) / det, (a * f - e * c) / det))
+}
+
+/// The white-noise a2 of the first Sonine order from the same collisional
+/// moments: μ4 = (d + 2) μ2 with a3 ≡ 0 (for the test that
+/// [`a2_a3_white_noise_sonine`]'s machinery reproduces vNE).
+#[cfg(test)]
+fn a2_white_noise_first_order(d: usize, r: f64) -> f64 {
+    let m = collisional_moments_linear(d, r).unwrap();
+    let k4 = d as f64 + 2.0;
+    (k4 * m[0][0] - m[1][0]) / (m[1][1] - k4 * m[0][1])
+}
+
 /// Critical wave number of the shear (transverse velocity) mode of the
 /// homogeneous cooling state: modes with k < k⊥ grow relative to the thermal
 /// velocity, so a periodic box of side L > L_c = 2π/k⊥ leaves the HCS
@@ -448,6 +499,25 @@ pub fn shear_critical_length(gas: &GasProperties, r: f64, a2: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    /// The white-noise (a2, a3) machinery: with a3 ≡ 0 it is van Noije &
+    /// Ernst's a2 (to quadrature accuracy); the a3 it adds is small.
+    #[test]
+    fn white_noise_sonine_reduces_to_vne() {
+        for d in [2, 3] {
+            for r in [0.1, 0.3, 0.5, 0.7, 0.9, 0.99] {
+                let first = a2_white_noise_first_order(d, r);
+                let vne = a2_white_noise_vne(d, r);
+                assert!(
+                    (first - vne).abs() < 1e-9,
+                    "d = {d}, r = {r}: {first} vs {vne}"
+                );
+                let (a2, a3) = a2_a3_white_noise_sonine(d, r).unwrap();
+                println!("d = {d}, r = {r}: vNE {vne:.6}, (a2, a3) = ({a2:.6}, {a3:.6})");
+                assert!(a3.abs() < 0.02 && a3 < 0.0, "d = {d}, r = {r}: a3 = {a3}");
+            }
+        }
+    }
     use super::*;
     use approx::assert_relative_eq;
 

@@ -291,7 +291,8 @@ fn hcs_tail_local_slope_approaches_theory() {
 }
 
 /// White noise at r = 0.9, d = 3: the energy balance m ξ0² = ζT holds with
-/// the measured dissipation, and a2 lies in the van Noije–Ernst band.
+/// the measured dissipation (exact), and a2 is the (a2, a3) Sonine
+/// solution's within 5 % + 3σ (see `white_noise_a2_against_the_sonine_solutions`).
 #[test]
 fn white_noise_energy_balance_and_a2() {
     let mut s = study(
@@ -319,7 +320,55 @@ fn white_noise_energy_balance_and_a2() {
     );
     assert!(res.zeta_t.sigmas_from(xi) < 3.0);
     assert!((res.temperature.value - 1.0).abs() < 0.05);
-    assert!((res.a2.value - vne).abs() < 0.15 * vne.abs() + 3.0 * res.a2.stderr);
+    let (sonine, _) = theory::a2_a3_white_noise_sonine(3, 0.9).unwrap();
+    assert!((res.a2.value - sonine).abs() < 0.05 * sonine.abs() + 3.0 * res.a2.stderr);
+}
+
+/// The white-noise a2 against the (a2, a3) Sonine solution of the driven
+/// state (`theory::a2_a3_white_noise_sonine`, an approximation: compared in
+/// relative terms, within 5 % + 3σ) and, in d = 2 where the two differ by
+/// 3–7 %, more than 4σ away from van Noije & Ernst's first-order a2 (the
+/// a3-free value, which this test rejects). Measured here (seed 61,
+/// 10⁴ × 4, 1000 collisions per particle):
+/// d = 2, r = 0.1: 0.08140 ± 0.00027 against (a2, a3) 0.08020 (+1.5 %),
+/// vNE 0.08303 (6.0σ); d = 2, r = 0.9: −0.02144 ± 0.00026 against −0.02132
+/// (+0.6 %), vNE −0.01995 (5.7σ); d = 3, r = 0.1: 0.06219 ± 0.00023 against
+/// 0.06154 (+1.1 %), vNE 0.06312 (4.0σ, not asserted). A second seed
+/// (11, 500 collisions) gave 0.08056 ± 0.00046, −0.02216 ± 0.00033 and
+/// 0.06244 ± 0.00031 (within 1.6σ of these).
+#[test]
+fn white_noise_a2_against_the_sonine_solutions() {
+    for (d, r, reject_vne) in [(2, 0.1, true), (2, 0.9, true), (3, 0.1, false)] {
+        let mut s = study(
+            d,
+            r,
+            Model::HardSphere,
+            HcsDrive::white_noise(),
+            10_000,
+            4,
+            1000.0,
+        );
+        s.seed = 61;
+        s.warmup = 20.0;
+        let res = run(&s);
+        let (sonine, a3) = theory::a2_a3_white_noise_sonine(d, r).unwrap();
+        let vne = theory::a2_white_noise_vne(d, r);
+        println!(
+            "white noise d = {d}, r = {r}: a2 {:?} vs (a2, a3) solution {sonine:.5} ({:+.2} %), \
+             vNE {vne:.5} ({:.1}σ); a3 {:?} vs {a3:.5}",
+            res.a2,
+            100.0 * (res.a2.value / sonine - 1.0),
+            res.a2.sigmas_from(vne),
+            res.a3
+        );
+        assert!(
+            (res.a2.value - sonine).abs() < 0.05 * sonine.abs() + 3.0 * res.a2.stderr,
+            "d = {d}, r = {r}"
+        );
+        if reject_vne {
+            assert!(res.a2.sigmas_from(vne) > 4.0, "d = {d}, r = {r}");
+        }
+    }
 }
 
 /// The library API: documented one-call estimate; results independent of
