@@ -290,16 +290,17 @@ pub fn white_noise(mode: Mode) -> Result<Vec<Case>, ValidationError> {
         "3σ + 1 % (first-Sonine ζ and the O(kick interval) splitting error)",
         Expect::Agree,
     ));
-    let vne = theory::a2_white_noise_vne(3, 0.9);
+    let (sonine, _) =
+        theory::a2_a3_white_noise_sonine(3, 0.9).map_err(|e| run_err("exact-white-noise", e))?;
     case.checks.push(Check::new(
-        "a2 vs van Noije–Ernst white-noise value",
+        "a2 vs the (a2, a3) Sonine solution of the white-noise state",
         res.a2.value,
         res.a2.stderr,
-        vne,
+        sonine,
         0.0,
         3.0,
-        0.15 * vne.abs(),
-        "3σ + 15 % (first-Sonine accuracy at r = 0.9)",
+        0.05 * sonine.abs(),
+        "3σ + 5 % (approximate theory; vNE's first-order a2 differs from it by 5 %)",
         Expect::Agree,
     ));
     let gas = s.gas;

@@ -252,9 +252,10 @@ pub struct HcsTheory {
     pub a2_alt: f64,
     /// The best theory a2: exact for the Maxwell HCS; for the hard-sphere
     /// HCS the first-order (a2, a3) Sonine solution from μ4 and μ6
-    /// ([`theory::a2_a3_hcs_sonine`]); van Noije–Ernst for white noise.
+    /// ([`theory::a2_a3_hcs_sonine`]); for white noise the (a2, a3)
+    /// solution of the driven state ([`theory::a2_a3_white_noise_sonine`]).
     pub a2: f64,
-    /// Hard-sphere HCS: a3 of the (a2, a3) Sonine solution (NaN otherwise).
+    /// Hard spheres: a3 of the (a2, a3) Sonine solution (NaN otherwise).
     pub a3: f64,
     /// Haff's A with the measured a2 and a3, (1 + 3a2/16 + a3/64)
     /// ([`theory::haff_a_sonine`]; hard spheres).
@@ -887,7 +888,7 @@ impl HcsStudy {
                     }
                 };
                 let (a2_best, a3_best) = if white {
-                    (a2_vne, f64::NAN)
+                    theory::a2_a3_white_noise_sonine(d, r)?
                 } else {
                     theory::a2_a3_hcs_sonine(d, r)?
                 };
