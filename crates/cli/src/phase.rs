@@ -107,11 +107,7 @@ impl PhaseArgs {
             Some(_) => return Err(usage("invalid --points: give K or KR,KX")),
         };
         Ok(SweepOptions {
-            preset: if self.full {
-                Preset::Full
-            } else {
-                Preset::Quick
-            },
+            preset: self.preset(),
             dim: self.dim.map(usize::from),
             restitution_range: pair("restitution-range", &self.restitution_range)?,
             control_range: pair("control-range", &self.control_range)?,
@@ -125,6 +121,15 @@ impl PhaseArgs {
             elastic_controls: !self.no_controls,
             seed: self.seed,
         })
+    }
+
+    /// The preset: --quick (the default) or --full.
+    fn preset(&self) -> Preset {
+        if self.full {
+            Preset::Full
+        } else {
+            Preset::Quick
+        }
     }
 
     /// The grid of the flags (presets: --quick, the default, and --full).
@@ -443,7 +448,8 @@ pub fn resume(
             wall_seconds: cp.wall_seconds,
         })
     });
-    let s: ResumeSetup = ranks::share(g, setup, Channel::Setup)?;
+    // (on the checkpoint channel: what a resume shares of its checkpoint)
+    let s: ResumeSetup = ranks::share(g, setup, Channel::Checkpoints)?;
     let sweep = ranks::agree(
         g,
         Sweep::new(

@@ -52,7 +52,8 @@ pub enum Channel {
     Pilots,
     /// The accumulators, for the result (and partial results).
     Results,
-    /// The engine states and accumulators of a checkpoint.
+    /// The engine states and accumulators of a checkpoint (a resumed
+    /// sweep: the grid and which runs are finished).
     Checkpoints,
 }
 
