@@ -286,3 +286,60 @@ fn tail_maxwell_and_white_noise_run() {
     assert!(d["zeta_t"]["value"].is_f64());
     assert_eq!(d["parameters"]["drive"], "white-noise");
 }
+
+/// The throughput of a deep run names the tracers' work: the candidates per
+/// second of wall-clock time are the counters' total over the run's wall
+/// time (an identity of the document), and null without `--deep`.
+#[test]
+fn deep_timing_counts_the_tracer_candidates() {
+    let dir = tempfile::tempdir().unwrap();
+    let read = |name: &str, extra: &[&str]| -> serde_json::Value {
+        let json = dir.path().join(name);
+        let mut args = vec![
+            "tail",
+            "--particles",
+            "3000",
+            "--replicas",
+            "2",
+            "--collisions",
+            "60",
+            "--warmup",
+            "10",
+            "--quiet",
+            "--json",
+            json.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let out = granular(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+    };
+    let deep = read(
+        "deep.json",
+        &[
+            "--deep",
+            "--depth",
+            "1e-8",
+            "--tracers",
+            "100",
+            "--deep-pilot",
+            "5",
+        ],
+    );
+    let t = &deep["timing"];
+    let candidates = deep["deep"]["tracers"]["counters"]["candidates"]
+        .as_f64()
+        .unwrap();
+    let rate = t["tracer_candidates_per_second"].as_f64().unwrap();
+    assert!(candidates > 0.0);
+    assert!(
+        (rate * t["wall_seconds"].as_f64().unwrap() / candidates - 1.0).abs() < 1e-12,
+        "{t}"
+    );
+    let direct = read("direct.json", &[]);
+    assert!(direct["timing"]["tracer_candidates_per_second"].is_null());
+}

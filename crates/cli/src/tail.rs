@@ -651,6 +651,12 @@ pub fn document(s: &HcsStudy, r: &HcsResult, wall: f64) -> Value {
             "z_values_per_second": r.samples.samples as f64 / wall,
             "histogram_cpu_seconds": r.sampling_seconds,
             "histogram_samples_per_cpu_second": r.samples.samples as f64 / r.sampling_seconds,
+            // deep runs: the tracer work of the same wall-clock time (the
+            // bulk's collisions above are only part of it)
+            "tracer_candidates_per_second": r
+                .deep
+                .as_ref()
+                .map(|d| num(d.tracers.counters.candidates as f64 / wall)),
         },
     })
 }
@@ -1009,10 +1015,14 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
     }
     print_asymptote(s, r);
     say!(
-        "  {:.2} s wall, {:.2e} collisions/s, {:.2e} z-values/s into the histograms ({:.2e} per CPU second of sampling)",
+        "  {:.2} s wall, {:.2e} collisions/s, {:.2e} z-values/s into the histograms ({:.2e} per CPU second of sampling){}",
         wall,
         r.samples.collisions as f64 / wall,
         r.samples.samples as f64 / wall,
-        r.samples.samples as f64 / r.sampling_seconds
+        r.samples.samples as f64 / r.sampling_seconds,
+        r.deep.as_ref().map_or(String::new(), |d| format!(
+            ", and {:.2e} tracer candidates/s",
+            d.tracers.counters.candidates as f64 / wall
+        ))
     );
 }
