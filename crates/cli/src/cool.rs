@@ -10,7 +10,6 @@ use granular_studies::cooling::{
     CoolingCheckpoint, CoolingPart, CoolingResult, CoolingRun, CoolingStep, CoolingStudy,
     CoolingTrace, Model, Stop,
 };
-use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -79,11 +78,7 @@ pub struct CoolArgs {
 }
 
 /// The payload of a `cool` checkpoint.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct CoolCheckpoint {
-    outputs: RunOutputs,
-    run: CoolingCheckpoint,
-}
+type CoolCheckpoint = ranks::RunCheckpoint<CoolingCheckpoint>;
 
 impl CoolArgs {
     fn study(&self) -> anyhow::Result<CoolingStudy> {
@@ -167,21 +162,14 @@ pub fn resume(
     quiet: bool,
     g: &dyn Group,
 ) -> anyhow::Result<()> {
-    let shares = body.map(|body| -> anyhow::Result<Vec<CoolCheckpoint>> {
-        let cp: CoolCheckpoint = checkpoint::decode(path, body)?;
-        let outputs = cp.outputs.resumed(path, quiet);
-        let blocks = ranks::blocks(g, cp.run.study.replicas)?;
-        Ok(cp
-            .run
-            .split(&blocks)?
-            .into_iter()
-            .map(|run| CoolCheckpoint {
-                outputs: outputs.clone(),
-                run,
-            })
-            .collect())
-    });
-    let cp: CoolCheckpoint = ranks::scatter(g, shares, Channel::Checkpoints)?;
+    let cp = ranks::scatter_checkpoint(
+        g,
+        path,
+        body,
+        quiet,
+        |run: &CoolingCheckpoint| run.study.replicas,
+        CoolingCheckpoint::split,
+    )?;
     let run = ranks::agree(g, CoolingRun::resume(cp.run, threads).map_err(Into::into))?;
     finish(run, cp.outputs, g)
 }

@@ -12,7 +12,6 @@ use granular_kinetics::GasProperties;
 use granular_studies::cooling::Model;
 use granular_studies::deep::{DeepSpec, DeepTail, LevelChoice, PartnerChoice};
 use granular_studies::hcs::{HcsCheckpoint, HcsDrive, HcsPart, HcsResult, HcsRun, HcsStudy};
-use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -233,11 +232,7 @@ impl DeepArgs {
 }
 
 /// The payload of a `tail` checkpoint.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct TailCheckpoint {
-    outputs: RunOutputs,
-    run: HcsCheckpoint,
-}
+type TailCheckpoint = ranks::RunCheckpoint<HcsCheckpoint>;
 
 impl TailArgs {
     fn study(&self) -> anyhow::Result<HcsStudy> {
@@ -351,21 +346,14 @@ pub fn resume(
     quiet: bool,
     g: &dyn Group,
 ) -> anyhow::Result<()> {
-    let shares = body.map(|body| -> anyhow::Result<Vec<TailCheckpoint>> {
-        let cp: TailCheckpoint = checkpoint::decode(path, body)?;
-        let outputs = cp.outputs.resumed(path, quiet);
-        let blocks = ranks::blocks(g, cp.run.study.replicas)?;
-        Ok(cp
-            .run
-            .split(&blocks)?
-            .into_iter()
-            .map(|run| TailCheckpoint {
-                outputs: outputs.clone(),
-                run,
-            })
-            .collect())
-    });
-    let cp: TailCheckpoint = ranks::scatter(g, shares, Channel::Checkpoints)?;
+    let cp = ranks::scatter_checkpoint(
+        g,
+        path,
+        body,
+        quiet,
+        |run: &HcsCheckpoint| run.study.replicas,
+        HcsCheckpoint::split,
+    )?;
     let run = ranks::agree(g, HcsRun::resume(cp.run, threads).map_err(Into::into))?;
     finish(run, cp.outputs, g)
 }

@@ -35,7 +35,7 @@
 use crate::checkpoint::Interrupted;
 use granular_studies::parts::{PilotData, PooledPilot, ReplicaPool};
 use granular_studies::StudyError;
-use serde::{de::DeserializeOwned, Serialize};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 #[cfg(feature = "mpi")]
@@ -378,6 +378,44 @@ pub fn scatter<T: Serialize + DeserializeOwned>(
     };
     let encoded = agree(g, encoded)?;
     decode(&g.scatter_bytes(encoded, ch), "share of a checkpoint")
+}
+
+/// The payload of a `cool` or `tail` checkpoint: where the run writes and
+/// the state of its replicas.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunCheckpoint<R> {
+    /// The outputs (the same files after a resume).
+    pub outputs: crate::driver::RunOutputs,
+    /// The run's replicas.
+    pub run: R,
+}
+
+/// This rank's share of the replica checkpoint `body` that rank 0 read
+/// from `path` (None elsewhere): rank 0 decodes it, splits its replicas
+/// (`replicas` of them) into the ranks' blocks with `split` and scatters
+/// them, whatever the number of ranks when it was written; `quiet` hides
+/// the progress bar of the resumed run.
+pub fn scatter_checkpoint<R: Serialize + DeserializeOwned>(
+    g: &dyn Group,
+    path: &std::path::Path,
+    body: Option<&[u8]>,
+    quiet: bool,
+    replicas: impl FnOnce(&R) -> usize,
+    split: impl FnOnce(R, &[std::ops::Range<usize>]) -> Result<Vec<R>, StudyError>,
+) -> anyhow::Result<RunCheckpoint<R>> {
+    let shares = body.map(|body| -> anyhow::Result<Vec<RunCheckpoint<R>>> {
+        let cp: RunCheckpoint<R> = crate::checkpoint::decode(path, body)?;
+        let outputs = cp.outputs.resumed(path, quiet);
+        let blocks = blocks(g, replicas(&cp.run))?;
+        Ok(split(cp.run, &blocks)?
+            .into_iter()
+            .map(|run| RunCheckpoint {
+                outputs: outputs.clone(),
+                run,
+            })
+            .collect())
+    });
+    scatter(g, shares, Channel::Checkpoints)
 }
 
 /// The static replica blocks of the ranks ([`granular_studies::parts::block`]:
