@@ -1,7 +1,8 @@
 //! The DSMC engine: an exact sequential jump chain with a true majorant.
 
 use crate::config::{Clock, Config, Drive, Init, Kernel};
-use crate::majorant::{Majorant, Selector};
+use crate::classes::{ClassLayout, SpeedClasses};
+use crate::majorant::{prefetch, Majorant, Selector};
 use crate::observe::{Moments, Observer, Sample, Snapshot};
 use crate::tracers::{Levels, Rescaling, TracerConfig, TracerState, Tracers};
 use granular_kinetics::memory::{self, HugeVec};
@@ -18,6 +19,16 @@ use serde::{Deserialize, Serialize};
 
 /// "Never" for event times: finite, so that engine states serialise to JSON.
 const NEVER: f64 = f64::MAX;
+
+/// Look-ahead of the candidate prefetch, in candidates.
+const AHEAD: usize = 8;
+
+/// A uniform number in [0, 1) from the 53 high bits of `r` (as
+/// `rand`'s `random::<f64>()`).
+#[inline(always)]
+fn unit_interval(r: u64) -> f64 {
+    (r >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
 
 /// The axis along which sample points and stopping points are given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -53,6 +64,9 @@ pub struct EngineState<const D: usize> {
     pub majorant: Majorant,
     /// The candidate selector (its stream and look-ahead ring).
     pub selector: Selector,
+    /// The speed classes' layout (hard spheres; the velocities are stored
+    /// grouped by class).
+    pub classes: Option<ClassLayout>,
     /// The engine stream: collision geometry, Poisson waiting times, kicks.
     pub rng: Xoshiro256PlusPlus,
     /// Counters and clocks.
@@ -78,6 +92,10 @@ pub struct Clocks {
     pub collisions: u64,
     /// Candidate pairs.
     pub candidates: u64,
+    /// Accepted candidates whose relative speed exceeded the majorant (a
+    /// violation of the exactness; never expected).
+    #[serde(default)]
+    pub majorant_violations: u64,
     /// Energy dissipated per particle (see [`Sample::energy_dissipated`]).
     pub energy_dissipated: f64,
     /// Energy injected per particle.
@@ -134,6 +152,8 @@ pub struct Simulation<const D: usize, R: Restitution = ConstantRestitution> {
     w: HugeVec<[f64; D]>,
     exp2: i32,
     majorant: Majorant,
+    /// The speed classes (hard spheres only; see [`crate::classes`]).
+    classes: Option<SpeedClasses>,
     selector: Selector,
     rng: Xoshiro256PlusPlus,
     sum_w2: f64,
@@ -205,6 +225,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             }
         }
         let majorant = Majorant::of(&w);
+        let classes = Self::hard_sphere_kernel(cfg).then(|| SpeedClasses::build(&mut w, majorant.b1()));
         let selector = Selector::new(&rng, n);
         let sum_w2 = w.iter().map(norm2).sum();
         let mut sim = Self {
@@ -213,6 +234,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             w,
             exp2,
             majorant,
+            classes,
             selector,
             rng,
             sum_w2,
@@ -243,11 +265,17 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let w = memory::collect(state.velocities.len(), state.velocities);
         // the Maxwell chain never consults the speed bound (its rate is
         // constant), so it does not keep it up to date between rescalings:
-        // only hard-sphere states must hold a true majorant
-        let hard_sphere = !matches!(cfg.kernel, Kernel::Maxwell { .. });
-        if (hard_sphere && !state.majorant.bounds(&w)) || !state.selector.fits(w.len()) {
+        // only hard-sphere states must hold a true majorant, and classes
+        let hard_sphere = Self::hard_sphere_kernel(cfg);
+        let classes = match (hard_sphere, state.classes) {
+            (true, Some(l)) => SpeedClasses::restore(l, &w, state.majorant.b1()),
+            _ => None,
+        };
+        if (hard_sphere && (!state.majorant.bounds(&w) || classes.is_none()))
+            || !state.selector.fits(w.len())
+        {
             return Err(ParameterError::Inconsistent(
-                "checkpoint state is inconsistent (majorant or selector)".into(),
+                "checkpoint state is inconsistent (majorant, speed classes or selector)".into(),
             ));
         }
         let sum_w2 = state
@@ -261,6 +289,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             w,
             exp2: state.exp2,
             majorant: state.majorant,
+            classes,
             selector: state.selector,
             rng: state.rng,
             sum_w2,
@@ -279,6 +308,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             exp2: self.exp2,
             majorant: self.majorant,
             selector: self.selector.clone(),
+            classes: self.classes.as_ref().map(SpeedClasses::layout),
             rng: self.rng.clone(),
             clocks: self.clocks,
             tracers: self.tracers.as_ref().map(Tracers::state),
@@ -530,12 +560,13 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     }
 
     /// Keeps ⟨w²⟩/d in [1/4, 4]: exact power-of-two rescaling, applied to
-    /// the tracers `tr` as well.
+    /// the tracers `tr` as well. Returns true if it rescaled (the speed
+    /// classes must then be rebuilt: [`Self::regroup`]).
     #[inline]
-    fn maybe_rescale(&mut self, tr: &mut Option<Tracers<D>>) {
+    fn maybe_rescale(&mut self, tr: &mut Option<Tracers<D>>) -> bool {
         let t = self.sum_w2 / (self.w.len() * D) as f64;
         if (0.25..=4.0).contains(&t) {
-            return;
+            return false;
         }
         let e = if t < 0.25 { 1 } else { -1 };
         let f = 2f64.powi(e);
@@ -562,6 +593,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             let shift = mean.map(|x| x / n);
             t.rescale(&Rescaling { shift, factor: f }, self.vth2());
         }
+        true
     }
 
     /// Recomputes Σ|w|² exactly (removes rounding drift; deterministic).
@@ -573,6 +605,19 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     fn resum(&mut self) {
         self.sum_w2 = self.w.iter().map(norm2).sum();
         self.majorant = Majorant::of(&self.w);
+    }
+
+    /// Rebuilds the speed classes, if kept, after all velocities changed
+    /// (reorders the velocities).
+    fn regroup(&mut self) {
+        if self.classes.is_some() {
+            self.classes = Some(SpeedClasses::build(&mut self.w, self.majorant.b1()));
+        }
+    }
+
+    /// True for the hard-sphere kernel (the one that keeps speed classes).
+    fn hard_sphere_kernel(cfg: &Config) -> bool {
+        matches!(cfg.kernel, Kernel::HardSphere)
     }
 
     /// Reported time per unit of the candidate rate in stored units (w):
@@ -606,38 +651,47 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// The hard-sphere chain until the next candidate would lie beyond
     /// `t_limit` (returns true) or `c_limit` collisions (returns false).
     ///
-    /// Candidates are uniform pairs (from the look-ahead [`Selector`]); the
-    /// pair rate λ|g| is thinned against the true bound G = b1 + b2 ≥ |g_ij|
-    /// of the [`Majorant`]; the candidate rate is Λ = λ G N(N−1)/2. With
-    /// tracers attached, their candidates (rate λ'·M·B, see
-    /// [`crate::tracers`]) are superposed: each candidate is a bulk one with
-    /// probability Λ/(Λ + Λ_t).
+    /// Candidates come from the [`SpeedClasses`]: the first particle i with
+    /// probability S_i/ΣS, the second j uniform among the others (random
+    /// words from the look-ahead [`Selector`]); the pair is accepted with
+    /// probability |g_ij|/(S_i + S_j), so the candidate rate is Λ = λ (N−1) ΣS
+    /// (see [`crate::classes`]). With tracers attached, their candidates
+    /// (rate λ'·M·B, see [`crate::tracers`]) are superposed: each candidate
+    /// is a bulk one with probability Λ/(Λ + Λ_t).
     fn hard_sphere_chain(&mut self, t_limit: f64, c_limit: u64) -> bool {
         let mut tr = self.tracers.take();
-        let hit = self.hard_sphere_chain_with(&mut tr, t_limit, c_limit);
+        let mut cls = self
+            .classes
+            .take()
+            .expect("the hard-sphere engine keeps speed classes");
+        let hit = self.hard_sphere_chain_with(&mut cls, &mut tr, t_limit, c_limit);
+        self.classes = Some(cls);
         self.tracers = tr;
         hit
     }
 
     fn hard_sphere_chain_with(
         &mut self,
+        cls: &mut SpeedClasses,
         tr: &mut Option<Tracers<D>>,
         t_limit: f64,
         c_limit: u64,
     ) -> bool {
         let n = self.w.len();
         // λ' = nχσ^{d−1}β1 per unit relative speed and unit partner mass;
-        // λ N(N−1)/2 = λ' N/2 per unit of G
+        // the pair rate is λ|g| with λ = λ'/(N − 1), so Λ = λ' ΣS
         let lam = self.cfg.gas.rate_prefactor() * theory::beta1(D);
-        let pref = lam * n as f64 / 2.0;
         let sqrt_m_over_nd = (self.cfg.gas.mass() / (n * D) as f64).sqrt();
+        let nd = (n * D) as f64;
         let poisson = self.cfg.clock == Clock::Poisson;
-        let recompute_every = (n as u64 / 2).max(1);
+        // the top speed bound is recomputed every N/2 collisions (counted
+        // from the start of the run)
+        let every = (n as u64 / 2).max(1);
+        let mut tighten_at = (self.clocks.collisions / every + 1) * every;
         // Per-candidate increments, constant between events (accepted bulk
         // collisions; tracer splits and new tracer speed bounds): dt
         // (reported time) and ds = √T dt (scale invariant: √T_w dt_w).
-        let mut g_max = self.majorant.bound();
-        let mut bulk_rate = pref * g_max;
+        let mut bulk_rate = lam * cls.weight();
         let mut rate_w = bulk_rate
             + tr.as_ref()
                 .map_or(0.0, |t| lam * t.hs_rate(self.majorant.b1()));
@@ -699,33 +753,72 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                     continue;
                 }
             }
-            let (i, j, u) = self.selector.next(&self.w);
-            let g = sub(&self.w[i], &self.w[j]);
+            // a bulk candidate: three words (class, member and partner,
+            // acceptance); the velocities of the candidate AHEAD places
+            // later are prefetched from the words it will use
+            self.selector.ensure(3 * (AHEAD + 1));
+            let [r1, r2, r3] = self.selector.take3();
+            if AHEAD > 0 {
+                let h1 = self.selector.peek(3 * AHEAD - 3);
+                let h2 = self.selector.peek(3 * AHEAD - 2);
+                let hi = cls.hint(h1, h2 as u32);
+                let hj = self.selector.other_hint((h2 >> 32) as u32, hi);
+                cls.prefetch(&self.w, hi, hj);
+            }
+            let (i, a) = cls.draw(r1, r2 as u32, &mut self.rng);
+            let j = self.selector.other((r2 >> 32) as u32, i, &mut self.rng);
+            let (wi, wj) = (self.w[i], self.w[j]);
+            let g = sub(&wi, &wj);
             let g2 = norm2(&g);
-            let b = u * g_max;
-            if b * b >= g2 {
+            let b = cls.class_of(norm2(&wj));
+            let bound = cls.bound(a) + cls.bound(b);
+            let x = unit_interval(r3) * bound;
+            if x * x >= g2 {
                 continue;
             }
             // accepted: the pair collides at exactly its true rate λ|g|
+            if g2 > bound * bound {
+                // impossible while the bounds hold (counted, and reported
+                // by `granular bench dsmc`)
+                self.clocks.majorant_violations += 1;
+            }
             if !poisson {
                 self.commit_mean_clock(t_c, s_c, k, dt_unit, ds_unit);
             }
             let p = hard_sphere_impulse(&g, &mut self.rng);
-            let (wi, wj) = pair_mut(&mut self.w, i, j);
-            let out = apply_impulse(wi, wj, &p, &self.restitution);
-            self.majorant.include(norm2(wi));
-            self.majorant.include(norm2(wj));
+            let (mut vi, mut vj) = (wi, wj);
+            let out = apply_impulse(&mut vi, &mut vj, &p, &self.restitution);
+            let (si, sj) = (norm2(&vi), norm2(&vj));
+            let grew = self.majorant.include(si) | self.majorant.include(sj);
+            // both move to their new classes (j's position is tracked while
+            // i moves)
+            let mut pj = j;
+            let fi = cls.relocate(&mut self.w, i, a, cls.class_of(si), &mut pj);
+            self.w[fi] = vi;
+            let mut none = usize::MAX;
+            let fj = cls.relocate(&mut self.w, pj, b, cls.class_of(sj), &mut none);
+            self.w[fj] = vj;
+            if grew {
+                cls.set_top(self.majorant.b1());
+            } else {
+                cls.reweigh();
+            }
             self.clocks.collisions += 1;
             self.account(out.energy_loss_per_mass);
-            let t = self.sum_w2 / (n * D) as f64;
-            if !(0.25..=4.0).contains(&t) {
-                self.maybe_rescale(tr);
-            } else if self.clocks.collisions % recompute_every == 0 {
-                // tighten the bound (it only grows between recomputations)
-                self.majorant = Majorant::of(&self.w);
+            // (the test of `maybe_rescale`, inlined)
+            let rescaled = !(0.25..=4.0).contains(&(self.sum_w2 / nd)) && self.maybe_rescale(tr);
+            if rescaled {
+                *cls = SpeedClasses::build(&mut self.w, self.majorant.b1());
             }
-            g_max = self.majorant.bound();
-            bulk_rate = pref * g_max;
+            if self.clocks.collisions == tighten_at {
+                tighten_at += every;
+                if !rescaled {
+                    // tighten the top bound (it only grows in between)
+                    self.majorant = Majorant::above(&self.w[cls.top()], cls.floor_sq());
+                    cls.set_top(self.majorant.b1());
+                }
+            }
+            bulk_rate = lam * cls.weight();
             rate_w = match tr.as_ref() {
                 Some(t) => bulk_rate + lam * t.hs_rate(self.majorant.b1()),
                 None => bulk_rate,
@@ -804,7 +897,14 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                     continue;
                 }
             }
-            let (i, j, _) = self.selector.next(&self.w);
+            self.selector.ensure(AHEAD + 1);
+            let r = self.selector.take();
+            let (i, j) = self.selector.pair(r, &mut self.rng);
+            if AHEAD > 0 {
+                let (hi, hj) = self.selector.pair_hint(self.selector.peek(AHEAD - 1));
+                prefetch(&self.w, hi);
+                prefetch(&self.w, hj);
+            }
             let nrm: [f64; D] = unit_vector(&mut self.rng);
             let (a, b) = pair_mut(&mut self.w, i, j);
             let out = collide(a, b, &nrm, &self.restitution);
@@ -865,6 +965,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         self.maybe_rescale(&mut tr);
         self.tracers = tr;
+        self.regroup();
         self.clocks.next_kick = self.kick_interval_time();
     }
 }

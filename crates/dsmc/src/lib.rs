@@ -75,6 +75,7 @@
 
 #![warn(missing_docs)]
 
+pub mod classes;
 pub mod config;
 pub mod engine;
 pub mod majorant;
