@@ -1,7 +1,7 @@
 //! The DSMC engine: an exact sequential jump chain with a true majorant.
 
 use crate::config::{Clock, Config, Drive, Init, Kernel};
-use crate::classes::{ClassLayout, SpeedClasses};
+use crate::classes::{ClassState, SpeedClasses};
 use crate::majorant::{prefetch, Majorant, Selector};
 use crate::observe::{Moments, Observer, Sample, Snapshot};
 use crate::tracers::{Levels, Rescaling, TracerConfig, TracerState, Tracers};
@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 /// "Never" for event times: finite, so that engine states serialise to JSON.
 const NEVER: f64 = f64::MAX;
 
-/// Look-ahead of the candidate prefetch, in candidates.
+/// Look-ahead of the Maxwell chain's prefetch, in candidates.
 const AHEAD: usize = 8;
 
 /// A uniform number in [0, 1) from the 53 high bits of `r` (as
@@ -64,9 +64,9 @@ pub struct EngineState<const D: usize> {
     pub majorant: Majorant,
     /// The candidate selector (its stream and look-ahead ring).
     pub selector: Selector,
-    /// The speed classes' layout (hard spheres; the velocities are stored
-    /// grouped by class).
-    pub classes: Option<ClassLayout>,
+    /// The speed classes (hard spheres; the velocities are stored grouped
+    /// by class).
+    pub classes: Option<ClassState>,
     /// The engine stream: collision geometry, Poisson waiting times, kicks.
     pub rng: Xoshiro256PlusPlus,
     /// Counters and clocks.
@@ -225,8 +225,9 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             }
         }
         let majorant = Majorant::of(&w);
-        let classes = Self::hard_sphere_kernel(cfg).then(|| SpeedClasses::build(&mut w, majorant.b1()));
-        let selector = Selector::new(&rng, n);
+        let mut selector = Selector::new(&rng, n);
+        let classes = Self::hard_sphere_kernel(cfg)
+            .then(|| SpeedClasses::build(&mut w, majorant.b1(), &mut selector, &mut rng));
         let sum_w2 = w.iter().map(norm2).sum();
         let mut sim = Self {
             cfg: *cfg,
@@ -267,8 +268,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         // constant), so it does not keep it up to date between rescalings:
         // only hard-sphere states must hold a true majorant, and classes
         let hard_sphere = Self::hard_sphere_kernel(cfg);
-        let classes = match (hard_sphere, state.classes) {
-            (true, Some(l)) => SpeedClasses::restore(l, &w, state.majorant.b1()),
+        let classes = match (hard_sphere, &state.classes) {
+            (true, Some(st)) => SpeedClasses::restore(st, &w, state.majorant.b1()),
             _ => None,
         };
         if (hard_sphere && (!state.majorant.bounds(&w) || classes.is_none()))
@@ -308,7 +309,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             exp2: self.exp2,
             majorant: self.majorant,
             selector: self.selector.clone(),
-            classes: self.classes.as_ref().map(SpeedClasses::layout),
+            classes: self.classes.as_ref().map(SpeedClasses::state),
             rng: self.rng.clone(),
             clocks: self.clocks,
             tracers: self.tracers.as_ref().map(Tracers::state),
@@ -611,7 +612,12 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// (reorders the velocities).
     fn regroup(&mut self) {
         if self.classes.is_some() {
-            self.classes = Some(SpeedClasses::build(&mut self.w, self.majorant.b1()));
+            self.classes = Some(SpeedClasses::build(
+                &mut self.w,
+                self.majorant.b1(),
+                &mut self.selector,
+                &mut self.rng,
+            ));
         }
     }
 
@@ -753,26 +759,19 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                     continue;
                 }
             }
-            // a bulk candidate: three words (class, member and partner,
-            // acceptance); the velocities of the candidate AHEAD places
-            // later are prefetched from the words it will use
-            self.selector.ensure(3 * (AHEAD + 1));
-            let [r1, r2, r3] = self.selector.take3();
-            if AHEAD > 0 {
-                let h1 = self.selector.peek(3 * AHEAD - 3);
-                let h2 = self.selector.peek(3 * AHEAD - 2);
-                let hi = cls.hint(h1, h2 as u32);
-                let hj = self.selector.other_hint((h2 >> 32) as u32, hi);
-                cls.prefetch(&self.w, hi, hj);
+            // a bulk candidate, drawn ahead (see `crate::classes`); a void
+            // one (its first position outside its class) only takes time
+            let c = cls.next(&mut self.selector, &self.w, &mut self.rng);
+            if !cls.holds(c.i, c.class) {
+                continue;
             }
-            let (i, a) = cls.draw(r1, r2 as u32, &mut self.rng);
-            let j = self.selector.other((r2 >> 32) as u32, i, &mut self.rng);
+            let (i, j, a) = (c.i as usize, c.j as usize, c.class as usize);
             let (wi, wj) = (self.w[i], self.w[j]);
             let g = sub(&wi, &wj);
             let g2 = norm2(&g);
             let b = cls.class_of(norm2(&wj));
             let bound = cls.bound(a) + cls.bound(b);
-            let x = unit_interval(r3) * bound;
+            let x = unit_interval(c.words[2]) * bound;
             if x * x >= g2 {
                 continue;
             }
@@ -798,27 +797,34 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             let mut none = usize::MAX;
             let fj = cls.relocate(&mut self.w, pj, b, cls.class_of(sj), &mut none);
             self.w[fj] = vj;
+            let mut reweighed = cls.settle();
             if grew {
-                cls.set_top(self.majorant.b1());
-            } else {
-                cls.reweigh();
+                reweighed |= cls.set_top(self.majorant.b1());
             }
             self.clocks.collisions += 1;
             self.account(out.energy_loss_per_mass);
             // (the test of `maybe_rescale`, inlined)
             let rescaled = !(0.25..=4.0).contains(&(self.sum_w2 / nd)) && self.maybe_rescale(tr);
             if rescaled {
-                *cls = SpeedClasses::build(&mut self.w, self.majorant.b1());
+                *cls = SpeedClasses::build(
+                    &mut self.w,
+                    self.majorant.b1(),
+                    &mut self.selector,
+                    &mut self.rng,
+                );
+                reweighed = true;
             }
             if self.clocks.collisions == tighten_at {
                 tighten_at += every;
                 if !rescaled {
                     // tighten the top bound (it only grows in between)
                     self.majorant = Majorant::above(&self.w[cls.top()], cls.floor_sq());
-                    cls.set_top(self.majorant.b1());
+                    reweighed |= cls.set_top(self.majorant.b1());
                 }
             }
-            bulk_rate = lam * cls.weight();
+            if reweighed {
+                bulk_rate = lam * cls.weight();
+            }
             rate_w = match tr.as_ref() {
                 Some(t) => bulk_rate + lam * t.hs_rate(self.majorant.b1()),
                 None => bulk_rate,
