@@ -65,7 +65,7 @@ pub const AHEAD: usize = 16;
 const MARGIN: f64 = 1.0 + 1.0 / (1u64 << 50) as f64;
 
 /// Headroom of the top class's squared limit over ⟨|w|²⟩ when the layout is set.
-const TOP_OVER_MEAN: f64 = 12.0;
+const TOP_OVER_MEAN: f64 = 4.0;
 
 /// The total integer weight Σ C_c q_c stays below 2^`MAX_WEIGHT_BITS`: no
 /// overflow, and the class draw's rejection has probability below 2⁻¹⁶.

@@ -23,6 +23,44 @@ const NEVER: f64 = f64::MAX;
 /// Look-ahead of the Maxwell chain's prefetch, in candidates.
 const AHEAD: usize = 8;
 
+/// 2^e exactly (|e| ≤ 1022: from the exponent bits; else `powi`).
+#[inline(always)]
+fn pow2(e: i32) -> f64 {
+    if (-1022..=1023).contains(&e) {
+        f64::from_bits(((1023 + e) as u64) << 52)
+    } else {
+        2f64.powi(e)
+    }
+}
+
+/// The per-candidate increments (dt, ds) of the reported and the reduced
+/// time at candidate rate 1/`inv_rate` in stored units (w), with
+/// `c = (√(m/(N d T_s)), √(m/(N d)))` (`Simulation::increment_factors`):
+/// dt = unit/Λ_w and ds = √T_w dt_w. The unit of physical time is 2^−exp2
+/// (Λ_phys = Λ_w 2^exp2); the scaled drive reports the time of a gas held
+/// at T_s (hard spheres: rates ∝ √T, so the unit is √(T_w/T_s),
+/// independent of exp2).
+#[inline(always)]
+fn incr(sum_w2: f64, inv_rate: f64, c: (f64, f64), drive: Drive, kernel: Kernel, exp2: i32) -> (f64, f64) {
+    let r = sum_w2.sqrt();
+    let unit = match (drive, kernel) {
+        (Drive::Scaled, Kernel::HardSphere) => r * c.0,
+        _ => pow2(-exp2),
+    };
+    (unit * inv_rate, r * c.1 * inv_rate)
+}
+
+/// The energy dissipated per particle by a collision with loss `de_w`
+/// (stored units, per mass), with `factor` of `Simulation::energy_factor`.
+#[inline(always)]
+fn dissipated(de_w: f64, scaled: bool, factor: f64, sum_w2: f64) -> f64 {
+    if scaled {
+        de_w * factor / sum_w2
+    } else {
+        de_w * factor
+    }
+}
+
 /// A uniform number in [0, 1) from the 53 high bits of `r` (as
 /// `rand`'s `random::<f64>()`).
 #[inline(always)]
@@ -111,6 +149,19 @@ pub struct Clocks {
     /// Mean clock: the units that would be left if the run were
     /// interrupted at the last time limit (used by a kick).
     pub remaining_at_limit: f64,
+}
+
+impl Clocks {
+    /// Mean clock: moves the clocks to the k-th candidate after the last
+    /// event (at `t_c`, `s_c`), where an event happens now.
+    #[inline(always)]
+    fn commit(&mut self, t_c: f64, s_c: f64, k: u64, dt_unit: f64, ds_unit: f64) {
+        let units = self.pending + (k - 1) as f64;
+        self.time = t_c + units * dt_unit;
+        self.reduced_time = s_c + units * ds_unit;
+        self.candidates += k;
+        self.pending = 1.0;
+    }
 }
 
 mod serde_vec_array {
@@ -397,7 +448,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// Physical energy per stored w² unit: 4^exp2 (exact).
     #[inline(always)]
     fn energy_unit(&self) -> f64 {
-        4f64.powi(self.exp2)
+        pow2(2 * self.exp2)
     }
 
     /// T of the unscaled gas, from the tracked Σ|w|² (O(1)).
@@ -565,10 +616,11 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// classes must then be rebuilt: [`Self::regroup`]).
     #[inline]
     fn maybe_rescale(&mut self, tr: &mut Option<Tracers<D>>) -> bool {
-        let t = self.sum_w2 / (self.w.len() * D) as f64;
-        if (0.25..=4.0).contains(&t) {
+        let nd = (self.w.len() * D) as f64;
+        if (0.25 * nd..=4.0 * nd).contains(&self.sum_w2) {
             return false;
         }
+        let t = self.sum_w2 / nd;
         let e = if t < 0.25 { 1 } else { -1 };
         let f = 2f64.powi(e);
         // Remove the residual mean flow (rounding, ~1e-16 of the speeds)
@@ -626,31 +678,28 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         matches!(cfg.kernel, Kernel::HardSphere)
     }
 
-    /// Reported time per unit of the candidate rate in stored units (w):
-    /// dt = units/Λ_w. Physical time: 2^−exp2 (Λ_phys = Λ_w 2^exp2). The
-    /// scaled drive reports the time of a gas held at T_s (hard spheres:
-    /// rates ∝ √T, so the unit is √(T_w/T_s), independent of exp2).
-    #[inline]
-    fn time_unit(&self) -> f64 {
-        match (self.cfg.drive, self.cfg.kernel) {
-            (Drive::Scaled, Kernel::HardSphere) => {
-                let t_w = self.cfg.gas.mass() * self.sum_w2 / (self.w.len() * D) as f64;
-                (t_w / self.t_hold).sqrt()
-            }
-            _ => 2f64.powi(-self.exp2),
+    /// The constant factors of [`incr`].
+    fn increment_factors(&self) -> (f64, f64) {
+        let nd = (self.w.len() * D) as f64;
+        let m = self.cfg.gas.mass();
+        ((m / (nd * self.t_hold)).sqrt(), (m / nd).sqrt())
+    }
+
+    /// The factor of [`dissipated`]: D·T_s for the scaled drive (energy in
+    /// units where the temperature is T_s at every collision), else
+    /// m·4^exp2/N.
+    fn energy_factor(&self) -> f64 {
+        match self.cfg.drive {
+            Drive::Scaled => D as f64 * self.t_hold,
+            _ => self.cfg.gas.mass() * self.energy_unit() / self.w.len() as f64,
         }
     }
 
     /// Energy bookkeeping for one collision with loss `de_w` (stored units, per mass).
     #[inline]
     fn account(&mut self, de_w: f64) {
-        let n = self.w.len() as f64;
-        let m = self.cfg.gas.mass();
-        let de = match self.cfg.drive {
-            Drive::Scaled => de_w * (n * D as f64) / self.sum_w2 * self.t_hold,
-            _ => m * de_w * self.energy_unit(),
-        };
-        self.clocks.energy_dissipated += de / n;
+        let scaled = matches!(self.cfg.drive, Drive::Scaled);
+        self.clocks.energy_dissipated += dissipated(de_w, scaled, self.energy_factor(), self.sum_w2);
         self.sum_w2 -= 2.0 * de_w;
     }
 
@@ -658,101 +707,137 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// `t_limit` (returns true) or `c_limit` collisions (returns false).
     ///
     /// Candidates come from the [`SpeedClasses`]: the first particle i with
-    /// probability S_i/ΣS, the second j uniform among the others (random
-    /// words from the look-ahead [`Selector`]); the pair is accepted with
-    /// probability |g_ij|/(S_i + S_j), so the candidate rate is Λ = λ (N−1) ΣS
-    /// (see [`crate::classes`]). With tracers attached, their candidates
-    /// (rate λ'·M·B, see [`crate::tracers`]) are superposed: each candidate
-    /// is a bulk one with probability Λ/(Λ + Λ_t).
+    /// probability S_i/Σ C S (drawn through fixed windows, void if outside
+    /// its class), the second j uniform among the others (random words from
+    /// the [`Selector`]); the pair is accepted with probability
+    /// |g_ij|/(S_i + S_j), so the candidate rate is Λ = λ (N−1) Σ C S (see
+    /// [`crate::classes`]). With tracers attached, their candidates (rate
+    /// λ'·M·B, see [`crate::tracers`]) are superposed: each candidate is a
+    /// bulk one with probability Λ/(Λ + Λ_t).
     fn hard_sphere_chain(&mut self, t_limit: f64, c_limit: u64) -> bool {
         let mut tr = self.tracers.take();
         let mut cls = self
             .classes
             .take()
             .expect("the hard-sphere engine keeps speed classes");
-        let hit = self.hard_sphere_chain_with(&mut cls, &mut tr, t_limit, c_limit);
+        let hit = loop {
+            match self.hard_sphere_run(&mut cls, &mut tr, t_limit, c_limit) {
+                Some(hit) => break hit,
+                None => {
+                    // ⟨|w|²⟩/d left [1/4, 4]: rescale, new classes, go on
+                    self.maybe_rescale(&mut tr);
+                    cls = SpeedClasses::build(
+                        &mut self.w,
+                        self.majorant.b1(),
+                        &mut self.selector,
+                        &mut self.rng,
+                    );
+                }
+            }
+        };
         self.classes = Some(cls);
         self.tracers = tr;
         hit
     }
 
-    fn hard_sphere_chain_with(
+    /// [`Self::hard_sphere_chain`] until it ends (`Some(hit)`) or a
+    /// collision took ⟨|w|²⟩/d out of [1/4, 4] (`None`: the caller
+    /// rescales). The loop works on disjoint borrows of the fields.
+    fn hard_sphere_run(
         &mut self,
         cls: &mut SpeedClasses,
         tr: &mut Option<Tracers<D>>,
         t_limit: f64,
         c_limit: u64,
-    ) -> bool {
+    ) -> Option<bool> {
         let n = self.w.len();
         // λ' = nχσ^{d−1}β1 per unit relative speed and unit partner mass;
         // the pair rate is λ|g| with λ = λ'/(N − 1), so Λ = λ' ΣS
         let lam = self.cfg.gas.rate_prefactor() * theory::beta1(D);
-        let sqrt_m_over_nd = (self.cfg.gas.mass() / (n * D) as f64).sqrt();
+        let factors = self.increment_factors();
+        let scaled = matches!(self.cfg.drive, Drive::Scaled);
+        let e_factor = self.energy_factor();
         let nd = (n * D) as f64;
         let poisson = self.cfg.clock == Clock::Poisson;
         // the top speed bound is recomputed every N/2 collisions (counted
         // from the start of the run)
         let every = (n as u64 / 2).max(1);
         let mut tighten_at = (self.clocks.collisions / every + 1) * every;
+        let Self {
+            cfg,
+            restitution,
+            w,
+            exp2,
+            majorant,
+            selector: sel,
+            rng,
+            sum_w2,
+            clocks,
+            t_hold,
+            ..
+        } = self;
+        let w: &mut [[f64; D]] = w;
+        let exp2 = *exp2;
+        let increments = |sum_w2: f64, inv_rate: f64| {
+            incr(sum_w2, inv_rate, factors, cfg.drive, cfg.kernel, exp2)
+        };
         // Per-candidate increments, constant between events (accepted bulk
         // collisions; tracer splits and new tracer speed bounds): dt
         // (reported time) and ds = √T dt (scale invariant: √T_w dt_w).
         let mut bulk_rate = lam * cls.weight();
-        let mut rate_w = bulk_rate
-            + tr.as_ref()
-                .map_or(0.0, |t| lam * t.hs_rate(self.majorant.b1()));
-        let mut dt_unit = self.time_unit() / rate_w;
-        let mut ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
+        let mut rate_w = bulk_rate + tr.as_ref().map_or(0.0, |t| lam * t.hs_rate(majorant.b1()));
+        let mut inv_rate = 1.0 / rate_w;
+        let (mut dt_unit, mut ds_unit) = increments(*sum_w2, inv_rate);
         // Mean clock: the k-th next candidate lies at t_c + (p + k − 1)·dt with
         // t_c the time of the last event and p the pending units; times are
         // computed from the count at events only (no per-candidate sums).
-        let mut t_c = self.clocks.time;
-        let mut s_c = self.clocks.reduced_time;
+        let mut t_c = clocks.time;
+        let mut s_c = clocks.reduced_time;
         let mut k: u64 = 0;
-        let mut k_max = Self::allowed(t_c, t_limit, dt_unit, self.clocks.pending);
-        while self.clocks.collisions < c_limit {
+        let mut k_max = Self::allowed(t_c, t_limit, dt_unit, clocks.pending);
+        while clocks.collisions < c_limit {
             if poisson {
-                let u: f64 = self.rng.random();
+                let u: f64 = rng.random();
                 let e = -(1.0 - u).ln();
                 let dt = e * dt_unit;
-                if self.clocks.time + dt > t_limit {
-                    return true;
+                if clocks.time + dt > t_limit {
+                    return Some(true);
                 }
-                self.clocks.time += dt;
-                self.clocks.reduced_time += e * ds_unit;
-                self.clocks.candidates += 1;
+                clocks.time += dt;
+                clocks.reduced_time += e * ds_unit;
+                clocks.candidates += 1;
             } else {
                 if k == k_max {
                     // the next candidate lies beyond t_limit: stop here, with
                     // the clock at the last candidate executed
-                    let units = self.clocks.pending + k as f64;
+                    let units = clocks.pending + k as f64;
                     // units left of the pending wait at t_limit (for a kick)
-                    self.clocks.remaining_at_limit =
+                    clocks.remaining_at_limit =
                         (units - (t_limit - t_c) / dt_unit).clamp(0.0, 1.0);
                     if k > 0 {
-                        self.clocks.time = t_c + (units - 1.0) * dt_unit;
-                        self.clocks.reduced_time = s_c + (units - 1.0) * ds_unit;
-                        self.clocks.pending = 1.0;
-                        self.clocks.candidates += k;
+                        clocks.time = t_c + (units - 1.0) * dt_unit;
+                        clocks.reduced_time = s_c + (units - 1.0) * ds_unit;
+                        clocks.pending = 1.0;
+                        clocks.candidates += k;
                     }
-                    return true;
+                    return Some(true);
                 }
                 k += 1;
             }
             if let Some(t) = tr.as_mut() {
-                if self.rng.random::<f64>() * rate_w >= bulk_rate {
+                if rng.random::<f64>() * rate_w >= bulk_rate {
                     // a tracer candidate; only the tracers can change
-                    let vth2 = self.vth2();
-                    let b1 = self.majorant.b1();
-                    if t.hs_candidate(&self.w, b1, vth2, &self.restitution, &mut self.rng) {
+                    let vth2 = 2.0 * *sum_w2 / nd;
+                    let b1 = majorant.b1();
+                    if t.hs_candidate(w, b1, vth2, restitution, rng) {
                         if !poisson {
-                            self.commit_mean_clock(t_c, s_c, k, dt_unit, ds_unit);
+                            clocks.commit(t_c, s_c, k, dt_unit, ds_unit);
                         }
                         rate_w = bulk_rate + lam * t.hs_rate(b1);
-                        dt_unit = self.time_unit() / rate_w;
-                        ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
-                        t_c = self.clocks.time;
-                        s_c = self.clocks.reduced_time;
+                        inv_rate = 1.0 / rate_w;
+                        (dt_unit, ds_unit) = increments(*sum_w2, inv_rate);
+                        t_c = clocks.time;
+                        s_c = clocks.reduced_time;
                         k = 0;
                         k_max = Self::allowed(t_c, t_limit, dt_unit, 1.0);
                     }
@@ -761,12 +846,12 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             }
             // a bulk candidate, drawn ahead (see `crate::classes`); a void
             // one (its first position outside its class) only takes time
-            let c = cls.next(&mut self.selector, &self.w, &mut self.rng);
+            let c = cls.next(sel, w, rng);
             if !cls.holds(c.i, c.class) {
                 continue;
             }
             let (i, j, a) = (c.i as usize, c.j as usize, c.class as usize);
-            let (wi, wj) = (self.w[i], self.w[j]);
+            let (wi, wj) = (w[i], w[j]);
             let g = sub(&wi, &wj);
             let g2 = norm2(&g);
             let b = cls.class_of(norm2(&wj));
@@ -779,76 +864,59 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             if g2 > bound * bound {
                 // impossible while the bounds hold (counted, and reported
                 // by `granular bench dsmc`)
-                self.clocks.majorant_violations += 1;
+                clocks.majorant_violations += 1;
             }
             if !poisson {
-                self.commit_mean_clock(t_c, s_c, k, dt_unit, ds_unit);
+                clocks.commit(t_c, s_c, k, dt_unit, ds_unit);
             }
-            let p = hard_sphere_impulse(&g, &mut self.rng);
+            let p = hard_sphere_impulse(&g, sel);
             let (mut vi, mut vj) = (wi, wj);
-            let out = apply_impulse(&mut vi, &mut vj, &p, &self.restitution);
+            let out = apply_impulse(&mut vi, &mut vj, &p, restitution);
             let (si, sj) = (norm2(&vi), norm2(&vj));
-            let grew = self.majorant.include(si) | self.majorant.include(sj);
+            let grew = majorant.include(si) | majorant.include(sj);
             // both move to their new classes (j's position is tracked while
             // i moves)
             let mut pj = j;
-            let fi = cls.relocate(&mut self.w, i, a, cls.class_of(si), &mut pj);
-            self.w[fi] = vi;
+            let fi = cls.relocate(w, i, a, cls.class_of(si), &mut pj);
+            w[fi] = vi;
             let mut none = usize::MAX;
-            let fj = cls.relocate(&mut self.w, pj, b, cls.class_of(sj), &mut none);
-            self.w[fj] = vj;
+            let fj = cls.relocate(w, pj, b, cls.class_of(sj), &mut none);
+            w[fj] = vj;
             let mut reweighed = cls.settle();
             if grew {
-                reweighed |= cls.set_top(self.majorant.b1());
+                reweighed |= cls.set_top(majorant.b1());
             }
-            self.clocks.collisions += 1;
-            self.account(out.energy_loss_per_mass);
-            // (the test of `maybe_rescale`, inlined)
-            let rescaled = !(0.25..=4.0).contains(&(self.sum_w2 / nd)) && self.maybe_rescale(tr);
-            if rescaled {
-                *cls = SpeedClasses::build(
-                    &mut self.w,
-                    self.majorant.b1(),
-                    &mut self.selector,
-                    &mut self.rng,
-                );
-                reweighed = true;
+            clocks.collisions += 1;
+            let de_w = out.energy_loss_per_mass;
+            clocks.energy_dissipated += dissipated(de_w, scaled, e_factor, *sum_w2);
+            *sum_w2 -= 2.0 * de_w;
+            // (the test of `maybe_rescale`)
+            if !(0.25 * nd..=4.0 * nd).contains(sum_w2) {
+                return None;
             }
-            if self.clocks.collisions == tighten_at {
+            if clocks.collisions == tighten_at {
+                // tighten the top bound (it only grows in between)
                 tighten_at += every;
-                if !rescaled {
-                    // tighten the top bound (it only grows in between)
-                    self.majorant = Majorant::above(&self.w[cls.top()], cls.floor_sq());
-                    reweighed |= cls.set_top(self.majorant.b1());
-                }
+                *majorant = Majorant::above(&w[cls.top()], cls.floor_sq());
+                reweighed |= cls.set_top(majorant.b1());
             }
-            if reweighed {
+            if reweighed || tr.is_some() {
                 bulk_rate = lam * cls.weight();
+                rate_w = match tr.as_ref() {
+                    Some(t) => bulk_rate + lam * t.hs_rate(majorant.b1()),
+                    None => bulk_rate,
+                };
+                inv_rate = 1.0 / rate_w;
             }
-            rate_w = match tr.as_ref() {
-                Some(t) => bulk_rate + lam * t.hs_rate(self.majorant.b1()),
-                None => bulk_rate,
-            };
-            dt_unit = self.time_unit() / rate_w;
-            ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
-            t_c = self.clocks.time;
-            s_c = self.clocks.reduced_time;
+            (dt_unit, ds_unit) = increments(*sum_w2, inv_rate);
+            t_c = clocks.time;
+            s_c = clocks.reduced_time;
             k = 0;
             k_max = Self::allowed(t_c, t_limit, dt_unit, 1.0);
         }
         // the loop only ends right after an accepted collision (k = 0)
-        false
-    }
-
-    /// Mean clock: moves the clocks to the k-th candidate after the last
-    /// event (at `t_c`, `s_c`), where an event happens now.
-    #[inline(always)]
-    fn commit_mean_clock(&mut self, t_c: f64, s_c: f64, k: u64, dt_unit: f64, ds_unit: f64) {
-        let units = self.clocks.pending + (k - 1) as f64;
-        self.clocks.time = t_c + units * dt_unit;
-        self.clocks.reduced_time = s_c + units * ds_unit;
-        self.clocks.candidates += k;
-        self.clocks.pending = 1.0;
+        let _ = t_hold;
+        Some(false)
     }
 
     /// Number of candidates of the mean clock that fit before `t_limit`:

@@ -265,6 +265,31 @@ impl Selector {
     }
 }
 
+/// The selector's stream as a generator (each word read in order, as by
+/// [`Selector::take`]): the collisions draw their geometry from it.
+impl rand::TryRng for Selector {
+    type Error = core::convert::Infallible;
+
+    #[inline(always)]
+    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+        Ok((self.try_next_u64()? >> 32) as u32)
+    }
+
+    #[inline(always)]
+    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+        self.ensure(1);
+        Ok(self.take())
+    }
+
+    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+        for c in dst.chunks_mut(8) {
+            let x = self.try_next_u64()?.to_le_bytes();
+            c.copy_from_slice(&x[..c.len()]);
+        }
+        Ok(())
+    }
+}
+
 /// An exactly uniform index in [0, m) (m ≥ 1) from 32 random bits `x`
 /// (Lemire 2019, multiply–shift with rejection); the rare rejection
 /// (probability < m/2³²) draws fresh bits from `rng`.
