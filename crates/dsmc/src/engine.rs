@@ -1,7 +1,7 @@
 //! The DSMC engine: an exact sequential jump chain with a true majorant.
 
 use crate::config::{Clock, Config, Drive, Init, Kernel};
-use crate::classes::{ClassState, SpeedClasses};
+use crate::levels::{LevelState, SpeedLevels};
 use crate::majorant::{prefetch, Majorant, Selector};
 use crate::observe::{Moments, Observer, Sample, Snapshot};
 use crate::tracers::{Levels, Rescaling, TracerConfig, TracerState, Tracers};
@@ -20,8 +20,18 @@ use serde::{Deserialize, Serialize};
 /// "Never" for event times: finite, so that engine states serialise to JSON.
 const NEVER: f64 = f64::MAX;
 
-/// Look-ahead of the Maxwell chain's prefetch, in candidates.
-const AHEAD: usize = 8;
+/// Look-ahead of the candidates' prefetch.
+const AHEAD: usize = 12;
+
+/// How a stretch of the hard-sphere chain ended.
+enum Exit {
+    /// The chain ended (true: at the time limit).
+    Done(bool),
+    /// ⟨|w|²⟩/d left [1/4, 4]: rescale.
+    Rescale,
+    /// A speed's level exceeded a byte: set the levels anew.
+    Overflow,
+}
 
 /// 2^e exactly (|e| ≤ 1022: from the exponent bits; else `powi`).
 #[inline(always)]
@@ -61,13 +71,6 @@ fn dissipated(de_w: f64, scaled: bool, factor: f64, sum_w2: f64) -> f64 {
     }
 }
 
-/// A uniform number in [0, 1) from the 53 high bits of `r` (as
-/// `rand`'s `random::<f64>()`).
-#[inline(always)]
-fn unit_interval(r: u64) -> f64 {
-    (r >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
 /// The axis along which sample points and stopping points are given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -102,9 +105,9 @@ pub struct EngineState<const D: usize> {
     pub majorant: Majorant,
     /// The candidate selector (its stream and look-ahead ring).
     pub selector: Selector,
-    /// The speed classes (hard spheres; the velocities are stored grouped
-    /// by class).
-    pub classes: Option<ClassState>,
+    /// The speed levels' state (hard spheres).
+    #[serde(default)]
+    pub levels: Option<LevelState>,
     /// The engine stream: collision geometry, Poisson waiting times, kicks.
     pub rng: Xoshiro256PlusPlus,
     /// Counters and clocks.
@@ -203,8 +206,8 @@ pub struct Simulation<const D: usize, R: Restitution = ConstantRestitution> {
     w: HugeVec<[f64; D]>,
     exp2: i32,
     majorant: Majorant,
-    /// The speed classes (hard spheres only; see [`crate::classes`]).
-    classes: Option<SpeedClasses>,
+    /// The speed levels (hard spheres only; see [`crate::levels`]).
+    levels: Option<SpeedLevels>,
     selector: Selector,
     rng: Xoshiro256PlusPlus,
     sum_w2: f64,
@@ -276,9 +279,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             }
         }
         let majorant = Majorant::of(&w);
-        let mut selector = Selector::new(&rng, n);
-        let classes = Self::hard_sphere_kernel(cfg)
-            .then(|| SpeedClasses::build(&mut w, majorant.b1(), &mut selector, &mut rng));
+        let selector = Selector::new(&rng, n);
+        let levels = Self::hard_sphere_kernel(cfg).then(|| SpeedLevels::new(&w));
         let sum_w2 = w.iter().map(norm2).sum();
         let mut sim = Self {
             cfg: *cfg,
@@ -286,7 +288,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             w,
             exp2,
             majorant,
-            classes,
+            levels,
             selector,
             rng,
             sum_w2,
@@ -317,17 +319,17 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let w = memory::collect(state.velocities.len(), state.velocities);
         // the Maxwell chain never consults the speed bound (its rate is
         // constant), so it does not keep it up to date between rescalings:
-        // only hard-sphere states must hold a true majorant, and classes
+        // only hard-sphere states must hold a true majorant, and levels
         let hard_sphere = Self::hard_sphere_kernel(cfg);
-        let classes = match (hard_sphere, &state.classes) {
-            (true, Some(st)) => SpeedClasses::restore(st, &w, state.majorant.b1()),
+        let levels = match (hard_sphere, state.levels) {
+            (true, Some(st)) => SpeedLevels::restore(st, &w),
             _ => None,
         };
-        if (hard_sphere && (!state.majorant.bounds(&w) || classes.is_none()))
+        if (hard_sphere && (!state.majorant.bounds(&w) || levels.is_none()))
             || !state.selector.fits(w.len())
         {
             return Err(ParameterError::Inconsistent(
-                "checkpoint state is inconsistent (majorant, speed classes or selector)".into(),
+                "checkpoint state is inconsistent (majorant, speed levels or selector)".into(),
             ));
         }
         let sum_w2 = state
@@ -341,7 +343,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             w,
             exp2: state.exp2,
             majorant: state.majorant,
-            classes,
+            levels,
             selector: state.selector,
             rng: state.rng,
             sum_w2,
@@ -360,7 +362,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             exp2: self.exp2,
             majorant: self.majorant,
             selector: self.selector.clone(),
-            classes: self.classes.as_ref().map(SpeedClasses::state),
+            levels: self.levels.as_ref().map(SpeedLevels::state),
             rng: self.rng.clone(),
             clocks: self.clocks,
             tracers: self.tracers.as_ref().map(Tracers::state),
@@ -660,16 +662,10 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         self.majorant = Majorant::of(&self.w);
     }
 
-    /// Rebuilds the speed classes, if kept, after all velocities changed
-    /// (reorders the velocities).
+    /// Sets the speed levels anew, if kept, after all velocities changed.
     fn regroup(&mut self) {
-        if self.classes.is_some() {
-            self.classes = Some(SpeedClasses::build(
-                &mut self.w,
-                self.majorant.b1(),
-                &mut self.selector,
-                &mut self.rng,
-            ));
+        if let Some(l) = self.levels.as_mut() {
+            l.reset(&self.w);
         }
     }
 
@@ -706,61 +702,57 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// The hard-sphere chain until the next candidate would lie beyond
     /// `t_limit` (returns true) or `c_limit` collisions (returns false).
     ///
-    /// Candidates come from the [`SpeedClasses`]: the first particle i with
-    /// probability S_i/Σ C S (drawn through fixed windows, void if outside
-    /// its class), the second j uniform among the others (random words from
-    /// the [`Selector`]); the pair is accepted with probability
-    /// |g_ij|/(S_i + S_j), so the candidate rate is Λ = λ (N−1) Σ C S (see
-    /// [`crate::classes`]). With tracers attached, their candidates (rate
+    /// Candidates are uniform ordered pairs (i, j) (random words from the
+    /// [`Selector`]), thinned in two stages by the [`SpeedLevels`]: i
+    /// passes with probability (q_i + 1)/M, then the pair with probability
+    /// |g_ij|/(S_i + S_j), so the candidate rate is Λ = λ N(N−1) MΔ (see
+    /// [`crate::levels`]). With tracers attached, their candidates (rate
     /// λ'·M·B, see [`crate::tracers`]) are superposed: each candidate is a
     /// bulk one with probability Λ/(Λ + Λ_t).
     fn hard_sphere_chain(&mut self, t_limit: f64, c_limit: u64) -> bool {
         let mut tr = self.tracers.take();
-        let mut cls = self
-            .classes
+        let mut lv = self
+            .levels
             .take()
-            .expect("the hard-sphere engine keeps speed classes");
+            .expect("the hard-sphere engine keeps speed levels");
         let hit = loop {
-            match self.hard_sphere_run(&mut cls, &mut tr, t_limit, c_limit) {
-                Some(hit) => break hit,
-                None => {
-                    // ⟨|w|²⟩/d left [1/4, 4]: rescale, new classes, go on
+            match self.hard_sphere_run(&mut lv, &mut tr, t_limit, c_limit) {
+                Exit::Done(hit) => break hit,
+                Exit::Rescale => {
+                    // ⟨|w|²⟩/d left [1/4, 4]: rescale, new levels, go on
                     self.maybe_rescale(&mut tr);
-                    cls = SpeedClasses::build(
-                        &mut self.w,
-                        self.majorant.b1(),
-                        &mut self.selector,
-                        &mut self.rng,
-                    );
+                    lv.reset(&self.w);
                 }
+                Exit::Overflow => lv.reset(&self.w),
             }
         };
-        self.classes = Some(cls);
+        self.levels = Some(lv);
         self.tracers = tr;
         hit
     }
 
-    /// [`Self::hard_sphere_chain`] until it ends (`Some(hit)`) or a
-    /// collision took ⟨|w|²⟩/d out of [1/4, 4] (`None`: the caller
-    /// rescales). The loop works on disjoint borrows of the fields.
+    /// [`Self::hard_sphere_chain`] until it ends or a collision needs work
+    /// that changes every particle (see [`Exit`]). The loop works on
+    /// disjoint borrows of the fields.
     fn hard_sphere_run(
         &mut self,
-        cls: &mut SpeedClasses,
+        lv: &mut SpeedLevels,
         tr: &mut Option<Tracers<D>>,
         t_limit: f64,
         c_limit: u64,
-    ) -> Option<bool> {
+    ) -> Exit {
         let n = self.w.len();
         // λ' = nχσ^{d−1}β1 per unit relative speed and unit partner mass;
-        // the pair rate is λ|g| with λ = λ'/(N − 1), so Λ = λ' ΣS
+        // the pair rate is λ|g| with λ = λ'/(N − 1), so Λ = λ' N MΔ
         let lam = self.cfg.gas.rate_prefactor() * theory::beta1(D);
+        let pref = lam * n as f64;
         let factors = self.increment_factors();
         let scaled = matches!(self.cfg.drive, Drive::Scaled);
         let e_factor = self.energy_factor();
         let nd = (n * D) as f64;
         let poisson = self.cfg.clock == Clock::Poisson;
-        // the top speed bound is recomputed every N/2 collisions (counted
-        // from the start of the run)
+        // the top speed bound of the tracers is recomputed every N/2
+        // collisions, and M (counted from the start of the run)
         let every = (n as u64 / 2).max(1);
         let mut tighten_at = (self.clocks.collisions / every + 1) * every;
         let Self {
@@ -773,7 +765,6 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             rng,
             sum_w2,
             clocks,
-            t_hold,
             ..
         } = self;
         let w: &mut [[f64; D]] = w;
@@ -784,7 +775,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         // Per-candidate increments, constant between events (accepted bulk
         // collisions; tracer splits and new tracer speed bounds): dt
         // (reported time) and ds = √T dt (scale invariant: √T_w dt_w).
-        let mut bulk_rate = lam * cls.weight();
+        let mut bulk_rate = pref * lv.bound();
         let mut rate_w = bulk_rate + tr.as_ref().map_or(0.0, |t| lam * t.hs_rate(majorant.b1()));
         let mut inv_rate = 1.0 / rate_w;
         let (mut dt_unit, mut ds_unit) = increments(*sum_w2, inv_rate);
@@ -801,7 +792,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 let e = -(1.0 - u).ln();
                 let dt = e * dt_unit;
                 if clocks.time + dt > t_limit {
-                    return Some(true);
+                    return Exit::Done(true);
                 }
                 clocks.time += dt;
                 clocks.reduced_time += e * ds_unit;
@@ -820,7 +811,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                         clocks.pending = 1.0;
                         clocks.candidates += k;
                     }
-                    return Some(true);
+                    return Exit::Done(true);
                 }
                 k += 1;
             }
@@ -844,64 +835,73 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                     continue;
                 }
             }
-            // a bulk candidate, drawn ahead (see `crate::classes`); a void
-            // one (its first position outside its class) only takes time
-            let c = cls.next(sel, w, rng);
-            if !cls.holds(c.i, c.class) {
+            // a bulk candidate: two words (the pair; the first stage). The
+            // candidate AHEAD places later has its velocities prefetched if
+            // its first stage passes now (a hint: the exact test is at its
+            // turn).
+            sel.ensure(2 * (AHEAD + 1));
+            let [r1, r2] = sel.take2();
+            {
+                let (h1, h2) = (sel.peek(2 * AHEAD - 2), sel.peek(2 * AHEAD - 1));
+                let (hi, hj) = sel.pair_hint(h1);
+                if lv.first_hint(hi, h2 as u32) {
+                    prefetch(w, hi);
+                    prefetch(w, hj);
+                }
+            }
+            let i = sel.first(r1 as u32, rng);
+            if !lv.first(i, r2 as u32, rng) {
                 continue;
             }
-            let (i, j, a) = (c.i as usize, c.j as usize, c.class as usize);
+            let j = sel.other((r1 >> 32) as u32, i, rng);
+            let (qi, qj) = (lv.bytes()[i], lv.bytes()[j]);
             let (wi, wj) = (w[i], w[j]);
             let g = sub(&wi, &wj);
             let g2 = norm2(&g);
-            let b = cls.class_of(norm2(&wj));
-            let bound = cls.bound(a) + cls.bound(b);
-            let x = unit_interval(c.words[2]) * bound;
+            let bound = (qi as u32 + qj as u32 + 2) as f64 * lv.delta();
+            let x = rng.random::<f64>() * bound;
             if x * x >= g2 {
                 continue;
             }
             // accepted: the pair collides at exactly its true rate λ|g|
             if g2 > bound * bound {
-                // impossible while the bounds hold (counted, and reported
+                // impossible while the levels hold (counted, and reported
                 // by `granular bench dsmc`)
                 clocks.majorant_violations += 1;
             }
             if !poisson {
                 clocks.commit(t_c, s_c, k, dt_unit, ds_unit);
             }
-            let p = hard_sphere_impulse(&g, sel);
+            let p = hard_sphere_impulse(&g, rng);
             let (mut vi, mut vj) = (wi, wj);
             let out = apply_impulse(&mut vi, &mut vj, &p, restitution);
+            w[i] = vi;
+            w[j] = vj;
             let (si, sj) = (norm2(&vi), norm2(&vj));
-            let grew = majorant.include(si) | majorant.include(sj);
-            // both move to their new classes (j's position is tracked while
-            // i moves)
-            let mut pj = j;
-            let fi = cls.relocate(w, i, a, cls.class_of(si), &mut pj);
-            w[fi] = vi;
-            let mut none = usize::MAX;
-            let fj = cls.relocate(w, pj, b, cls.class_of(sj), &mut none);
-            w[fj] = vj;
-            let mut reweighed = cls.settle();
-            if grew {
-                reweighed |= cls.set_top(majorant.b1());
-            }
+            majorant.include(si);
+            majorant.include(sj);
             clocks.collisions += 1;
             let de_w = out.energy_loss_per_mass;
             clocks.energy_dissipated += dissipated(de_w, scaled, e_factor, *sum_w2);
             *sum_w2 -= 2.0 * de_w;
+            let (Some(li), Some(lj)) = (lv.level(si), lv.level(sj)) else {
+                return Exit::Overflow;
+            };
+            let mut reweighed = lv.set(i, li) | lv.set(j, lj);
             // (the test of `maybe_rescale`)
             if !(0.25 * nd..=4.0 * nd).contains(sum_w2) {
-                return None;
+                return Exit::Rescale;
             }
             if clocks.collisions == tighten_at {
-                // tighten the top bound (it only grows in between)
                 tighten_at += every;
-                *majorant = Majorant::above(&w[cls.top()], cls.floor_sq());
-                reweighed |= cls.set_top(majorant.b1());
+                reweighed |= lv.tighten();
+                if tr.is_some() {
+                    // tighten the top bound (it only grows in between)
+                    *majorant = Majorant::of(w);
+                }
             }
             if reweighed || tr.is_some() {
-                bulk_rate = lam * cls.weight();
+                bulk_rate = pref * lv.bound();
                 rate_w = match tr.as_ref() {
                     Some(t) => bulk_rate + lam * t.hs_rate(majorant.b1()),
                     None => bulk_rate,
@@ -915,8 +915,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             k_max = Self::allowed(t_c, t_limit, dt_unit, 1.0);
         }
         // the loop only ends right after an accepted collision (k = 0)
-        let _ = t_hold;
-        Some(false)
+        Exit::Done(false)
     }
 
     /// Number of candidates of the mean clock that fit before `t_limit`:

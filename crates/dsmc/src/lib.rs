@@ -75,9 +75,9 @@
 
 #![warn(missing_docs)]
 
-pub mod classes;
 pub mod config;
 pub mod engine;
+pub mod levels;
 pub mod majorant;
 pub mod observe;
 pub mod replicas;

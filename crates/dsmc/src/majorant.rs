@@ -194,15 +194,15 @@ impl Selector {
         x
     }
 
-    /// The next three words (after [`Selector::ensure`]), with one update
-    /// of the read position.
+    /// The next two words (after [`Selector::ensure`]), with one update of
+    /// the read position.
     #[inline(always)]
-    pub fn take3(&mut self) -> [u64; 3] {
-        debug_assert!(self.pos + 3 <= self.filled);
+    pub fn take2(&mut self) -> [u64; 2] {
+        debug_assert!(self.pos + 2 <= self.filled);
         let p = self.pos;
-        self.pos = p + 3;
+        self.pos = p + 2;
         let at = |k: u64| self.ring[((p + k) % RING as u64) as usize];
-        [at(0), at(1), at(2)]
+        [at(0), at(1)]
     }
 
     /// The word `ahead` places after the next one, without consuming it
@@ -217,7 +217,7 @@ impl Selector {
     /// bits are replaced from `rng`).
     #[inline(always)]
     pub fn pair<R: Rng + ?Sized>(&self, r: u64, rng: &mut R) -> (usize, usize) {
-        let i = lemire32(r as u32, self.n, rng) as usize;
+        let i = self.first(r as u32, rng);
         (i, self.other((r >> 32) as u32, i, rng))
     }
 
@@ -227,6 +227,13 @@ impl Selector {
     pub fn pair_hint(&self, r: u64) -> (usize, usize) {
         let i = ((r as u32 as u64 * self.n as u64) >> 32) as usize;
         (i, self.other_hint((r >> 32) as u32, i))
+    }
+
+    /// A uniform index in [0, n) from 32 random bits `x` (exact: rejected
+    /// bits are replaced from `rng`).
+    #[inline(always)]
+    pub fn first<R: Rng + ?Sized>(&self, x: u32, rng: &mut R) -> usize {
+        lemire32(x, self.n, rng) as usize
     }
 
     /// A uniform index among the n − 1 others than `i`, from 32 random bits
