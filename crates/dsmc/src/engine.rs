@@ -2,7 +2,7 @@
 
 use crate::config::{Clock, Config, Drive, Init, Kernel};
 use crate::levels::{LevelState, SpeedLevels};
-use crate::majorant::{prefetch, Majorant, Selector};
+use crate::majorant::{prefetch, Majorant, Selector, CHUNK};
 use crate::observe::{Moments, Observer, Sample, Snapshot};
 use crate::tracers::{Levels, Rescaling, TracerConfig, TracerState, Tracers};
 use granular_kinetics::memory::{self, HugeVec};
@@ -21,7 +21,15 @@ use serde::{Deserialize, Serialize};
 const NEVER: f64 = f64::MAX;
 
 /// Look-ahead of the candidates' prefetch.
-const AHEAD: usize = 12;
+const AHEAD: usize = 16;
+
+/// Velocity arrays above this size are prefetched only for candidates
+/// whose first thinning stage passes (see `HardSphere::run_single`).
+const HINT_BYTES: usize = 16 << 20;
+
+/// Above this many particles the level bytes are prefetched too (they
+/// exceed a core's second-level cache).
+const FAR_LEVELS: usize = 1 << 19;
 
 /// How a stretch of the hard-sphere chain ended.
 enum Exit {
@@ -732,8 +740,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     }
 
     /// [`Self::hard_sphere_chain`] until it ends or a collision needs work
-    /// that changes every particle (see [`Exit`]). The loop works on
-    /// disjoint borrows of the fields.
+    /// that changes every particle (see [`Exit`]).
     fn hard_sphere_run(
         &mut self,
         lv: &mut SpeedLevels,
@@ -745,177 +752,43 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         // λ' = nχσ^{d−1}β1 per unit relative speed and unit partner mass;
         // the pair rate is λ|g| with λ = λ'/(N − 1), so Λ = λ' N MΔ
         let lam = self.cfg.gas.rate_prefactor() * theory::beta1(D);
-        let pref = lam * n as f64;
-        let factors = self.increment_factors();
-        let scaled = matches!(self.cfg.drive, Drive::Scaled);
-        let e_factor = self.energy_factor();
-        let nd = (n * D) as f64;
-        let poisson = self.cfg.clock == Clock::Poisson;
-        // the top speed bound of the tracers is recomputed every N/2
-        // collisions, and M (counted from the start of the run)
         let every = (n as u64 / 2).max(1);
-        let mut tighten_at = (self.clocks.collisions / every + 1) * every;
-        let Self {
-            cfg,
-            restitution,
-            w,
-            exp2,
-            majorant,
-            selector: sel,
-            rng,
-            sum_w2,
-            clocks,
-            ..
-        } = self;
-        let w: &mut [[f64; D]] = w;
-        let exp2 = *exp2;
-        let increments = |sum_w2: f64, inv_rate: f64| {
-            incr(sum_w2, inv_rate, factors, cfg.drive, cfg.kernel, exp2)
+        let mut hs = HardSphere {
+            lam,
+            pref: lam * n as f64,
+            factors: self.increment_factors(),
+            scaled: matches!(self.cfg.drive, Drive::Scaled),
+            e_factor: self.energy_factor(),
+            nd: (n * D) as f64,
+            every,
+            // M and the tracers' top speed bound are recomputed every N/2
+            // collisions (counted from the start of the run)
+            tighten_at: (self.clocks.collisions / every + 1) * every,
+            cfg: &self.cfg,
+            restitution: &self.restitution,
+            w: &mut self.w,
+            exp2: self.exp2,
+            majorant: &mut self.majorant,
+            sel: &mut self.selector,
+            rng: &mut self.rng,
+            sum_w2: &mut self.sum_w2,
+            clocks: &mut self.clocks,
+            lv,
+            tr,
+            t_limit,
+            rate: Rates::default(),
+            t_c: 0.0,
+            s_c: 0.0,
+            k: 0,
+            k_max: 0,
         };
-        // Per-candidate increments, constant between events (accepted bulk
-        // collisions; tracer splits and new tracer speed bounds): dt
-        // (reported time) and ds = √T dt (scale invariant: √T_w dt_w).
-        let mut bulk_rate = pref * lv.bound();
-        let mut rate_w = bulk_rate + tr.as_ref().map_or(0.0, |t| lam * t.hs_rate(majorant.b1()));
-        let mut inv_rate = 1.0 / rate_w;
-        let (mut dt_unit, mut ds_unit) = increments(*sum_w2, inv_rate);
-        // Mean clock: the k-th next candidate lies at t_c + (p + k − 1)·dt with
-        // t_c the time of the last event and p the pending units; times are
-        // computed from the count at events only (no per-candidate sums).
-        let mut t_c = clocks.time;
-        let mut s_c = clocks.reduced_time;
-        let mut k: u64 = 0;
-        let mut k_max = Self::allowed(t_c, t_limit, dt_unit, clocks.pending);
-        while clocks.collisions < c_limit {
-            if poisson {
-                let u: f64 = rng.random();
-                let e = -(1.0 - u).ln();
-                let dt = e * dt_unit;
-                if clocks.time + dt > t_limit {
-                    return Exit::Done(true);
-                }
-                clocks.time += dt;
-                clocks.reduced_time += e * ds_unit;
-                clocks.candidates += 1;
-            } else {
-                if k == k_max {
-                    // the next candidate lies beyond t_limit: stop here, with
-                    // the clock at the last candidate executed
-                    let units = clocks.pending + k as f64;
-                    // units left of the pending wait at t_limit (for a kick)
-                    clocks.remaining_at_limit =
-                        (units - (t_limit - t_c) / dt_unit).clamp(0.0, 1.0);
-                    if k > 0 {
-                        clocks.time = t_c + (units - 1.0) * dt_unit;
-                        clocks.reduced_time = s_c + (units - 1.0) * ds_unit;
-                        clocks.pending = 1.0;
-                        clocks.candidates += k;
-                    }
-                    return Exit::Done(true);
-                }
-                k += 1;
-            }
-            if let Some(t) = tr.as_mut() {
-                if rng.random::<f64>() * rate_w >= bulk_rate {
-                    // a tracer candidate; only the tracers can change
-                    let vth2 = 2.0 * *sum_w2 / nd;
-                    let b1 = majorant.b1();
-                    if t.hs_candidate(w, b1, vth2, restitution, rng) {
-                        if !poisson {
-                            clocks.commit(t_c, s_c, k, dt_unit, ds_unit);
-                        }
-                        rate_w = bulk_rate + lam * t.hs_rate(b1);
-                        inv_rate = 1.0 / rate_w;
-                        (dt_unit, ds_unit) = increments(*sum_w2, inv_rate);
-                        t_c = clocks.time;
-                        s_c = clocks.reduced_time;
-                        k = 0;
-                        k_max = Self::allowed(t_c, t_limit, dt_unit, 1.0);
-                    }
-                    continue;
-                }
-            }
-            // a bulk candidate: two words (the pair; the first stage). The
-            // candidate AHEAD places later has its velocities prefetched if
-            // its first stage passes now (a hint: the exact test is at its
-            // turn).
-            sel.ensure(2 * (AHEAD + 1));
-            let [r1, r2] = sel.take2();
-            {
-                let (h1, h2) = (sel.peek(2 * AHEAD - 2), sel.peek(2 * AHEAD - 1));
-                let (hi, hj) = sel.pair_hint(h1);
-                if lv.first_hint(hi, h2 as u32) {
-                    prefetch(w, hi);
-                    prefetch(w, hj);
-                }
-            }
-            let i = sel.first(r1 as u32, rng);
-            if !lv.first(i, r2 as u32, rng) {
-                continue;
-            }
-            let j = sel.other((r1 >> 32) as u32, i, rng);
-            let (qi, qj) = (lv.bytes()[i], lv.bytes()[j]);
-            let (wi, wj) = (w[i], w[j]);
-            let g = sub(&wi, &wj);
-            let g2 = norm2(&g);
-            let bound = (qi as u32 + qj as u32 + 2) as f64 * lv.delta();
-            let x = rng.random::<f64>() * bound;
-            if x * x >= g2 {
-                continue;
-            }
-            // accepted: the pair collides at exactly its true rate λ|g|
-            if g2 > bound * bound {
-                // impossible while the levels hold (counted, and reported
-                // by `granular bench dsmc`)
-                clocks.majorant_violations += 1;
-            }
-            if !poisson {
-                clocks.commit(t_c, s_c, k, dt_unit, ds_unit);
-            }
-            let p = hard_sphere_impulse(&g, rng);
-            let (mut vi, mut vj) = (wi, wj);
-            let out = apply_impulse(&mut vi, &mut vj, &p, restitution);
-            w[i] = vi;
-            w[j] = vj;
-            let (si, sj) = (norm2(&vi), norm2(&vj));
-            majorant.include(si);
-            majorant.include(sj);
-            clocks.collisions += 1;
-            let de_w = out.energy_loss_per_mass;
-            clocks.energy_dissipated += dissipated(de_w, scaled, e_factor, *sum_w2);
-            *sum_w2 -= 2.0 * de_w;
-            let (Some(li), Some(lj)) = (lv.level(si), lv.level(sj)) else {
-                return Exit::Overflow;
-            };
-            let mut reweighed = lv.set(i, li) | lv.set(j, lj);
-            // (the test of `maybe_rescale`)
-            if !(0.25 * nd..=4.0 * nd).contains(sum_w2) {
-                return Exit::Rescale;
-            }
-            if clocks.collisions == tighten_at {
-                tighten_at += every;
-                reweighed |= lv.tighten();
-                if tr.is_some() {
-                    // tighten the top bound (it only grows in between)
-                    *majorant = Majorant::of(w);
-                }
-            }
-            if reweighed || tr.is_some() {
-                bulk_rate = pref * lv.bound();
-                rate_w = match tr.as_ref() {
-                    Some(t) => bulk_rate + lam * t.hs_rate(majorant.b1()),
-                    None => bulk_rate,
-                };
-                inv_rate = 1.0 / rate_w;
-            }
-            (dt_unit, ds_unit) = increments(*sum_w2, inv_rate);
-            t_c = clocks.time;
-            s_c = clocks.reduced_time;
-            k = 0;
-            k_max = Self::allowed(t_c, t_limit, dt_unit, 1.0);
+        hs.rates();
+        hs.restart(hs.clocks.pending);
+        if hs.tr.is_some() || hs.cfg.clock == Clock::Poisson {
+            hs.run_single(c_limit)
+        } else {
+            hs.run_batched(c_limit)
         }
-        // the loop only ends right after an accepted collision (k = 0)
-        Exit::Done(false)
     }
 
     /// Number of candidates of the mean clock that fit before `t_limit`:
@@ -971,13 +844,11 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 }
             }
             self.selector.ensure(AHEAD + 1);
-            let r = self.selector.take();
-            let (i, j) = self.selector.pair(r, &mut self.rng);
-            if AHEAD > 0 {
-                let (hi, hj) = self.selector.pair_hint(self.selector.peek(AHEAD - 1));
-                prefetch(&self.w, hi);
-                prefetch(&self.w, hj);
-            }
+            let [i, j, _, _] = self.selector.take();
+            let [hi, hj, _, _] = self.selector.peek(AHEAD - 1);
+            prefetch(&self.w, hi as usize);
+            prefetch(&self.w, hj as usize);
+            let (i, j) = (i as usize, j as usize);
             let nrm: [f64; D] = unit_vector(&mut self.rng);
             let (a, b) = pair_mut(&mut self.w, i, j);
             let out = collide(a, b, &nrm, &self.restitution);
@@ -1040,6 +911,339 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         self.tracers = tr;
         self.regroup();
         self.clocks.next_kick = self.kick_interval_time();
+    }
+}
+
+/// The candidate rate and the per-candidate clock increments (stored units).
+#[derive(Debug, Clone, Copy, Default)]
+struct Rates {
+    /// The bulk's candidate rate λ' N MΔ.
+    bulk: f64,
+    /// Bulk and tracers.
+    total: f64,
+    /// 1/total.
+    inv: f64,
+    /// Reported time and reduced time per candidate.
+    dt: f64,
+    ds: f64,
+}
+
+/// One stretch of the hard-sphere chain: disjoint borrows of the
+/// [`Simulation`]'s fields and the loop's constants and clock.
+struct HardSphere<'a, const D: usize, R: Restitution> {
+    lam: f64,
+    pref: f64,
+    factors: (f64, f64),
+    scaled: bool,
+    e_factor: f64,
+    nd: f64,
+    every: u64,
+    tighten_at: u64,
+    cfg: &'a Config,
+    restitution: &'a R,
+    w: &'a mut HugeVec<[f64; D]>,
+    exp2: i32,
+    majorant: &'a mut Majorant,
+    sel: &'a mut Selector,
+    rng: &'a mut Xoshiro256PlusPlus,
+    sum_w2: &'a mut f64,
+    clocks: &'a mut Clocks,
+    lv: &'a mut SpeedLevels,
+    tr: &'a mut Option<Tracers<D>>,
+    t_limit: f64,
+    rate: Rates,
+    /// Mean clock: the k-th next candidate lies at t_c + (p + k − 1)·dt
+    /// with t_c the time of the last event and p the pending units; times
+    /// are computed from the count at events only (no per-candidate sums).
+    t_c: f64,
+    s_c: f64,
+    k: u64,
+    /// The candidates that fit before `t_limit`.
+    k_max: u64,
+}
+
+/// The first-stage bits of a batch of candidates are a `u32`.
+const BATCH: usize = 16;
+const _: () = assert!(BATCH <= CHUNK && BATCH <= 32);
+
+impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
+    /// The rates (after the levels' M, the tracers or b1 changed).
+    #[inline(always)]
+    fn rates(&mut self) {
+        self.rate.bulk = self.pref * self.lv.bound();
+        self.rate.total = self.rate.bulk
+            + self
+                .tr
+                .as_ref()
+                .map_or(0.0, |t| self.lam * t.hs_rate(self.majorant.b1()));
+        self.rate.inv = 1.0 / self.rate.total;
+    }
+
+    /// The clock after an event (or at the start, with `pending` units of
+    /// the next wait left): increments at the current rate and temperature.
+    #[inline(always)]
+    fn restart(&mut self, pending: f64) {
+        (self.rate.dt, self.rate.ds) = incr(
+            *self.sum_w2,
+            self.rate.inv,
+            self.factors,
+            self.cfg.drive,
+            self.cfg.kernel,
+            self.exp2,
+        );
+        self.t_c = self.clocks.time;
+        self.s_c = self.clocks.reduced_time;
+        self.k = 0;
+        self.k_max = Simulation::<D, R>::allowed(self.t_c, self.t_limit, self.rate.dt, pending);
+    }
+
+    /// Mean clock: the next candidate lies beyond `t_limit`. Stops with the
+    /// clock at the last candidate executed.
+    fn stop_at_limit(&mut self) -> Exit {
+        let c = &mut *self.clocks;
+        let units = c.pending + self.k as f64;
+        // units left of the pending wait at t_limit (for a kick)
+        c.remaining_at_limit = (units - (self.t_limit - self.t_c) / self.rate.dt).clamp(0.0, 1.0);
+        if self.k > 0 {
+            c.time = self.t_c + (units - 1.0) * self.rate.dt;
+            c.reduced_time = self.s_c + (units - 1.0) * self.rate.ds;
+            c.pending = 1.0;
+            c.candidates += self.k;
+        }
+        Exit::Done(true)
+    }
+
+    /// The second stage of candidate (i, j) whose first stage passed:
+    /// accepted with probability |g_ij|/(S_i + S_j) (then collided: see
+    /// [`Self::collide`]).
+    #[inline(always)]
+    fn second(&mut self, i: usize, j: usize) -> Option<Exit> {
+        let q = self.lv.bytes();
+        let (qi, qj) = (q[i], q[j]);
+        let (wi, wj) = (self.w[i], self.w[j]);
+        let g = sub(&wi, &wj);
+        let g2 = norm2(&g);
+        let bound = (qi as u32 + qj as u32 + 2) as f64 * self.lv.delta();
+        let x = self.rng.random::<f64>() * bound;
+        if x * x >= g2 {
+            return None;
+        }
+        Some(self.collide(i, j, &g, g2, bound, wi, wj))
+    }
+
+    /// The accepted pair (i, j) collides: new velocities, levels, energy
+    /// and clock. `Exit::Done(false)` to go on.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn collide(
+        &mut self,
+        i: usize,
+        j: usize,
+        g: &[f64; D],
+        g2: f64,
+        bound: f64,
+        wi: [f64; D],
+        wj: [f64; D],
+    ) -> Exit {
+        // the pair collides at exactly its true rate λ|g|
+        if g2 > bound * bound {
+            // impossible while the levels hold (counted, and reported by
+            // `granular bench dsmc`)
+            self.clocks.majorant_violations += 1;
+        }
+        if self.cfg.clock == Clock::Mean {
+            self.clocks
+                .commit(self.t_c, self.s_c, self.k, self.rate.dt, self.rate.ds);
+        }
+        let p = hard_sphere_impulse(g, &mut *self.rng);
+        let (mut vi, mut vj) = (wi, wj);
+        let out = apply_impulse(&mut vi, &mut vj, &p, self.restitution);
+        self.w[i] = vi;
+        self.w[j] = vj;
+        let (si, sj) = (norm2(&vi), norm2(&vj));
+        self.majorant.include(si);
+        self.majorant.include(sj);
+        self.clocks.collisions += 1;
+        let de_w = out.energy_loss_per_mass;
+        self.clocks.energy_dissipated += dissipated(de_w, self.scaled, self.e_factor, *self.sum_w2);
+        *self.sum_w2 -= 2.0 * de_w;
+        let (Some(li), Some(lj)) = (self.lv.level(si), self.lv.level(sj)) else {
+            return Exit::Overflow;
+        };
+        let mut reweighed = self.lv.set(i, li) | self.lv.set(j, lj);
+        // (the test of `maybe_rescale`)
+        if !(0.25 * self.nd..=4.0 * self.nd).contains(self.sum_w2) {
+            return Exit::Rescale;
+        }
+        if self.clocks.collisions == self.tighten_at {
+            self.tighten_at += self.every;
+            reweighed |= self.lv.tighten();
+            if self.tr.is_some() {
+                // tighten the tracers' top bound (it only grows in between)
+                *self.majorant = Majorant::of(self.w);
+            }
+        }
+        if reweighed || self.tr.is_some() {
+            self.rates();
+        }
+        self.restart(1.0);
+        Exit::Done(false)
+    }
+
+    /// One candidate at a time: the Poisson clock, or tracers superposed
+    /// (each candidate is a bulk one with probability Λ/(Λ + Λ_t)). The
+    /// velocities of the candidate AHEAD places later are prefetched: all
+    /// of them while they fit in cache, else only if its first stage passes
+    /// now (a hint; the exact test is at its turn).
+    fn run_single(&mut self, c_limit: u64) -> Exit {
+        let poisson = self.cfg.clock == Clock::Poisson;
+        let hint = self.w.len() * std::mem::size_of::<[f64; D]>() > HINT_BYTES;
+        while self.clocks.collisions < c_limit {
+            if poisson {
+                let u: f64 = self.rng.random();
+                let e = -(1.0 - u).ln();
+                let dt = e * self.rate.dt;
+                if self.clocks.time + dt > self.t_limit {
+                    return Exit::Done(true);
+                }
+                self.clocks.time += dt;
+                self.clocks.reduced_time += e * self.rate.ds;
+                self.clocks.candidates += 1;
+            } else {
+                if self.k == self.k_max {
+                    return self.stop_at_limit();
+                }
+                self.k += 1;
+            }
+            if let Some(t) = self.tr.as_mut() {
+                if self.rng.random::<f64>() * self.rate.total >= self.rate.bulk {
+                    // a tracer candidate; only the tracers can change
+                    let vth2 = 2.0 * *self.sum_w2 / self.nd;
+                    let b1 = self.majorant.b1();
+                    if t.hs_candidate(self.w, b1, vth2, self.restitution, &mut *self.rng) {
+                        if !poisson {
+                            self.clocks
+                                .commit(self.t_c, self.s_c, self.k, self.rate.dt, self.rate.ds);
+                        }
+                        self.rates();
+                        self.restart(1.0);
+                    }
+                    continue;
+                }
+            }
+            self.sel.ensure(2 * AHEAD + 1);
+            let [ci, cj, cx, cy] = self.sel.take();
+            // (the level byte twice as far ahead, for the hint and the test)
+            prefetch(self.lv.bytes(), self.sel.peek(2 * AHEAD - 1)[0] as usize);
+            let [hi, hj, hx, _] = self.sel.peek(AHEAD - 1);
+            let (hi, hj) = if !hint || self.lv.first_hint(hi as usize, hx) {
+                (hi as usize, hj as usize)
+            } else {
+                (0, 0)
+            };
+            prefetch(self.w, hi);
+            prefetch(self.w, hj);
+            let (i, j) = (ci as usize, cj as usize);
+            if !self.lv.first(i, cx, cy, &mut *self.rng) {
+                continue;
+            }
+            match self.second(i, j) {
+                None | Some(Exit::Done(false)) => {}
+                Some(e) => return e,
+            }
+        }
+        // the loop only ends right after an accepted collision (k = 0)
+        Exit::Done(false)
+    }
+
+    /// The mean clock without tracers: the first stage of [`BATCH`]
+    /// candidates at a time as bits (no branch per candidate), the second
+    /// stage for the set bits only. After a collision the bits of the rest
+    /// of the batch whose first particle is one of the pair are evaluated
+    /// again (all of them if M changed), so each bit is that of the state
+    /// at the candidate's turn. The velocities of the next batch's passing
+    /// candidates (by the state now: a hint) are prefetched.
+    fn run_batched(&mut self, c_limit: u64) -> Exit {
+        let far = self.w.len() > FAR_LEVELS;
+        while self.clocks.collisions < c_limit {
+            if self.k == self.k_max {
+                return self.stop_at_limit();
+            }
+            self.sel.ensure(3 * BATCH);
+            let mut room = (self.k_max - self.k).min(BATCH as u64) as usize;
+            // the next batch: prefetch its passing candidates' velocities,
+            // and the level bytes of the one after
+            let hints = self.lv.hints(self.sel, BATCH, BATCH);
+            for_bits(hints, |c| {
+                let [hi, hj, _, _] = self.sel.peek(BATCH + c);
+                prefetch(self.w, hi as usize);
+                prefetch(self.w, hj as usize);
+            });
+            if far {
+                for c in 0..BATCH {
+                    prefetch(self.lv.bytes(), self.sel.peek(2 * BATCH + c)[0] as usize);
+                }
+            }
+            let firsts: [u32; BATCH] = std::array::from_fn(|c| self.sel.peek(c)[0]);
+            let mut bits = self.lv.bits(self.sel, 0, room, &mut *self.rng);
+            let mut done = 0;
+            while bits != 0 {
+                let c = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                // candidates done..=c are taken: c − done failed the first stage
+                self.k += (c + 1 - done) as u64;
+                done = c + 1;
+                let [ci, cj, _, _] = self.sel.peek(c);
+                let m = self.lv.m();
+                match self.second(ci as usize, cj as usize) {
+                    None => continue,
+                    Some(Exit::Done(false)) => {}
+                    Some(e) => {
+                        self.sel.skip(done);
+                        return e;
+                    }
+                }
+                if self.clocks.collisions >= c_limit {
+                    self.sel.skip(done);
+                    return Exit::Done(false);
+                }
+                // a collision: the rest of the batch within the new time
+                // limit, its bits under the new levels
+                room = (room as u64).min((done as u64).saturating_add(self.k_max)) as usize;
+                let rest = (1u32 << room).wrapping_sub(1) & !((1u32 << done) - 1);
+                let stale = if self.lv.m() != m {
+                    rest
+                } else {
+                    rest & (matches(&firsts, ci) | matches(&firsts, cj))
+                };
+                if stale != 0 {
+                    bits = (bits & !stale) | self.lv.bits_of(self.sel, stale, &mut *self.rng);
+                }
+                bits &= rest;
+            }
+            self.k += (room - done) as u64;
+            self.sel.skip(room);
+        }
+        Exit::Done(false)
+    }
+}
+
+/// The bits of the entries of `xs` equal to `x`.
+#[inline(always)]
+fn matches(xs: &[u32; BATCH], x: u32) -> u32 {
+    let mut m = 0u32;
+    for (c, &v) in xs.iter().enumerate() {
+        m |= ((v == x) as u32) << c;
+    }
+    m
+}
+
+/// Calls `f` with the index of every set bit of `bits`, in increasing order.
+#[inline(always)]
+fn for_bits(mut bits: u32, mut f: impl FnMut(usize)) {
+    while bits != 0 {
+        f(bits.trailing_zeros() as usize);
+        bits &= bits - 1;
     }
 }
 

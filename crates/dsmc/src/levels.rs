@@ -29,7 +29,7 @@
 //! anew with a larger Δ. M grows with the levels and is recomputed from
 //! them every N/2 collisions.
 
-use crate::majorant::lemire32;
+use crate::majorant::{lemire32, Selector};
 use granular_kinetics::memory::{self, HugeVec};
 use granular_kinetics::vector::norm2;
 use rand::Rng;
@@ -65,7 +65,8 @@ pub struct SpeedLevels {
 /// The level of squared speed `s2` for 1/Δ = `inv_delta` (may exceed 255).
 #[inline(always)]
 fn level_of(s2: f64, inv_delta: f64) -> u64 {
-    (s2.sqrt() * inv_delta * MARGIN) as u64
+    // (a signed conversion is cheaper; levels are small and non-negative)
+    (s2.sqrt() * inv_delta * MARGIN) as i64 as u64
 }
 
 impl SpeedLevels {
@@ -160,11 +161,83 @@ impl SpeedLevels {
         self.m
     }
 
-    /// The first stage for particle `i` and 32 random bits `x`: true with
-    /// probability (q_i + 1)/M exactly (rare rejections draw from `rng`).
+    /// The first stage for particle `i` and 64 random bits (x, y): true
+    /// with probability (q_i + 1)/M exactly. X uniform in [0, M) comes from
+    /// x by multiply–shift; its rare rejection (probability < M/2³²) takes
+    /// y, and a second one draws from `rng`: a function of the candidate's
+    /// bits and the state (but for that second rejection, of probability
+    /// below 2⁻⁴⁸).
     #[inline(always)]
-    pub fn first<R: Rng + ?Sized>(&self, i: usize, x: u32, rng: &mut R) -> bool {
-        lemire32(x, self.m, rng) <= self.q[i] as u32
+    pub fn first<R: Rng + ?Sized>(&self, i: usize, x: u32, y: u32, rng: &mut R) -> bool {
+        self.uniform(x, y, rng) <= self.q[i] as u32
+    }
+
+    /// X uniform in [0, M) from x, else y, else `rng` (see [`Self::first`]).
+    #[inline(always)]
+    fn uniform<R: Rng + ?Sized>(&self, x: u32, y: u32, rng: &mut R) -> u32 {
+        let m = self.m as u64;
+        let prod = x as u64 * m;
+        if (prod as u32 as u64) >= m {
+            return (prod >> 32) as u32;
+        }
+        let threshold = (self.m.wrapping_neg() % self.m) as u64;
+        if (prod as u32 as u64) >= threshold {
+            return (prod >> 32) as u32;
+        }
+        let prod = y as u64 * m;
+        if (prod as u32 as u64) >= threshold {
+            return (prod >> 32) as u32;
+        }
+        lemire32(rng.next_u32(), self.m, rng)
+    }
+
+    /// The first-stage bits of the candidates `from .. to` (< 32) ahead in
+    /// `sel`: bit c set if candidate c passes, exactly as [`Self::first`]
+    /// (branch-free but for the rare rejections).
+    #[inline(always)]
+    pub fn bits<R: Rng + ?Sized>(&self, sel: &Selector, from: usize, to: usize, rng: &mut R) -> u32 {
+        let m = self.m as u64;
+        let (mut bits, mut low) = (0u32, 0u32);
+        for c in from..to {
+            let [i, _, x, _] = sel.peek(c);
+            let prod = x as u64 * m;
+            low |= ((prod as u32 as u64) < m) as u32;
+            bits |= (((prod >> 32) <= self.q[i as usize] as u64) as u32) << c;
+        }
+        if low != 0 {
+            for c in from..to {
+                let [i, _, x, y] = sel.peek(c);
+                let pass = self.first(i as usize, x, y, rng);
+                bits = (bits & !(1 << c)) | ((pass as u32) << c);
+            }
+        }
+        bits
+    }
+
+    /// The bits of [`Self::bits`] at the set bits of `which`, one by one
+    /// (after a few levels changed).
+    #[inline]
+    pub fn bits_of<R: Rng + ?Sized>(&self, sel: &Selector, mut which: u32, rng: &mut R) -> u32 {
+        let mut bits = 0u32;
+        while which != 0 {
+            let c = which.trailing_zeros() as usize;
+            which &= which - 1;
+            let [i, _, x, y] = sel.peek(c);
+            bits |= (self.first(i as usize, x, y, rng) as u32) << c;
+        }
+        bits
+    }
+
+    /// [`Self::bits`] of `count` candidates from `from` ahead for a
+    /// prefetch hint (no rejection, no randomness).
+    #[inline(always)]
+    pub fn hints(&self, sel: &Selector, from: usize, count: usize) -> u32 {
+        let mut bits = 0u32;
+        for c in 0..count {
+            let [i, _, x, _] = sel.peek(from + c);
+            bits |= (self.first_hint(i as usize, x) as u32) << c;
+        }
+        bits
     }
 
     /// [`SpeedLevels::first`] for a prefetch hint (no rejection, no randomness).
@@ -256,7 +329,7 @@ mod tests {
         let trials = 200_000;
         for i in 0..w.len() {
             let hits = (0..trials)
-                .filter(|_| l.first(i, rng.random::<u32>(), &mut rng))
+                .filter(|_| l.first(i, rng.random::<u32>(), rng.random::<u32>(), &mut rng))
                 .count() as f64;
             let e = (l.bytes()[i] as f64 + 1.0) / l.m() as f64 * trials as f64;
             assert!((hits - e).abs() < 5.0 * e.sqrt() + 1.0, "{i}: {hits} vs {e}");

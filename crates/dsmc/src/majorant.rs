@@ -101,37 +101,42 @@ impl Majorant {
 /// the definition of the stream, the same on every machine.
 pub const LANES: usize = 8;
 
-/// Entries of the selector's ring (a power of two).
-const RING: usize = 512;
+/// Candidates in the selector's ring (a power of two).
+const RING: usize = 64;
 
-/// Entries produced per refill (a divisor of `RING`).
-const CHUNK: usize = 8 * LANES;
+/// Candidates produced per refill (a divisor of `RING`): two words each.
+pub const CHUNK: usize = 2 * LANES;
 
-/// The candidate stream of a replica: xoshiro256++ (Blackman & Vigna 2021)
-/// in [`LANES`] interleaved lanes, buffered in a ring, so that a candidate's
-/// random words can be read ahead of its turn (to prefetch its velocities)
-/// and a refill steps all lanes at once in SIMD registers.
+/// The candidates of a replica: uniform ordered pairs (i, j), i ≠ j, each
+/// with 64 random bits (x, y) for its first thinning stage, drawn from
+/// xoshiro256++ (Blackman & Vigna 2021) in [`LANES`] interleaved lanes and
+/// buffered in a ring, so that a candidate can be read ahead of its turn
+/// (to prefetch its velocities) and a refill steps all lanes at once in
+/// SIMD registers.
 ///
 /// Lane l starts at the replica's engine stream advanced by (l + 1) long
-/// jumps of 2¹⁹² steps; replica r's engine stream starts r jumps of 2¹²⁸
-/// after the master state, so for fewer than 2⁶⁴ replicas every lane and
-/// every engine stream run in disjoint stretches of the one period. Entry
-/// k of the stream is the (k / LANES)-th output of lane k mod LANES: the
-/// sequence is a function of the seed alone (bit-identical whatever SIMD
-/// width computes it).
-///
-/// A consumer reads words in order ([`Selector::take`]) after making sure
-/// that enough are buffered ([`Selector::ensure`]); [`Selector::peek`] reads
-/// ahead without consuming.
+/// jumps of 2¹⁹² steps, the generator for rejections at l = LANES + 1;
+/// replica r's engine stream starts r jumps of 2¹²⁸ after the master
+/// state, so for fewer than 2⁶⁴ replicas every lane and every engine stream
+/// run in disjoint stretches of the one period. A refill takes 4 steps of
+/// the lanes (32 words, word k of a step from lane k): candidate c of the
+/// chunk has i from the low and j from the high half of word 2c, x and y
+/// from the halves of word 2c + 1. Indices are exactly uniform (Lemire's
+/// multiply–shift; a rejection, probability < n/2³², draws from the
+/// rejection generator), so the candidates are a function of the seed
+/// alone (bit-identical whatever SIMD width computes them).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Selector {
     /// Lane states: `lanes[w][l]` is word w of lane l.
     lanes: [[u64; LANES]; 4],
-    /// The buffered words, entry k at `ring[k mod RING]`.
-    ring: Vec<u64>,
-    /// Words consumed so far.
+    /// The rejection generator.
+    spare: Xoshiro256PlusPlus,
+    /// The buffered candidates `[i, j, x, y]`, candidate k at `ring[k mod RING]`.
+    #[serde(with = "ring_serde")]
+    ring: Box<[[u32; 4]; RING]>,
+    /// Candidates consumed so far.
     pos: u64,
-    /// Words produced so far (a multiple of `CHUNK`).
+    /// Candidates produced so far (a multiple of `CHUNK`).
     filled: u64,
     /// Particles.
     n: u32,
@@ -156,16 +161,18 @@ impl Selector {
                 lane[l] = u64::from_le_bytes(b);
             }
         }
+        rng.long_jump();
         Self {
             lanes,
-            ring: vec![0; RING],
+            spare: rng,
+            ring: Box::new([[0; 4]; RING]),
             pos: 0,
             filled: 0,
             n: n as u32,
         }
     }
 
-    /// Makes at least `k` (≤ `RING − CHUNK`) words available.
+    /// Makes at least `k` (≤ `RING − CHUNK`) candidates available.
     #[inline(always)]
     pub fn ensure(&mut self, k: usize) {
         debug_assert!(k <= RING - CHUNK);
@@ -174,81 +181,61 @@ impl Selector {
         }
     }
 
-    /// Produces the next `CHUNK` words.
+    /// Produces the next `CHUNK` candidates.
     #[inline(never)]
     fn refill(&mut self) {
+        let mut words = [0u64; 2 * CHUNK];
+        fill_lanes(&mut self.lanes, &mut words);
         // `filled` is a multiple of CHUNK, and CHUNK divides RING: the chunk
-        // is contiguous in the ring; it overwrites only consumed words, as
-        // `ensure` refills while fewer than RING − CHUNK are pending
+        // is contiguous in the ring; it overwrites only consumed candidates,
+        // as `ensure` refills while fewer than RING − CHUNK are pending
         let at = (self.filled % RING as u64) as usize;
-        fill_lanes(&mut self.lanes, &mut self.ring[at..at + CHUNK]);
+        let n = self.n as u64;
+        // multiply–shift for all (vectorisable), then the rare rejections
+        let mut low = 0u32;
+        let chunk: &mut [[u32; 4]; CHUNK] = (&mut self.ring[at..at + CHUNK]).try_into().unwrap();
+        for (c, out) in chunk.iter_mut().enumerate() {
+            let (r, t) = (words[2 * c], words[2 * c + 1]);
+            let pi = (r & 0xffff_ffff) * n;
+            let pj = (r >> 32) * (n - 1);
+            let (i, j) = ((pi >> 32) as u32, (pj >> 32) as u32);
+            *out = [i, j + (j >= i) as u32, t as u32, (t >> 32) as u32];
+            low |= (((pi as u32) < n as u32) | ((pj as u32) < (n - 1) as u32)) as u32;
+        }
+        if low != 0 {
+            for (c, out) in chunk.iter_mut().enumerate() {
+                let r = words[2 * c];
+                let i = lemire32(r as u32, n as u32, &mut self.spare);
+                let j = lemire32((r >> 32) as u32, n as u32 - 1, &mut self.spare);
+                out[0] = i;
+                out[1] = j + (j >= i) as u32;
+            }
+        }
         self.filled += CHUNK as u64;
     }
 
-    /// The next word (after [`Selector::ensure`]).
+    /// The next candidate `[i, j, x, y]` (after [`Selector::ensure`]).
     #[inline(always)]
-    pub fn take(&mut self) -> u64 {
+    pub fn take(&mut self) -> [u32; 4] {
         debug_assert!(self.pos < self.filled);
-        let x = self.ring[(self.pos % RING as u64) as usize];
+        let c = self.ring[(self.pos as usize) % RING];
         self.pos += 1;
-        x
+        c
     }
 
-    /// The next two words (after [`Selector::ensure`]), with one update of
-    /// the read position.
+    /// Consumes `k` candidates (read with [`Selector::peek`]).
     #[inline(always)]
-    pub fn take2(&mut self) -> [u64; 2] {
-        debug_assert!(self.pos + 2 <= self.filled);
-        let p = self.pos;
-        self.pos = p + 2;
-        let at = |k: u64| self.ring[((p + k) % RING as u64) as usize];
-        [at(0), at(1)]
+    pub fn skip(&mut self, k: usize) {
+        debug_assert!(self.pos + k as u64 <= self.filled);
+        self.pos += k as u64;
     }
 
-    /// The word `ahead` places after the next one, without consuming it
-    /// (`ahead` below what [`Selector::ensure`] made available).
+    /// The candidate `ahead` places after the next one, without consuming
+    /// it (`ahead` below what [`Selector::ensure`] made available).
     #[inline(always)]
-    pub fn peek(&self, ahead: usize) -> u64 {
+    pub fn peek(&self, ahead: usize) -> [u32; 4] {
         debug_assert!(self.pos + (ahead as u64) < self.filled);
-        self.ring[((self.pos + ahead as u64) % RING as u64) as usize]
-    }
-
-    /// A uniform ordered pair i ≠ j from the 64 bits `r` (exact: rejected
-    /// bits are replaced from `rng`).
-    #[inline(always)]
-    pub fn pair<R: Rng + ?Sized>(&self, r: u64, rng: &mut R) -> (usize, usize) {
-        let i = self.first(r as u32, rng);
-        (i, self.other((r >> 32) as u32, i, rng))
-    }
-
-    /// The pair of [`Selector::pair`] for a prefetch hint: the same unless
-    /// a rejection would occur (no randomness consumed).
-    #[inline(always)]
-    pub fn pair_hint(&self, r: u64) -> (usize, usize) {
-        let i = ((r as u32 as u64 * self.n as u64) >> 32) as usize;
-        (i, self.other_hint((r >> 32) as u32, i))
-    }
-
-    /// A uniform index in [0, n) from 32 random bits `x` (exact: rejected
-    /// bits are replaced from `rng`).
-    #[inline(always)]
-    pub fn first<R: Rng + ?Sized>(&self, x: u32, rng: &mut R) -> usize {
-        lemire32(x, self.n, rng) as usize
-    }
-
-    /// A uniform index among the n − 1 others than `i`, from 32 random bits
-    /// `x` (exact: rejected bits are replaced from `rng`).
-    #[inline(always)]
-    pub fn other<R: Rng + ?Sized>(&self, x: u32, i: usize, rng: &mut R) -> usize {
-        let j = lemire32(x, self.n - 1, rng) as usize;
-        j + (j >= i) as usize
-    }
-
-    /// [`Selector::other`] without rejection (a prefetch hint).
-    #[inline(always)]
-    pub fn other_hint(&self, x: u32, i: usize) -> usize {
-        let j = ((x as u64 * (self.n - 1) as u64) >> 32) as usize;
-        j + (j >= i) as usize
+        self.ring[(self.pos as usize + ahead) % RING]
     }
 
     /// The number of particles.
@@ -260,10 +247,13 @@ impl Selector {
     /// consistent.
     pub fn fits(&self, n: usize) -> bool {
         self.n as usize == n
-            && self.ring.len() == RING
             && self.pos <= self.filled
             && self.filled - self.pos <= RING as u64
             && self.filled % CHUNK as u64 == 0
+            && self
+                .ring
+                .iter()
+                .all(|&[i, j, _, _]| i < self.n && j < self.n && i != j)
             && self.lanes[0]
                 .iter()
                 .zip(&self.lanes[1])
@@ -272,28 +262,20 @@ impl Selector {
     }
 }
 
-/// The selector's stream as a generator (each word read in order, as by
-/// [`Selector::take`]): the collisions draw their geometry from it.
-impl rand::TryRng for Selector {
-    type Error = core::convert::Infallible;
+/// Serde of the ring as a sequence.
+mod ring_serde {
+    use super::RING;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-    #[inline(always)]
-    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
-        Ok((self.try_next_u64()? >> 32) as u32)
+    pub fn serialize<S: Serializer>(r: &[[u32; 4]; RING], s: S) -> Result<S::Ok, S::Error> {
+        r.as_slice().serialize(s)
     }
 
-    #[inline(always)]
-    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
-        self.ensure(1);
-        Ok(self.take())
-    }
-
-    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
-        for c in dst.chunks_mut(8) {
-            let x = self.try_next_u64()?.to_le_bytes();
-            c.copy_from_slice(&x[..c.len()]);
-        }
-        Ok(())
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Box<[[u32; 4]; RING]>, D::Error> {
+        let v = Vec::<[u32; 4]>::deserialize(d)?;
+        let b: Box<[[u32; 4]]> = v.into_boxed_slice();
+        b.try_into()
+            .map_err(|_| serde::de::Error::custom("selector ring of the wrong length"))
     }
 }
 
@@ -311,21 +293,6 @@ pub fn lemire32<R: Rng + ?Sized>(mut x: u32, m: u32, rng: &mut R) -> u32 {
         }
     }
     (prod >> 32) as u32
-}
-
-/// [`lemire32`] for 64-bit ranges: exactly uniform in [0, m) (m ≥ 1) from
-/// 64 random bits `x`, rejection (probability < m/2⁶⁴) from `rng`.
-#[inline(always)]
-pub fn lemire64<R: Rng + ?Sized>(mut x: u64, m: u64, rng: &mut R) -> u64 {
-    let mut prod = x as u128 * m as u128;
-    if (prod as u64) < m {
-        let threshold = m.wrapping_neg() % m;
-        while (prod as u64) < threshold {
-            x = rng.next_u64();
-            prod = x as u128 * m as u128;
-        }
-    }
-    (prod >> 64) as u64
 }
 
 /// One step of every lane: the outputs, in lane order.
@@ -407,12 +374,14 @@ pub fn uniform_index(r: u64, n: usize) -> usize {
 #[inline(always)]
 pub(crate) fn prefetch<T>(w: &[T], i: usize) {
     prefetch_line(w.as_ptr().wrapping_add(i).cast::<u8>());
-    prefetch_line(
-        w.as_ptr()
-            .wrapping_add(i)
-            .cast::<u8>()
-            .wrapping_add(std::mem::size_of::<T>() - 1),
-    );
+    if std::mem::size_of::<T>() > 1 {
+        prefetch_line(
+            w.as_ptr()
+                .wrapping_add(i)
+                .cast::<u8>()
+                .wrapping_add(std::mem::size_of::<T>() - 1),
+        );
+    }
 }
 
 /// A cache prefetch hint for the line holding `p` (no effect on results).
@@ -455,16 +424,22 @@ mod tests {
         use rand_xoshiro::rand_core::SeedableRng;
         let base = Xoshiro256PlusPlus::seed_from_u64(3);
         let mut s = Selector::new(&base, 5);
-        let mut rng = base.clone();
         let mut counts = [[0u32; 5]; 5];
+        let mut xs = 0u64;
         let trials = 200_000;
-        for _ in 0..trials {
-            s.ensure(1);
-            let r = s.take();
-            let (i, j) = s.pair(r, &mut rng);
-            assert_eq!((i, j), s.pair_hint(r));
-            assert!(i != j);
-            counts[i][j] += 1;
+        for k in 0..trials {
+            s.ensure(4);
+            let ahead = s.peek(3);
+            let [i, j, x, _] = s.take();
+            assert!(i != j && i < 5 && j < 5);
+            counts[i as usize][j as usize] += 1;
+            xs += (x >> 31) as u64;
+            if k % 7 == 0 {
+                let mut c = s.clone();
+                c.take();
+                c.take();
+                assert_eq!(c.take(), ahead);
+            }
         }
         let expect = trials as f64 / 20.0;
         for (i, row) in counts.iter().enumerate() {
@@ -477,10 +452,11 @@ mod tests {
                 }
             }
         }
+        assert!((xs as f64 / trials as f64 - 0.5).abs() < 0.01);
     }
 
     /// The lanes are xoshiro256++ started 1, 2, … long jumps after the
-    /// base, interleaved; reading ahead does not change the stream.
+    /// base, interleaved; the candidates follow from their words.
     #[test]
     fn lanes_are_long_jumped_xoshiro() {
         use rand_xoshiro::rand_core::SeedableRng;
@@ -491,17 +467,20 @@ mod tests {
                 Some(r.clone())
             })
             .collect();
-        let mut s = Selector::new(&base, 10);
-        for k in 0..3000 {
-            s.ensure(40);
-            let ahead = s.peek(39);
-            let x = s.take();
-            assert_eq!(x, lanes[k % LANES].next_u64(), "word {k}");
-            let mut c = s.clone();
-            for _ in 0..38 {
-                c.take();
+        // a power of two: no rejections, indices are the high bits
+        let n = 1u64 << 20;
+        let mut s = Selector::new(&base, n as usize);
+        for _ in 0..50 {
+            let words: Vec<u64> = (0..2 * CHUNK).map(|k| lanes[k % LANES].next_u64()).collect();
+            s.ensure(CHUNK);
+            for c in 0..CHUNK {
+                let [i, j, x, y] = s.take();
+                let (r, t) = (words[2 * c], words[2 * c + 1]);
+                let jj = ((r >> 32) * (n - 1)) >> 32;
+                assert_eq!(i as u64, (r as u32 as u64 * n) >> 32);
+                assert_eq!(j as u64, jj + (jj >= i as u64) as u64);
+                assert_eq!((x, y), (t as u32, (t >> 32) as u32));
             }
-            assert_eq!(c.take(), ahead);
         }
         // every SIMD width gives the same words
         let mut a = [[1u64, 2, 3, 4, 5, 6, 7, 8]; 4];
