@@ -2,7 +2,7 @@
 
 use crate::config::{Clock, Config, Drive, Init, Kernel};
 use crate::levels::{LevelState, SpeedLevels};
-use crate::majorant::{prefetch, Majorant, Selector, CHUNK};
+use crate::majorant::{prefetch, Candidate, Majorant, Selector};
 use crate::observe::{Moments, Observer, Sample, Snapshot};
 use crate::tracers::{Levels, Rescaling, TracerConfig, TracerState, Tracers};
 use granular_kinetics::memory::{self, HugeVec};
@@ -24,12 +24,10 @@ const NEVER: f64 = f64::MAX;
 const AHEAD: usize = 16;
 
 /// Velocity arrays above this size are prefetched only for candidates
-/// whose first thinning stage passes (see `HardSphere::run_single`).
-const HINT_BYTES: usize = 16 << 20;
+/// whose first thinning stage passes (see `HardSphere::run`).
+const HINT_BYTES: usize = 8 << 20;
 
-/// Above this many particles the level bytes are prefetched too (they
-/// exceed a core's second-level cache).
-const FAR_LEVELS: usize = 1 << 19;
+
 
 /// How a stretch of the hard-sphere chain ended.
 enum Exit {
@@ -784,11 +782,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         };
         hs.rates();
         hs.restart(hs.clocks.pending);
-        if hs.tr.is_some() || hs.cfg.clock == Clock::Poisson {
-            hs.run_single(c_limit)
-        } else {
-            hs.run_batched(c_limit)
-        }
+        hs.run(c_limit)
     }
 
     /// Number of candidates of the mean clock that fit before `t_limit`:
@@ -844,11 +838,11 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 }
             }
             self.selector.ensure(AHEAD + 1);
-            let [i, j, _, _] = self.selector.take();
-            let [hi, hj, _, _] = self.selector.peek(AHEAD - 1);
-            prefetch(&self.w, hi as usize);
-            prefetch(&self.w, hj as usize);
-            let (i, j) = (i as usize, j as usize);
+            let c = self.selector.take();
+            let h = self.selector.peek(AHEAD - 1);
+            prefetch(&self.w, h.i as usize);
+            prefetch(&self.w, h.j as usize);
+            let (i, j) = (c.i as usize, c.j as usize);
             let nrm: [f64; D] = unit_vector(&mut self.rng);
             let (a, b) = pair_mut(&mut self.w, i, j);
             let out = collide(a, b, &nrm, &self.restitution);
@@ -962,10 +956,6 @@ struct HardSphere<'a, const D: usize, R: Restitution> {
     k_max: u64,
 }
 
-/// The first-stage bits of a batch of candidates are a `u32`.
-const BATCH: usize = 16;
-const _: () = assert!(BATCH <= CHUNK && BATCH <= 32);
-
 impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
     /// The rates (after the levels' M, the tracers or b1 changed).
     #[inline(always)]
@@ -1013,18 +1003,19 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
         Exit::Done(true)
     }
 
-    /// The second stage of candidate (i, j) whose first stage passed:
-    /// accepted with probability |g_ij|/(S_i + S_j) (then collided: see
+    /// The second stage of candidate `c` (whose first stage passed):
+    /// accepted with probability |g_ij|/(S_i + S_j), then collided (see
     /// [`Self::collide`]).
     #[inline(always)]
-    fn second(&mut self, i: usize, j: usize) -> Option<Exit> {
+    fn second(&mut self, c: &Candidate) -> Option<Exit> {
+        let (i, j) = (c.i as usize, c.j as usize);
         let q = self.lv.bytes();
         let (qi, qj) = (q[i], q[j]);
         let (wi, wj) = (self.w[i], self.w[j]);
         let g = sub(&wi, &wj);
         let g2 = norm2(&g);
         let bound = (qi as u32 + qj as u32 + 2) as f64 * self.lv.delta();
-        let x = self.rng.random::<f64>() * bound;
+        let x = c.u * bound;
         if x * x >= g2 {
             return None;
         }
@@ -1090,12 +1081,12 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
         Exit::Done(false)
     }
 
-    /// One candidate at a time: the Poisson clock, or tracers superposed
-    /// (each candidate is a bulk one with probability Λ/(Λ + Λ_t)). The
-    /// velocities of the candidate AHEAD places later are prefetched: all
-    /// of them while they fit in cache, else only if its first stage passes
-    /// now (a hint; the exact test is at its turn).
-    fn run_single(&mut self, c_limit: u64) -> Exit {
+    /// The chain, one candidate at a time; with tracers superposed each
+    /// candidate is a bulk one with probability Λ/(Λ + Λ_t). The velocities
+    /// of the bulk candidate AHEAD places later are prefetched: while they
+    /// fit in cache, all of them; beyond, only if its first stage passes
+    /// now (a hint: the exact test is at its turn).
+    fn run(&mut self, c_limit: u64) -> Exit {
         let poisson = self.cfg.clock == Clock::Poisson;
         let hint = self.w.len() * std::mem::size_of::<[f64; D]>() > HINT_BYTES;
         while self.clocks.collisions < c_limit {
@@ -1132,118 +1123,31 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
                 }
             }
             self.sel.ensure(2 * AHEAD + 1);
-            let [ci, cj, cx, cy] = self.sel.take();
-            // (the level byte twice as far ahead, for the hint and the test)
-            prefetch(self.lv.bytes(), self.sel.peek(2 * AHEAD - 1)[0] as usize);
-            let [hi, hj, hx, _] = self.sel.peek(AHEAD - 1);
-            let (hi, hj) = if !hint || self.lv.first_hint(hi as usize, hx) {
-                (hi as usize, hj as usize)
+            let c = self.sel.take();
+            let h = self.sel.peek(AHEAD - 1);
+            let (hi, hj) = if hint {
+                // (the level byte twice as far ahead, for the hint and the test)
+                prefetch(self.lv.bytes(), self.sel.peek(2 * AHEAD - 1).i as usize);
+                if self.lv.first_hint(h.i as usize, h.x) {
+                    (h.i as usize, h.j as usize)
+                } else {
+                    (0, 0)
+                }
             } else {
-                (0, 0)
+                (h.i as usize, h.j as usize)
             };
             prefetch(self.w, hi);
             prefetch(self.w, hj);
-            let (i, j) = (ci as usize, cj as usize);
-            if !self.lv.first(i, cx, cy, &mut *self.rng) {
+            if !self.lv.first(c.i as usize, c.x, c.y, &mut *self.rng) {
                 continue;
             }
-            match self.second(i, j) {
+            match self.second(&c) {
                 None | Some(Exit::Done(false)) => {}
                 Some(e) => return e,
             }
         }
         // the loop only ends right after an accepted collision (k = 0)
         Exit::Done(false)
-    }
-
-    /// The mean clock without tracers: the first stage of [`BATCH`]
-    /// candidates at a time as bits (no branch per candidate), the second
-    /// stage for the set bits only. After a collision the bits of the rest
-    /// of the batch whose first particle is one of the pair are evaluated
-    /// again (all of them if M changed), so each bit is that of the state
-    /// at the candidate's turn. The velocities of the next batch's passing
-    /// candidates (by the state now: a hint) are prefetched.
-    fn run_batched(&mut self, c_limit: u64) -> Exit {
-        let far = self.w.len() > FAR_LEVELS;
-        while self.clocks.collisions < c_limit {
-            if self.k == self.k_max {
-                return self.stop_at_limit();
-            }
-            self.sel.ensure(3 * BATCH);
-            let mut room = (self.k_max - self.k).min(BATCH as u64) as usize;
-            // the next batch: prefetch its passing candidates' velocities,
-            // and the level bytes of the one after
-            let hints = self.lv.hints(self.sel, BATCH, BATCH);
-            for_bits(hints, |c| {
-                let [hi, hj, _, _] = self.sel.peek(BATCH + c);
-                prefetch(self.w, hi as usize);
-                prefetch(self.w, hj as usize);
-            });
-            if far {
-                for c in 0..BATCH {
-                    prefetch(self.lv.bytes(), self.sel.peek(2 * BATCH + c)[0] as usize);
-                }
-            }
-            let firsts: [u32; BATCH] = std::array::from_fn(|c| self.sel.peek(c)[0]);
-            let mut bits = self.lv.bits(self.sel, 0, room, &mut *self.rng);
-            let mut done = 0;
-            while bits != 0 {
-                let c = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                // candidates done..=c are taken: c − done failed the first stage
-                self.k += (c + 1 - done) as u64;
-                done = c + 1;
-                let [ci, cj, _, _] = self.sel.peek(c);
-                let m = self.lv.m();
-                match self.second(ci as usize, cj as usize) {
-                    None => continue,
-                    Some(Exit::Done(false)) => {}
-                    Some(e) => {
-                        self.sel.skip(done);
-                        return e;
-                    }
-                }
-                if self.clocks.collisions >= c_limit {
-                    self.sel.skip(done);
-                    return Exit::Done(false);
-                }
-                // a collision: the rest of the batch within the new time
-                // limit, its bits under the new levels
-                room = (room as u64).min((done as u64).saturating_add(self.k_max)) as usize;
-                let rest = (1u32 << room).wrapping_sub(1) & !((1u32 << done) - 1);
-                let stale = if self.lv.m() != m {
-                    rest
-                } else {
-                    rest & (matches(&firsts, ci) | matches(&firsts, cj))
-                };
-                if stale != 0 {
-                    bits = (bits & !stale) | self.lv.bits_of(self.sel, stale, &mut *self.rng);
-                }
-                bits &= rest;
-            }
-            self.k += (room - done) as u64;
-            self.sel.skip(room);
-        }
-        Exit::Done(false)
-    }
-}
-
-/// The bits of the entries of `xs` equal to `x`.
-#[inline(always)]
-fn matches(xs: &[u32; BATCH], x: u32) -> u32 {
-    let mut m = 0u32;
-    for (c, &v) in xs.iter().enumerate() {
-        m |= ((v == x) as u32) << c;
-    }
-    m
-}
-
-/// Calls `f` with the index of every set bit of `bits`, in increasing order.
-#[inline(always)]
-fn for_bits(mut bits: u32, mut f: impl FnMut(usize)) {
-    while bits != 0 {
-        f(bits.trailing_zeros() as usize);
-        bits &= bits - 1;
     }
 }
 

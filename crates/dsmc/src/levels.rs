@@ -29,7 +29,7 @@
 //! anew with a larger Δ. M grows with the levels and is recomputed from
 //! them every N/2 collisions.
 
-use crate::majorant::{lemire32, Selector};
+use crate::majorant::lemire32;
 use granular_kinetics::memory::{self, HugeVec};
 use granular_kinetics::vector::norm2;
 use rand::Rng;
@@ -189,55 +189,6 @@ impl SpeedLevels {
             return (prod >> 32) as u32;
         }
         lemire32(rng.next_u32(), self.m, rng)
-    }
-
-    /// The first-stage bits of the candidates `from .. to` (< 32) ahead in
-    /// `sel`: bit c set if candidate c passes, exactly as [`Self::first`]
-    /// (branch-free but for the rare rejections).
-    #[inline(always)]
-    pub fn bits<R: Rng + ?Sized>(&self, sel: &Selector, from: usize, to: usize, rng: &mut R) -> u32 {
-        let m = self.m as u64;
-        let (mut bits, mut low) = (0u32, 0u32);
-        for c in from..to {
-            let [i, _, x, _] = sel.peek(c);
-            let prod = x as u64 * m;
-            low |= ((prod as u32 as u64) < m) as u32;
-            bits |= (((prod >> 32) <= self.q[i as usize] as u64) as u32) << c;
-        }
-        if low != 0 {
-            for c in from..to {
-                let [i, _, x, y] = sel.peek(c);
-                let pass = self.first(i as usize, x, y, rng);
-                bits = (bits & !(1 << c)) | ((pass as u32) << c);
-            }
-        }
-        bits
-    }
-
-    /// The bits of [`Self::bits`] at the set bits of `which`, one by one
-    /// (after a few levels changed).
-    #[inline]
-    pub fn bits_of<R: Rng + ?Sized>(&self, sel: &Selector, mut which: u32, rng: &mut R) -> u32 {
-        let mut bits = 0u32;
-        while which != 0 {
-            let c = which.trailing_zeros() as usize;
-            which &= which - 1;
-            let [i, _, x, y] = sel.peek(c);
-            bits |= (self.first(i as usize, x, y, rng) as u32) << c;
-        }
-        bits
-    }
-
-    /// [`Self::bits`] of `count` candidates from `from` ahead for a
-    /// prefetch hint (no rejection, no randomness).
-    #[inline(always)]
-    pub fn hints(&self, sel: &Selector, from: usize, count: usize) -> u32 {
-        let mut bits = 0u32;
-        for c in 0..count {
-            let [i, _, x, _] = sel.peek(from + c);
-            bits |= (self.first_hint(i as usize, x) as u32) << c;
-        }
-        bits
     }
 
     /// [`SpeedLevels::first`] for a prefetch hint (no rejection, no randomness).

@@ -104,11 +104,27 @@ pub const LANES: usize = 8;
 /// Candidates in the selector's ring (a power of two).
 const RING: usize = 64;
 
-/// Candidates produced per refill (a divisor of `RING`): two words each.
-pub const CHUNK: usize = 2 * LANES;
+/// Candidates produced per refill (a divisor of `RING`): three words each.
+const CHUNK: usize = 2 * LANES;
+
+/// A candidate of the hard-sphere chain (and a pair of the Maxwell chain).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// The first particle.
+    pub i: u32,
+    /// The second (≠ i).
+    pub j: u32,
+    /// 32 random bits for the first thinning stage.
+    pub x: u32,
+    /// 32 more (a rejection of x).
+    pub y: u32,
+    /// A uniform number in [0, 1) (53 bits) for the second stage.
+    pub u: f64,
+}
 
 /// The candidates of a replica: uniform ordered pairs (i, j), i ≠ j, each
-/// with 64 random bits (x, y) for its first thinning stage, drawn from
+/// with 64 random bits (x, y) for its first thinning stage and a uniform u
+/// for its second ([`Candidate`]), drawn from
 /// xoshiro256++ (Blackman & Vigna 2021) in [`LANES`] interleaved lanes and
 /// buffered in a ring, so that a candidate can be read ahead of its turn
 /// (to prefetch its velocities) and a refill steps all lanes at once in
@@ -118,10 +134,11 @@ pub const CHUNK: usize = 2 * LANES;
 /// jumps of 2¹⁹² steps, the generator for rejections at l = LANES + 1;
 /// replica r's engine stream starts r jumps of 2¹²⁸ after the master
 /// state, so for fewer than 2⁶⁴ replicas every lane and every engine stream
-/// run in disjoint stretches of the one period. A refill takes 4 steps of
-/// the lanes (32 words, word k of a step from lane k): candidate c of the
-/// chunk has i from the low and j from the high half of word 2c, x and y
-/// from the halves of word 2c + 1. Indices are exactly uniform (Lemire's
+/// run in disjoint stretches of the one period. A refill takes 6 steps of
+/// the lanes (48 words, word k of a step from lane k): candidate c of the
+/// chunk has i from the low and j from the high half of word 3c, x and y
+/// from the halves of word 3c + 1, u from the 53 high bits of word 3c + 2.
+/// Indices are exactly uniform (Lemire's
 /// multiply–shift; a rejection, probability < n/2³², draws from the
 /// rejection generator), so the candidates are a function of the seed
 /// alone (bit-identical whatever SIMD width computes them).
@@ -131,9 +148,9 @@ pub struct Selector {
     lanes: [[u64; LANES]; 4],
     /// The rejection generator.
     spare: Xoshiro256PlusPlus,
-    /// The buffered candidates `[i, j, x, y]`, candidate k at `ring[k mod RING]`.
+    /// The buffered candidates, candidate k at `ring[k mod RING]`.
     #[serde(with = "ring_serde")]
-    ring: Box<[[u32; 4]; RING]>,
+    ring: Box<[Candidate; RING]>,
     /// Candidates consumed so far.
     pos: u64,
     /// Candidates produced so far (a multiple of `CHUNK`).
@@ -165,7 +182,7 @@ impl Selector {
         Self {
             lanes,
             spare: rng,
-            ring: Box::new([[0; 4]; RING]),
+            ring: Box::new([Candidate::default(); RING]),
             pos: 0,
             filled: 0,
             n: n as u32,
@@ -184,7 +201,7 @@ impl Selector {
     /// Produces the next `CHUNK` candidates.
     #[inline(never)]
     fn refill(&mut self) {
-        let mut words = [0u64; 2 * CHUNK];
+        let mut words = [0u64; 3 * CHUNK];
         fill_lanes(&mut self.lanes, &mut words);
         // `filled` is a multiple of CHUNK, and CHUNK divides RING: the chunk
         // is contiguous in the ring; it overwrites only consumed candidates,
@@ -193,30 +210,36 @@ impl Selector {
         let n = self.n as u64;
         // multiply–shift for all (vectorisable), then the rare rejections
         let mut low = 0u32;
-        let chunk: &mut [[u32; 4]; CHUNK] = (&mut self.ring[at..at + CHUNK]).try_into().unwrap();
+        let chunk: &mut [Candidate; CHUNK] = (&mut self.ring[at..at + CHUNK]).try_into().unwrap();
         for (c, out) in chunk.iter_mut().enumerate() {
-            let (r, t) = (words[2 * c], words[2 * c + 1]);
+            let (r, t, v) = (words[3 * c], words[3 * c + 1], words[3 * c + 2]);
             let pi = (r & 0xffff_ffff) * n;
             let pj = (r >> 32) * (n - 1);
             let (i, j) = ((pi >> 32) as u32, (pj >> 32) as u32);
-            *out = [i, j + (j >= i) as u32, t as u32, (t >> 32) as u32];
+            *out = Candidate {
+                i,
+                j: j + (j >= i) as u32,
+                x: t as u32,
+                y: (t >> 32) as u32,
+                u: (v >> 11) as f64 * (1.0 / (1u64 << 53) as f64),
+            };
             low |= (((pi as u32) < n as u32) | ((pj as u32) < (n - 1) as u32)) as u32;
         }
         if low != 0 {
             for (c, out) in chunk.iter_mut().enumerate() {
-                let r = words[2 * c];
+                let r = words[3 * c];
                 let i = lemire32(r as u32, n as u32, &mut self.spare);
                 let j = lemire32((r >> 32) as u32, n as u32 - 1, &mut self.spare);
-                out[0] = i;
-                out[1] = j + (j >= i) as u32;
+                out.i = i;
+                out.j = j + (j >= i) as u32;
             }
         }
         self.filled += CHUNK as u64;
     }
 
-    /// The next candidate `[i, j, x, y]` (after [`Selector::ensure`]).
+    /// The next candidate (after [`Selector::ensure`]).
     #[inline(always)]
-    pub fn take(&mut self) -> [u32; 4] {
+    pub fn take(&mut self) -> Candidate {
         debug_assert!(self.pos < self.filled);
         let c = self.ring[(self.pos as usize) % RING];
         self.pos += 1;
@@ -233,7 +256,7 @@ impl Selector {
     /// The candidate `ahead` places after the next one, without consuming
     /// it (`ahead` below what [`Selector::ensure`] made available).
     #[inline(always)]
-    pub fn peek(&self, ahead: usize) -> [u32; 4] {
+    pub fn peek(&self, ahead: usize) -> Candidate {
         debug_assert!(self.pos + (ahead as u64) < self.filled);
         self.ring[(self.pos as usize + ahead) % RING]
     }
@@ -253,7 +276,7 @@ impl Selector {
             && self
                 .ring
                 .iter()
-                .all(|&[i, j, _, _]| i < self.n && j < self.n && i != j)
+                .all(|c| c.i < self.n && c.j < self.n && c.i != c.j && (0.0..1.0).contains(&c.u))
             && self.lanes[0]
                 .iter()
                 .zip(&self.lanes[1])
@@ -264,16 +287,16 @@ impl Selector {
 
 /// Serde of the ring as a sequence.
 mod ring_serde {
-    use super::RING;
+    use super::{Candidate, RING};
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-    pub fn serialize<S: Serializer>(r: &[[u32; 4]; RING], s: S) -> Result<S::Ok, S::Error> {
+    pub fn serialize<S: Serializer>(r: &[Candidate; RING], s: S) -> Result<S::Ok, S::Error> {
         r.as_slice().serialize(s)
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Box<[[u32; 4]; RING]>, D::Error> {
-        let v = Vec::<[u32; 4]>::deserialize(d)?;
-        let b: Box<[[u32; 4]]> = v.into_boxed_slice();
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Box<[Candidate; RING]>, D::Error> {
+        let v = Vec::<Candidate>::deserialize(d)?;
+        let b: Box<[Candidate]> = v.into_boxed_slice();
         b.try_into()
             .map_err(|_| serde::de::Error::custom("selector ring of the wrong length"))
     }
@@ -430,7 +453,7 @@ mod tests {
         for k in 0..trials {
             s.ensure(4);
             let ahead = s.peek(3);
-            let [i, j, x, _] = s.take();
+            let Candidate { i, j, x, .. } = s.take();
             assert!(i != j && i < 5 && j < 5);
             counts[i as usize][j as usize] += 1;
             xs += (x >> 31) as u64;
@@ -471,15 +494,16 @@ mod tests {
         let n = 1u64 << 20;
         let mut s = Selector::new(&base, n as usize);
         for _ in 0..50 {
-            let words: Vec<u64> = (0..2 * CHUNK).map(|k| lanes[k % LANES].next_u64()).collect();
+            let words: Vec<u64> = (0..3 * CHUNK).map(|k| lanes[k % LANES].next_u64()).collect();
             s.ensure(CHUNK);
             for c in 0..CHUNK {
-                let [i, j, x, y] = s.take();
-                let (r, t) = (words[2 * c], words[2 * c + 1]);
+                let Candidate { i, j, x, y, u } = s.take();
+                let (r, t, v) = (words[3 * c], words[3 * c + 1], words[3 * c + 2]);
                 let jj = ((r >> 32) * (n - 1)) >> 32;
                 assert_eq!(i as u64, (r as u32 as u64 * n) >> 32);
                 assert_eq!(j as u64, jj + (jj >= i as u64) as u64);
                 assert_eq!((x, y), (t as u32, (t >> 32) as u32));
+                assert_eq!(u, (v >> 11) as f64 / (1u64 << 53) as f64);
             }
         }
         // every SIMD width gives the same words
