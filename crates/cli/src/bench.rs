@@ -5,6 +5,7 @@ use crate::output::write_json;
 use clap::{Args, Subcommand};
 use granular_dsmc::{run_replicas, Axis, Clock, Config, Drive, Init, Kernel, Simulation};
 use granular_kinetics::{theory, GasProperties};
+use granular_md::bench::thread_cpu_seconds;
 use serde_json::{json, Value};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -84,18 +85,20 @@ fn bench_dsmc(a: BenchDsmcArgs) -> anyhow::Result<()> {
         a.collisions_total
     );
     say!(
-        "{:>10} {:>7} {:>14} {:>14} {:>14} {:>10} {:>8}",
+        "{:>10} {:>7} {:>14} {:>14} {:>14} {:>10} {:>8} {:>6} {:>10}",
         "N",
         "threads",
         "coll/s",
         "coll/s/core",
         "cand/s",
         "ns/coll",
-        "B/part"
+        "B/part",
+        "accept",
+        "violations"
     );
     for &n in &a.particles {
         crate::resources::check_memory(
-            n as f64 * 8.0 * a.dim as f64 * *threads.iter().max().unwrap_or(&1) as f64,
+            n as f64 * (8.0 * a.dim as f64 + 1.0) * *threads.iter().max().unwrap_or(&1) as f64,
             "lower --particles or --threads (one replica per thread)",
         )?;
         for &t in &threads {
@@ -104,7 +107,7 @@ fn bench_dsmc(a: BenchDsmcArgs) -> anyhow::Result<()> {
                 _ => measure::<3>(&a, n, t)?,
             };
             say!(
-                "{:>10} {:>7} {:>14.4e} {:>14.4e} {:>14.4e} {:>10.1} {:>8.1}",
+                "{:>10} {:>7} {:>14.4e} {:>14.4e} {:>14.4e} {:>10.1} {:>8.1} {:>6.3} {:>10}",
                 n,
                 t,
                 r["collisions_per_second"].as_f64().unwrap_or(0.0),
@@ -114,6 +117,8 @@ fn bench_dsmc(a: BenchDsmcArgs) -> anyhow::Result<()> {
                 r["candidates_per_second"].as_f64().unwrap_or(0.0),
                 r["ns_per_collision_per_thread"].as_f64().unwrap_or(0.0),
                 r["bytes_per_particle"].as_f64().unwrap_or(0.0),
+                r["acceptance"].as_f64().unwrap_or(0.0),
+                r["majorant_violations"].as_u64().unwrap_or(0),
             );
             results.push(r);
         }
@@ -148,27 +153,34 @@ fn measure<const D: usize>(a: &BenchDsmcArgs, n: usize, threads: usize) -> anyho
     )?;
     let per_particle = 2.0 * a.collisions_total as f64 / n as f64;
     // warm-up (allocation, one collision per particle), then the timed run;
-    // every replica is timed on its own thread, the wall clock covers all.
-    let start = Instant::now();
+    // every replica is timed on its own thread (wall and CPU time)
     let out = run_replicas::<D, _, _>(&cfg, threads, threads, |_, mut sim: Simulation<D>| {
         sim.advance(Axis::CollisionsPerParticle, 1.0);
         let c0 = sim.clocks().collisions;
         let k0 = sim.clocks().candidates;
         let t0 = Instant::now();
+        let cpu0 = thread_cpu_seconds();
         sim.advance(Axis::CollisionsPerParticle, 1.0 + per_particle);
         let dt = t0.elapsed().as_secs_f64();
-        (
-            sim.clocks().collisions - c0,
-            sim.clocks().candidates - k0,
-            dt,
-            sim.bytes_per_particle(),
-        )
+        let cpu = cpu0.zip(thread_cpu_seconds()).map(|(a, b)| b - a);
+        Timed {
+            collisions: sim.clocks().collisions - c0,
+            candidates: sim.clocks().candidates - k0,
+            seconds: dt,
+            cpu_seconds: cpu,
+            bytes_per_particle: sim.bytes_per_particle(),
+            violations: sim.clocks().majorant_violations,
+        }
     })?;
-    let _total_wall = start.elapsed().as_secs_f64();
-    let coll: u64 = out.iter().map(|o| o.0).sum();
-    let cand: u64 = out.iter().map(|o| o.1).sum();
-    let wall = out.iter().map(|o| o.2).fold(0.0, f64::max);
-    let per_thread: f64 = out.iter().map(|o| o.0 as f64 / o.2).sum::<f64>() / threads as f64;
+    let coll: u64 = out.iter().map(|o| o.collisions).sum();
+    let cand: u64 = out.iter().map(|o| o.candidates).sum();
+    let wall = out.iter().map(|o| o.seconds).fold(0.0, f64::max);
+    let per_thread: f64 = out
+        .iter()
+        .map(|o| o.collisions as f64 / o.seconds)
+        .sum::<f64>()
+        / threads as f64;
+    let cpu: Option<f64> = out.iter().map(|o| o.cpu_seconds).sum();
     Ok(json!({
         "dim": D,
         "particles": n,
@@ -182,7 +194,22 @@ fn measure<const D: usize>(a: &BenchDsmcArgs, n: usize, threads: usize) -> anyho
         "collisions_per_second_per_thread": per_thread,
         "ns_per_collision_per_thread": 1e9 / per_thread,
         "acceptance": coll as f64 / cand as f64,
-        "bytes_per_particle": out[0].3,
+        "cpu_seconds": cpu,
+        "collisions_per_cpu_second": cpu.map(|c| coll as f64 / c),
+        "majorant_violations": out.iter().map(|o| o.violations).sum::<u64>(),
+        "bytes_per_particle": out[0].bytes_per_particle,
         "raw_velocity_bytes_per_particle": 8 * D,
     }))
+}
+
+/// What one timed replica reports.
+struct Timed {
+    collisions: u64,
+    candidates: u64,
+    seconds: f64,
+    cpu_seconds: Option<f64>,
+    bytes_per_particle: f64,
+    /// Accepted candidates above the majorant over the whole run (warm-up
+    /// included): the exactness check, always 0.
+    violations: u64,
 }

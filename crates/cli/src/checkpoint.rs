@@ -3,7 +3,7 @@
 //! [`crate::driver`]).
 //!
 //! Layout: one JSON header line
-//! `{"format": "granular-checkpoint", "format_version": 1, "version": "...",
+//! `{"format": "granular-checkpoint", "format_version": 2, "version": "...",
 //!   "command": "cool", "payload_bytes": n, "crc32": c}`
 //! followed by the payload (JSON, exactly `payload_bytes` bytes, CRC-32 `c`).
 //! A truncated, corrupted, foreign or incompatible file is refused with a
@@ -18,8 +18,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-/// The checkpoint format version this build reads and writes.
-pub const FORMAT_VERSION: u64 = 1;
+/// The checkpoint format version this build reads and writes: 2 since the
+/// DSMC engine's two-stage thinning (speed levels, a new candidate stream;
+/// a version-1 checkpoint could not continue bit for bit).
+pub const FORMAT_VERSION: u64 = 2;
 
 /// Writes a checkpoint of `command` with `payload` to `path` atomically
 /// (an existing good checkpoint is replaced only by a complete one).
@@ -55,7 +57,8 @@ pub fn read_raw(path: &Path) -> anyhow::Result<(String, Vec<u8>)> {
     }
     if header["format_version"].as_u64() != Some(FORMAT_VERSION) {
         return Err(bad(&format!(
-            "format version {} is not supported (this build reads {FORMAT_VERSION})",
+            "format version {} is not supported (this build reads {FORMAT_VERSION}; \
+             a checkpoint of another build cannot resume here: start the run anew)",
             header["format_version"]
         )));
     }

@@ -25,8 +25,9 @@ fn available_memory() -> Option<f64> {
 }
 
 /// [`check_memory`] for a DSMC run of `replicas` × `particles` in `dim`
-/// dimensions: every replica's velocities stay in memory (8·d bytes per
-/// particle), and a checkpoint needs a copy and its text (≈ 3× more).
+/// dimensions: every replica's velocities (and hard-sphere speed levels)
+/// stay in memory (8·d + 1 bytes per particle), and a checkpoint needs a
+/// copy and its text (≈ 3× more).
 pub fn check_dsmc_memory(particles: usize, replicas: usize, dim: usize) -> anyhow::Result<()> {
     check_dsmc_memory_block(
         &crate::ranks::Solo,
@@ -50,7 +51,7 @@ pub fn check_dsmc_memory_block(
     replicas: usize,
     dim: usize,
 ) -> anyhow::Result<()> {
-    let per_replica = particles as f64 * 8.0 * dim as f64;
+    let per_replica = particles as f64 * (8.0 * dim as f64 + 1.0);
     let mine = 4.0 * per_replica * block.len() as f64;
     let others = if g.is_root() {
         3.0 * per_replica * (replicas - block.len()) as f64

@@ -101,7 +101,7 @@ pub struct Config {
     pub seed: u64,
 }
 
-/// Largest particle number accepted (memory is ~8·d bytes per particle).
+/// Largest particle number accepted (memory is ~8·d + 1 bytes per particle).
 pub const MAX_PARTICLES: usize = 1 << 32;
 
 impl Config {

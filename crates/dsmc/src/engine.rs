@@ -27,8 +27,6 @@ const AHEAD: usize = 16;
 /// whose first thinning stage passes (see `HardSphere::run`).
 const HINT_BYTES: usize = 8 << 20;
 
-
-
 /// How a stretch of the hard-sphere chain ended.
 enum Exit {
     /// The chain ended (true: at the time limit).
@@ -57,7 +55,14 @@ fn pow2(e: i32) -> f64 {
 /// at T_s (hard spheres: rates ∝ √T, so the unit is √(T_w/T_s),
 /// independent of exp2).
 #[inline(always)]
-fn incr(sum_w2: f64, inv_rate: f64, c: (f64, f64), drive: Drive, kernel: Kernel, exp2: i32) -> (f64, f64) {
+fn incr(
+    sum_w2: f64,
+    inv_rate: f64,
+    c: (f64, f64),
+    drive: Drive,
+    kernel: Kernel,
+    exp2: i32,
+) -> (f64, f64) {
     let r = sum_w2.sqrt();
     let unit = match (drive, kernel) {
         (Drive::Scaled, Kernel::HardSphere) => r * c.0,
@@ -447,10 +452,12 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         &self.clocks
     }
 
-    /// Bytes of heap memory held per particle (the velocity array; the
-    /// majorant and the selector use O(1) memory).
+    /// Bytes of heap memory held per particle (the velocity array and the
+    /// hard-sphere speed levels; the majorant and the selector use O(1)
+    /// memory).
     pub fn bytes_per_particle(&self) -> f64 {
-        (self.w.capacity() * std::mem::size_of::<[f64; D]>()) as f64 / self.w.len() as f64
+        let levels = self.levels.as_ref().map_or(0, |l| l.bytes().len());
+        (self.w.capacity() * std::mem::size_of::<[f64; D]>() + levels) as f64 / self.w.len() as f64
     }
 
     /// Physical energy per stored w² unit: 4^exp2 (exact).
@@ -701,7 +708,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     #[inline]
     fn account(&mut self, de_w: f64) {
         let scaled = matches!(self.cfg.drive, Drive::Scaled);
-        self.clocks.energy_dissipated += dissipated(de_w, scaled, self.energy_factor(), self.sum_w2);
+        self.clocks.energy_dissipated +=
+            dissipated(de_w, scaled, self.energy_factor(), self.sum_w2);
         self.sum_w2 -= 2.0 * de_w;
     }
 
@@ -1113,8 +1121,13 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
                     let b1 = self.majorant.b1();
                     if t.hs_candidate(self.w, b1, vth2, self.restitution, &mut *self.rng) {
                         if !poisson {
-                            self.clocks
-                                .commit(self.t_c, self.s_c, self.k, self.rate.dt, self.rate.ds);
+                            self.clocks.commit(
+                                self.t_c,
+                                self.s_c,
+                                self.k,
+                                self.rate.dt,
+                                self.rate.ds,
+                            );
                         }
                         self.rates();
                         self.restart(1.0);

@@ -254,7 +254,11 @@ mod tests {
         assert!(l.check(&w));
         assert!((100..=205).contains(&l.m()), "{}", l.m());
         // the first stage passes with ⟨(q + 1)/M⟩ ≈ ⟨|w|⟩/b1
-        let mean: f64 = l.bytes().iter().map(|&q| (q as f64 + 1.0) / l.m() as f64).sum::<f64>()
+        let mean: f64 = l
+            .bytes()
+            .iter()
+            .map(|&q| (q as f64 + 1.0) / l.m() as f64)
+            .sum::<f64>()
             / w.len() as f64;
         let b1 = w.iter().map(norm2).fold(0.0, f64::max).sqrt();
         let exact = w.iter().map(|v| norm2(v).sqrt()).sum::<f64>() / w.len() as f64 / b1;
@@ -283,7 +287,10 @@ mod tests {
                 .filter(|_| l.first(i, rng.random::<u32>(), rng.random::<u32>(), &mut rng))
                 .count() as f64;
             let e = (l.bytes()[i] as f64 + 1.0) / l.m() as f64 * trials as f64;
-            assert!((hits - e).abs() < 5.0 * e.sqrt() + 1.0, "{i}: {hits} vs {e}");
+            assert!(
+                (hits - e).abs() < 5.0 * e.sqrt() + 1.0,
+                "{i}: {hits} vs {e}"
+            );
         }
     }
 }

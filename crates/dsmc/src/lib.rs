@@ -14,16 +14,19 @@
 //! *without time step* by uniformisation (thinning) with a state-dependent
 //! majorant Q ≥ q that is a true upper bound for every pair at every instant:
 //!
-//! - **Majorant.** The engine keeps upper bounds b1 ≥ b2 of the largest and
-//!   second-largest speed (updated with every new speed, recomputed exactly
-//!   every N/2 collisions to stay tight). For every pair,
-//!   |g_ij| ≤ |v_i| + |v_j| ≤ b1 + b2 =: G, exactly, at every instant.
-//! - **Candidates.** A candidate is a uniformly random pair (exact Lemire
-//!   indices); candidates form a Poisson process of total rate
-//!   Λ = λ G N(N − 1)/2, which only changes when a collision changes the state.
-//! - **Acceptance.** A candidate collides with probability |g_ij|/G ≤ 1, so
-//!   the accepted collisions of pair {i, j} form a Poisson process of rate
-//!   exactly λ|g_ij|. No pair, however fast, is ever under-sampled: the
+//! - **Majorant.** Each particle carries a speed level q_i (a byte), so
+//!   that S_i = (q_i + 1)Δ ≥ |v_i| at every instant (a level is set anew with
+//!   every new speed), and M > every level. By the triangle inequality
+//!   |g_ij| ≤ S_i + S_j ≤ 2MΔ, exactly, for every pair ([`levels`]).
+//! - **Candidates.** A candidate is a uniformly random ordered pair (i, j)
+//!   (exact Lemire indices); candidates form a Poisson process of total
+//!   rate Λ = λ N(N − 1) MΔ, which only changes when M does.
+//! - **Acceptance, in two stages.** The first particle passes with
+//!   probability (q_i + 1)/M (an exact integer test on its byte), then the
+//!   pair with probability |g_ij|/(S_i + S_j) ≤ 1. The two orders of a
+//!   pair together pass with probability |g_ij|/(MΔ), so the accepted
+//!   collisions of pair {i, j} form a Poisson process of rate exactly
+//!   λ|g_ij|. No pair, however fast, is ever under-sampled: the
 //!   high-energy tail collides at its true rate (contrast Bird's running
 //!   g_max estimate, which fast particles can exceed).
 //! - **Time.** With [`Clock::Poisson`] each candidate advances time by an
@@ -40,12 +43,14 @@
 //!
 //! Each collision is one sequential update; there is no batch of pairs per
 //! time step and hence no O(Δt) bias (docs/CONVENTIONS.md § 14). The
-//! acceptance ⟨|g|⟩/G is ≈ 0.23 for a Maxwellian at N = 10⁵ in 3D and falls
-//! slowly (like 1/√ln N) with N; candidates are cheap: their indices are
-//! drawn 16 candidates ahead from a separate stream and their velocities
-//! prefetched, so random memory access overlaps with work.
+//! acceptance ⟨|g|⟩/(MΔ) is ≈ 0.22 for a Maxwellian at N = 10⁵ in 3D and
+//! falls slowly (like 1/√ln N) with N; candidates are cheap: about 70 % fail
+//! the first stage on their byte, and they are drawn ahead from a separate
+//! stream (stepped in SIMD registers) so that the velocities of those that
+//! will pass are prefetched and random memory access overlaps with work.
 //!
-//! Storage is the velocity array alone (8·d bytes per particle). Velocities
+//! Storage is the velocity array and the levels (8·d + 1 bytes per
+//! particle). Velocities
 //! are stored in units of 2^e (physical v = w·2^e) and rescaled by exact
 //! powers of two to stay O(1); the residual mean flow from rounding is
 //! removed at each rescaling (it would otherwise grow like 1/√T relative to

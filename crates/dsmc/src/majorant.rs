@@ -1,5 +1,6 @@
-//! The majorant of the exact hard-sphere jump chain, and the candidate
-//! selector with look-ahead prefetching.
+//! The bounds of the largest speeds (the tracers' majorant), and the
+//! candidate selector: uniform pairs from a SIMD-stepped stream, read ahead
+//! to prefetch.
 
 use granular_kinetics::vector::norm2;
 use rand::Rng;
@@ -11,9 +12,12 @@ use serde::{Deserialize, Serialize};
 /// For every pair, |g_ij| ≤ |w_i| + |w_j| ≤ v(1) + v(2) ≤ b1 + b2, so
 /// [`Majorant::bound`] is a true upper bound of every pair's relative speed
 /// at every instant, provided every new speed is passed to
-/// [`Majorant::include`] (the bounds only grow) — the invariant the exact
-/// thinning needs. The engine recomputes it exactly every N/2 collisions to
-/// keep it tight while the gas cools.
+/// [`Majorant::include`] (the bounds only grow). The hard-sphere engine
+/// thins its bulk candidates with per-particle bounds
+/// ([`crate::levels`]); b1 bounds the tracers' partners (see
+/// [`crate::tracers`]), and the engine recomputes it exactly every N/2
+/// collisions while tracers are attached, and after every rescaling and
+/// white-noise kick.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Majorant {
     b1: f64,
@@ -37,20 +41,6 @@ impl Majorant {
                 }
             }
         }
-        Self {
-            b1: s1.sqrt(),
-            b2: s2.sqrt(),
-            b1_sq: s1,
-            b2_sq: s2,
-        }
-    }
-
-    /// Bounds from the particles `top` whose squared speeds are at least
-    /// `floor_sq`, all others being slower: the exact top two of `top`,
-    /// raised to `floor_sq` where `top` has fewer than two.
-    pub fn above<const D: usize>(top: &[[f64; D]], floor_sq: f64) -> Self {
-        let m = Self::of(top);
-        let (s1, s2) = (m.b1_sq.max(floor_sq), m.b2_sq.max(floor_sq));
         Self {
             b1: s1.sqrt(),
             b2: s2.sqrt(),
@@ -261,11 +251,6 @@ impl Selector {
         self.ring[(self.pos as usize + ahead) % RING]
     }
 
-    /// The number of particles.
-    pub fn particles(&self) -> usize {
-        self.n as usize
-    }
-
     /// True if the selector was built for `n` particles and its buffer is
     /// consistent.
     pub fn fits(&self, n: usize) -> bool {
@@ -294,7 +279,9 @@ mod ring_serde {
         r.as_slice().serialize(s)
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Box<[Candidate; RING]>, D::Error> {
+    pub fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Box<[Candidate; RING]>, D::Error> {
         let v = Vec::<Candidate>::deserialize(d)?;
         let b: Box<[Candidate]> = v.into_boxed_slice();
         b.try_into()
@@ -494,7 +481,9 @@ mod tests {
         let n = 1u64 << 20;
         let mut s = Selector::new(&base, n as usize);
         for _ in 0..50 {
-            let words: Vec<u64> = (0..3 * CHUNK).map(|k| lanes[k % LANES].next_u64()).collect();
+            let words: Vec<u64> = (0..3 * CHUNK)
+                .map(|k| lanes[k % LANES].next_u64())
+                .collect();
             s.ensure(CHUNK);
             for c in 0..CHUNK {
                 let Candidate { i, j, x, y, u } = s.take();

@@ -250,7 +250,11 @@ fn white_noise_steady_state() {
     let points: Vec<f64> = (0..=40)
         .map(|k| 40.0 * tau + 2.0 * k as f64 * tau)
         .collect();
-    let out = run_replicas::<D, _, _>(&c, 8, 2, |_, mut sim: Simulation<D>| {
+    // 32 replicas: the last check needs a2's error below ≈ 4·10⁻⁴ to tell
+    // the driven state from the HCS; a replica's a2 (41 samples over 80 τ)
+    // scatters by ≈ 1.2–1.7·10⁻³, so 8 replicas passed or failed by the luck
+    // of the seed
+    let out = run_replicas::<D, _, _>(&c, 32, 2, |_, mut sim: Simulation<D>| {
         let mut tr = Trace::default();
         sim.run(Axis::Time, &points, &mut tr);
         let s = &tr.samples;
