@@ -628,7 +628,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
 
     /// Keeps ⟨w²⟩/d in [1/4, 4]: exact power-of-two rescaling, applied to
     /// the tracers `tr` as well. Returns true if it rescaled (the speed
-    /// classes must then be rebuilt: [`Self::regroup`]).
+    /// levels must then be set anew: [`Self::regroup`]).
     #[inline]
     fn maybe_rescale(&mut self, tr: &mut Option<Tracers<D>>) -> bool {
         let nd = (self.w.len() * D) as f64;
@@ -682,7 +682,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
     }
 
-    /// True for the hard-sphere kernel (the one that keeps speed classes).
+    /// True for the hard-sphere kernel (the one that keeps speed levels).
     fn hard_sphere_kernel(cfg: &Config) -> bool {
         matches!(cfg.kernel, Kernel::HardSphere)
     }
