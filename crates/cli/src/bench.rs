@@ -19,6 +19,9 @@ pub enum BenchCommand {
     /// Event-driven MD collision throughput (periodic box, one core).
     #[command(allow_negative_numbers = true)]
     Md(crate::md::BenchMdArgs),
+    /// The engines beside the reference codes (SPARTA, Skoge–Donev,
+    /// Smallenburg's EDMD), alternated in one run: ratios over rounds.
+    Compare(crate::compare::CompareArgs),
 }
 
 /// Flags of `granular bench dsmc`.
@@ -55,6 +58,7 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Dsmc(a) => bench_dsmc(a),
         BenchCommand::Md(a) => crate::md::bench(a),
+        BenchCommand::Compare(a) => crate::compare::run_compare(a),
     }
 }
 
@@ -162,7 +166,11 @@ fn measure<const D: usize>(a: &BenchDsmcArgs, n: usize, threads: usize) -> anyho
         let cpu0 = thread_cpu_seconds();
         sim.advance(Axis::CollisionsPerParticle, 1.0 + per_particle);
         let dt = t0.elapsed().as_secs_f64();
-        let cpu = cpu0.zip(thread_cpu_seconds()).map(|(a, b)| b - a);
+        // (the kernel updates a thread's CPU time at scheduler ticks: none
+        // for a run too short to see one)
+        let cpu = cpu0
+            .zip(thread_cpu_seconds())
+            .and_then(|(a, b)| (b > a).then_some(b - a));
         Timed {
             collisions: sim.clocks().collisions - c0,
             candidates: sim.clocks().candidates - k0,

@@ -29,6 +29,7 @@ pub mod arrays;
 pub mod bench;
 pub mod checkpoint;
 pub mod common;
+pub mod compare;
 pub mod cool;
 pub mod driver;
 pub mod figures;
@@ -98,7 +99,7 @@ pub enum Command {
     Resume(ResumeArgs),
     /// Validation suite: DSMC vs EDMD vs kinetic theory, the paper's experiments (report.md, report.json, figures).
     Validate(validate::ValidateArgs),
-    /// Throughput benchmarks: `bench dsmc` (collisions per second of the DSMC engine) and `bench md` (the event-driven MD).
+    /// Throughput benchmarks: `bench dsmc` (collisions per second of the DSMC engine), `bench md` (the event-driven MD) and `bench compare` (both beside the reference codes).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
 }
