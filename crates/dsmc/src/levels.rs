@@ -293,4 +293,47 @@ mod tests {
             );
         }
     }
+
+    /// The two stages on uniform ordered pairs accept each unordered pair
+    /// {i, j} with probability exactly |g_ij| / (N(N − 1) MΔ) per candidate
+    /// — the pair rate λ|g_ij| at the candidate rate λ N(N − 1) MΔ (the
+    /// engine's loop, without the collisions).
+    #[test]
+    fn two_stages_accept_pairs_at_their_rate() {
+        use crate::majorant::Selector;
+        use granular_kinetics::vector::sub;
+        let mut w = gas(5, 4);
+        w[3] = [3.0, 0.0, 0.0]; // a fast one, and a slow one
+        w[4] = [0.05, 0.0, 0.0];
+        let l = SpeedLevels::new(&w);
+        let base = Xoshiro256PlusPlus::seed_from_u64(5);
+        let mut sel = Selector::new(&base, w.len());
+        let mut rng = base.clone();
+        let n = w.len();
+        let mut hits = vec![vec![0u64; n]; n];
+        let trials = 4_000_000u64;
+        for _ in 0..trials {
+            sel.ensure(1);
+            let c = sel.take();
+            let (i, j) = (c.i as usize, c.j as usize);
+            if !l.first(i, c.x, c.y, &mut rng) {
+                continue;
+            }
+            let g2 = norm2(&sub(&w[i], &w[j]));
+            let bound = (l.bytes()[i] as u32 + l.bytes()[j] as u32 + 2) as f64 * l.delta();
+            assert!(g2 <= bound * bound);
+            if (c.u * bound).powi(2) < g2 {
+                hits[i.min(j)][i.max(j)] += 1;
+            }
+        }
+        for i in 0..n {
+            for j in i + 1..n {
+                let g = norm2(&sub(&w[i], &w[j])).sqrt();
+                let p = g / ((n * (n - 1)) as f64 * l.bound());
+                let e = p * trials as f64;
+                let h = hits[i][j] as f64;
+                assert!((h - e).abs() < 5.0 * e.sqrt() + 1.0, "{i},{j}: {h} vs {e}");
+            }
+        }
+    }
 }
