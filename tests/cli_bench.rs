@@ -3,15 +3,13 @@
 //! the ratio computed from what they print). No timings are asserted.
 
 mod common;
-use common::granular;
+use common::run_json_loud;
 
 /// The DSMC benchmark reports the acceptance and the majorant violations
 /// (none) besides the rates compare.py reads.
 #[test]
 fn bench_dsmc_reports_its_exactness_check() {
-    let dir = tempfile::tempdir().unwrap();
-    let json = dir.path().join("b.json");
-    let out = granular(&[
+    let (doc, _) = run_json_loud(&[
         "bench",
         "dsmc",
         "--particles",
@@ -20,16 +18,7 @@ fn bench_dsmc_reports_its_exactness_check() {
         "1",
         "--collisions-total",
         "30000",
-        "--json",
-        json.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let doc: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let r = &doc["results"][0];
     assert_eq!(r["majorant_violations"], 0);
     let acc = r["acceptance"].as_f64().unwrap();
@@ -56,8 +45,7 @@ fn bench_compare_finds_or_skips_references() {
     )
     .unwrap();
     std::fs::set_permissions(&prog, std::fs::Permissions::from_mode(0o755)).unwrap();
-    let json = dir.path().join("c.json");
-    let out = granular(&[
+    let (doc, text) = run_json_loud(&[
         "bench",
         "compare",
         "--references",
@@ -66,21 +54,11 @@ fn bench_compare_finds_or_skips_references() {
         "md3d,md2d",
         "--rounds",
         "1",
-        "--json",
-        json.to_str().unwrap(),
     ]);
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert!(
         text.contains("reference skipped") && text.contains("spheres not built"),
         "{text}"
     );
-    let doc: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let (md3, md2) = (&doc["results"][0], &doc["results"][1]);
     let g = md3["granular"][0].as_f64().unwrap();
     assert_eq!(md3["reference"][0], 250000.0);

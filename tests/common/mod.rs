@@ -29,15 +29,24 @@ pub fn assert_rejected(prefix: &[&str], cases: &[(&[&str], &str)]) {
 /// Runs the binary with `args` plus `--quiet --json` (a temporary file),
 /// asserts success and returns the document.
 pub fn run_json(args: &[&str]) -> serde_json::Value {
+    let mut a = args.to_vec();
+    a.push("--quiet");
+    run_json_loud(&a).0
+}
+
+/// Runs the binary with `args` plus `--json` (a temporary file), asserts
+/// success and returns the document and the standard output.
+pub fn run_json_loud(args: &[&str]) -> (serde_json::Value, String) {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("run.json");
     let mut a = args.to_vec();
-    a.extend(["--quiet", "--json", json.to_str().unwrap()]);
+    a.extend(["--json", json.to_str().unwrap()]);
     let out = granular(&a);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+    let doc = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    (doc, String::from_utf8_lossy(&out.stdout).into_owned())
 }

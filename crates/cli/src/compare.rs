@@ -87,62 +87,13 @@ impl Case {
     /// The `granular` arguments and the JSON key of the rate.
     fn engine(self) -> (Vec<&'static str>, &'static str) {
         match self {
-            Case::Dsmc1e5 => (
-                vec![
-                    "bench",
-                    "dsmc",
-                    "--dim",
-                    "3",
-                    "--particles",
-                    "100000",
-                    "--threads",
-                    "1",
-                ],
-                "collisions_per_second",
-            ),
-            Case::Dsmc1e7 => (
-                vec![
-                    "bench",
-                    "dsmc",
-                    "--dim",
-                    "3",
-                    "--particles",
-                    "10000000",
-                    "--threads",
-                    "1",
-                ],
-                "collisions_per_second",
-            ),
+            Case::Dsmc1e5 => (dsmc_args("100000"), "collisions_per_second"),
+            Case::Dsmc1e7 => (dsmc_args("10000000"), "collisions_per_second"),
             Case::Md2d => (
-                vec![
-                    "bench",
-                    "md",
-                    "--dim",
-                    "2",
-                    "--particles",
-                    "5000",
-                    "--packing-fraction",
-                    "0.295858",
-                    "--restitution",
-                    "1",
-                ],
+                md_args("2", "5000", "0.295858"),
                 "collisions_per_cpu_second",
             ),
-            Case::Md3d => (
-                vec![
-                    "bench",
-                    "md",
-                    "--dim",
-                    "3",
-                    "--particles",
-                    "32000",
-                    "--packing-fraction",
-                    "0.3",
-                    "--restitution",
-                    "1",
-                ],
-                "collisions_per_cpu_second",
-            ),
+            Case::Md3d => (md_args("3", "32000", "0.3"), "collisions_per_cpu_second"),
         }
     }
 
@@ -234,6 +185,36 @@ impl Case {
             .as_f64()
             .with_context(|| format!("granular bench wrote no {key}"))
     }
+}
+
+/// The arguments of `granular bench dsmc` for `n` hard spheres on one thread.
+fn dsmc_args(n: &'static str) -> Vec<&'static str> {
+    vec![
+        "bench",
+        "dsmc",
+        "--dim",
+        "3",
+        "--particles",
+        n,
+        "--threads",
+        "1",
+    ]
+}
+
+/// The arguments of `granular bench md` for an elastic system.
+fn md_args(dim: &'static str, n: &'static str, eta: &'static str) -> Vec<&'static str> {
+    vec![
+        "bench",
+        "md",
+        "--dim",
+        dim,
+        "--particles",
+        n,
+        "--packing-fraction",
+        eta,
+        "--restitution",
+        "1",
+    ]
 }
 
 /// Runs `prog args` in `dir`; its standard output.

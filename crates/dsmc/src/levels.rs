@@ -72,15 +72,20 @@ fn level_of(s2: f64, inv_delta: f64) -> u64 {
 impl SpeedLevels {
     /// The levels of `w`, with Δ set from its largest speed.
     pub fn new<const D: usize>(w: &[[f64; D]]) -> Self {
-        let mut l = Self {
-            q: memory::filled(w.len(), 0u8),
+        let mut l = Self::blank(w.len());
+        l.reset(w);
+        l
+    }
+
+    /// Levels for `n` particles, not yet set.
+    fn blank(n: usize) -> Self {
+        Self {
+            q: memory::filled(n, 0u8),
             delta_exp: 0,
             delta: 1.0,
             inv_delta: 1.0,
             m: 1,
-        };
-        l.reset(w);
-        l
+        }
     }
 
     /// Sets Δ from the largest speed of `w` and every level.
@@ -116,13 +121,7 @@ impl SpeedLevels {
         if !(1..=256).contains(&st.m) || !(-1000..=1000).contains(&st.delta_exp) {
             return None;
         }
-        let mut l = Self {
-            q: memory::filled(w.len(), 0u8),
-            delta_exp: 0,
-            delta: 1.0,
-            inv_delta: 1.0,
-            m: 1,
-        };
+        let mut l = Self::blank(w.len());
         l.set_delta(st.delta_exp);
         let fits = l.fill(w) && l.m <= st.m;
         l.m = st.m;
