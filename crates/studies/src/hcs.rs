@@ -33,8 +33,9 @@
 //! ```
 //! use granular_studies::hcs::{estimate, HcsDrive, Precision};
 //! use granular_studies::cooling::Model;
-//! // a tiny run (use Precision::Standard or Deep for real work)
-//! let size = Precision::Custom { particles: 2_000, replicas: 2, collisions: 40.0 };
+//! // a tiny run (use Precision::Standard or Deep for real work); four
+//! // replicas, as the error bar from two is too uncertain for a 5σ test
+//! let size = Precision::Custom { particles: 2_000, replicas: 4, collisions: 40.0 };
 //! let res = estimate(3, 0.9, Model::HardSphere, HcsDrive::Scaled, size)?;
 //! let a = res.haff_a; // A = ζ/√T with its standard error
 //! assert!((a.value - res.theory.haff_a).abs() < 5.0 * a.stderr + 1e-3);
