@@ -23,9 +23,10 @@ const NEVER: f64 = f64::MAX;
 /// Look-ahead of the candidates' prefetch.
 const AHEAD: usize = 16;
 
-/// Velocity arrays above this size are prefetched only for candidates
-/// whose first thinning stage passes (see `HardSphere::run`).
-const HINT_BYTES: usize = 8 << 20;
+/// Velocity arrays above this size are thinned in two stages with speed
+/// levels, and prefetched only for candidates whose first stage passes
+/// (see [`Simulation::two_stage`]).
+const LEVEL_BYTES: usize = 8 << 20;
 
 /// How a stretch of the hard-sphere chain ended.
 enum Exit {
@@ -116,7 +117,7 @@ pub struct EngineState<const D: usize> {
     pub majorant: Majorant,
     /// The candidate selector (its stream and look-ahead ring).
     pub selector: Selector,
-    /// The speed levels' state (hard spheres).
+    /// The speed levels' state (hard spheres with the two-stage thinning).
     #[serde(default)]
     pub levels: Option<LevelState>,
     /// The engine stream: collision geometry, Poisson waiting times, kicks.
@@ -217,7 +218,8 @@ pub struct Simulation<const D: usize, R: Restitution = ConstantRestitution> {
     w: HugeVec<[f64; D]>,
     exp2: i32,
     majorant: Majorant,
-    /// The speed levels (hard spheres only; see [`crate::levels`]).
+    /// The speed levels: hard spheres whose velocities exceed a cache
+    /// ([`Simulation::two_stage`]; see [`crate::levels`]).
     levels: Option<SpeedLevels>,
     selector: Selector,
     rng: Xoshiro256PlusPlus,
@@ -291,7 +293,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         let majorant = Majorant::of(&w);
         let selector = Selector::new(&rng, n);
-        let levels = Self::hard_sphere_kernel(cfg).then(|| SpeedLevels::new(&w));
+        let levels = Self::two_stage(cfg).then(|| SpeedLevels::new(&w));
         let sum_w2 = w.iter().map(norm2).sum();
         let mut sim = Self {
             cfg: *cfg,
@@ -331,12 +333,15 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         // the Maxwell chain never consults the speed bound (its rate is
         // constant), so it does not keep it up to date between rescalings:
         // only hard-sphere states must hold a true majorant, and levels
+        // for the two-stage thinning
         let hard_sphere = Self::hard_sphere_kernel(cfg);
-        let levels = match (hard_sphere, state.levels) {
+        let two = Self::two_stage(cfg);
+        let levels = match (two, state.levels) {
             (true, Some(st)) => SpeedLevels::restore(st, &w),
             _ => None,
         };
-        if (hard_sphere && (!state.majorant.bounds(&w) || levels.is_none()))
+        if (hard_sphere && !state.majorant.bounds(&w))
+            || two != levels.is_some()
             || !state.selector.fits(w.len())
         {
             return Err(ParameterError::Inconsistent(
@@ -452,9 +457,9 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         &self.clocks
     }
 
-    /// Bytes of heap memory held per particle (the velocity array and the
-    /// hard-sphere speed levels; the majorant and the selector use O(1)
-    /// memory).
+    /// Bytes of heap memory held per particle (the velocity array, and the
+    /// speed levels of the two-stage thinning; the majorant and the selector
+    /// use O(1) memory).
     pub fn bytes_per_particle(&self) -> f64 {
         let levels = self.levels.as_ref().map_or(0, |l| l.bytes().len());
         (self.w.capacity() * std::mem::size_of::<[f64; D]>() + levels) as f64 / self.w.len() as f64
@@ -682,9 +687,20 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
     }
 
-    /// True for the hard-sphere kernel (the one that keeps speed levels).
+    /// True for the hard-sphere kernel.
     fn hard_sphere_kernel(cfg: &Config) -> bool {
         matches!(cfg.kernel, Kernel::HardSphere)
+    }
+
+    /// True if the hard-sphere chain thins in two stages with speed levels
+    /// ([`crate::levels`]): once the velocities exceed what a cache holds.
+    /// Below, it thins in one stage against the largest relative speed
+    /// b1 + b2 of the [`Majorant`] (the same number of candidates; each
+    /// loads both velocities, which are in cache, and takes one
+    /// unpredictable branch instead of two).
+    pub fn two_stage(cfg: &Config) -> bool {
+        Self::hard_sphere_kernel(cfg)
+            && cfg.particles * std::mem::size_of::<[f64; D]>() > LEVEL_BYTES
     }
 
     /// The constant factors of [`incr`].
@@ -716,31 +732,36 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// The hard-sphere chain until the next candidate would lie beyond
     /// `t_limit` (returns true) or `c_limit` collisions (returns false).
     ///
-    /// Candidates are uniform ordered pairs (i, j) (random words from the
-    /// [`Selector`]), thinned in two stages by the [`SpeedLevels`]: i
-    /// passes with probability (q_i + 1)/M, then the pair with probability
-    /// |g_ij|/(S_i + S_j), so the candidate rate is Λ = λ N(N−1) MΔ (see
-    /// [`crate::levels`]). With tracers attached, their candidates (rate
-    /// λ'·M·B, see [`crate::tracers`]) are superposed: each candidate is a
-    /// bulk one with probability Λ/(Λ + Λ_t).
+    /// Candidates are uniform ordered pairs (i, j) (from the look-ahead
+    /// [`Selector`]), thinned against the [`Majorant`]'s G = b1 + b2 ≥ |g_ij|
+    /// (candidate rate Λ = λ G N(N−1)/2), or in two stages by the
+    /// [`SpeedLevels`] ([`Simulation::two_stage`]): i passes with
+    /// probability (q_i + 1)/M, then the pair with probability
+    /// |g_ij|/(S_i + S_j) (Λ = λ N(N−1) MΔ, see [`crate::levels`]). With
+    /// tracers attached, their candidates (rate λ'·M·B, see
+    /// [`crate::tracers`]) are superposed: each candidate is a bulk one with
+    /// probability Λ/(Λ + Λ_t).
     fn hard_sphere_chain(&mut self, t_limit: f64, c_limit: u64) -> bool {
         let mut tr = self.tracers.take();
-        let mut lv = self
-            .levels
-            .take()
-            .expect("the hard-sphere engine keeps speed levels");
+        let mut lv = self.levels.take();
         let hit = loop {
-            match self.hard_sphere_run(&mut lv, &mut tr, t_limit, c_limit) {
+            match self.hard_sphere_run(lv.as_mut(), &mut tr, t_limit, c_limit) {
                 Exit::Done(hit) => break hit,
                 Exit::Rescale => {
                     // ⟨|w|²⟩/d left [1/4, 4]: rescale, new levels, go on
                     self.maybe_rescale(&mut tr);
-                    lv.reset(&self.w);
+                    if let Some(l) = lv.as_mut() {
+                        l.reset(&self.w);
+                    }
                 }
-                Exit::Overflow => lv.reset(&self.w),
+                Exit::Overflow => {
+                    if let Some(l) = lv.as_mut() {
+                        l.reset(&self.w);
+                    }
+                }
             }
         };
-        self.levels = Some(lv);
+        self.levels = lv;
         self.tracers = tr;
         hit
     }
@@ -749,7 +770,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// that changes every particle (see [`Exit`]).
     fn hard_sphere_run(
         &mut self,
-        lv: &mut SpeedLevels,
+        lv: Option<&mut SpeedLevels>,
         tr: &mut Option<Tracers<D>>,
         t_limit: f64,
         c_limit: u64,
@@ -762,6 +783,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let mut hs = HardSphere {
             lam,
             pref: lam * n as f64,
+            pref_pairs: lam * n as f64 / 2.0,
             factors: self.increment_factors(),
             scaled: matches!(self.cfg.drive, Drive::Scaled),
             e_factor: self.energy_factor(),
@@ -790,7 +812,11 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         };
         hs.rates();
         hs.restart(hs.clocks.pending);
-        hs.run(c_limit)
+        if hs.lv.is_some() {
+            hs.run::<true>(c_limit)
+        } else {
+            hs.run::<false>(c_limit)
+        }
     }
 
     /// Number of candidates of the mean clock that fit before `t_limit`:
@@ -934,7 +960,10 @@ struct Rates {
 /// [`Simulation`]'s fields and the loop's constants and clock.
 struct HardSphere<'a, const D: usize, R: Restitution> {
     lam: f64,
+    /// λ' N: the two-stage candidate rate per unit of MΔ.
     pref: f64,
+    /// λ' N/2: the one-stage candidate rate per unit of b1 + b2.
+    pref_pairs: f64,
     factors: (f64, f64),
     scaled: bool,
     e_factor: f64,
@@ -950,7 +979,8 @@ struct HardSphere<'a, const D: usize, R: Restitution> {
     rng: &'a mut Xoshiro256PlusPlus,
     sum_w2: &'a mut f64,
     clocks: &'a mut Clocks,
-    lv: &'a mut SpeedLevels,
+    /// The levels of the two-stage thinning (`None`: one stage).
+    lv: Option<&'a mut SpeedLevels>,
     tr: &'a mut Option<Tracers<D>>,
     t_limit: f64,
     rate: Rates,
@@ -965,10 +995,13 @@ struct HardSphere<'a, const D: usize, R: Restitution> {
 }
 
 impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
-    /// The rates (after the levels' M, the tracers or b1 changed).
+    /// The rates (after the levels' M, the majorant or the tracers changed).
     #[inline(always)]
     fn rates(&mut self) {
-        self.rate.bulk = self.pref * self.lv.bound();
+        self.rate.bulk = match self.lv.as_ref() {
+            Some(lv) => self.pref * lv.bound(),
+            None => self.pref_pairs * self.majorant.bound(),
+        };
         self.rate.total = self.rate.bulk
             + self
                 .tr
@@ -1011,30 +1044,35 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
         Exit::Done(true)
     }
 
-    /// The second stage of candidate `c` (whose first stage passed):
-    /// accepted with probability |g_ij|/(S_i + S_j), then collided (see
-    /// [`Self::collide`]).
+    /// The acceptance test of candidate `c`: with the levels (`TWO`), the
+    /// second stage of a candidate whose first passed, probability
+    /// |g_ij|/(S_i + S_j); else the one stage, |g_ij|/(b1 + b2). Then the
+    /// collision (see [`Self::collide`]).
     #[inline(always)]
-    fn second(&mut self, c: &Candidate) -> Option<Exit> {
+    fn accept<const TWO: bool>(&mut self, c: &Candidate) -> Option<Exit> {
         let (i, j) = (c.i as usize, c.j as usize);
-        let q = self.lv.bytes();
-        let (qi, qj) = (q[i], q[j]);
         let (wi, wj) = (self.w[i], self.w[j]);
         let g = sub(&wi, &wj);
         let g2 = norm2(&g);
-        let bound = (qi as u32 + qj as u32 + 2) as f64 * self.lv.delta();
+        let bound = match self.lv.as_ref() {
+            Some(lv) if TWO => {
+                let q = lv.bytes();
+                (q[i] as u32 + q[j] as u32 + 2) as f64 * lv.delta()
+            }
+            _ => self.majorant.bound(),
+        };
         let x = c.u * bound;
         if x * x >= g2 {
             return None;
         }
-        Some(self.collide(i, j, &g, g2, bound, wi, wj))
+        Some(self.collide::<TWO>(i, j, &g, g2, bound, wi, wj))
     }
 
     /// The accepted pair (i, j) collides: new velocities, levels, energy
     /// and clock. `Exit::Done(false)` to go on.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn collide(
+    fn collide<const TWO: bool>(
         &mut self,
         i: usize,
         j: usize,
@@ -1046,7 +1084,7 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
     ) -> Exit {
         // the pair collides at exactly its true rate λ|g|
         if g2 > bound * bound {
-            // impossible while the levels hold (counted, and reported by
+            // impossible while the bounds hold (counted, and reported by
             // `granular bench dsmc`)
             self.clocks.majorant_violations += 1;
         }
@@ -1060,26 +1098,39 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
         self.w[i] = vi;
         self.w[j] = vj;
         let (si, sj) = (norm2(&vi), norm2(&vj));
-        self.majorant.include(si);
-        self.majorant.include(sj);
+        let grew = self.majorant.include(si) | self.majorant.include(sj);
         self.clocks.collisions += 1;
         let de_w = out.energy_loss_per_mass;
         self.clocks.energy_dissipated += dissipated(de_w, self.scaled, self.e_factor, *self.sum_w2);
         *self.sum_w2 -= 2.0 * de_w;
-        let (Some(li), Some(lj)) = (self.lv.level(si), self.lv.level(sj)) else {
-            return Exit::Overflow;
+        let mut reweighed = match self.lv.as_mut() {
+            Some(lv) if TWO => {
+                let (Some(li), Some(lj)) = (lv.level(si), lv.level(sj)) else {
+                    return Exit::Overflow;
+                };
+                lv.set(i, li) | lv.set(j, lj)
+            }
+            _ => grew,
         };
-        let mut reweighed = self.lv.set(i, li) | self.lv.set(j, lj);
         // (the test of `maybe_rescale`)
         if !(0.25 * self.nd..=4.0 * self.nd).contains(self.sum_w2) {
             return Exit::Rescale;
         }
         if self.clocks.collisions == self.tighten_at {
+            // the bounds only grow in between: tighten them
             self.tighten_at += self.every;
-            reweighed |= self.lv.tighten();
-            if self.tr.is_some() {
-                // tighten the tracers' top bound (it only grows in between)
-                *self.majorant = Majorant::of(self.w);
+            match self.lv.as_mut() {
+                Some(lv) if TWO => {
+                    reweighed |= lv.tighten();
+                    if self.tr.is_some() {
+                        // (the tracers' top bound)
+                        *self.majorant = Majorant::of(self.w);
+                    }
+                }
+                _ => {
+                    *self.majorant = Majorant::of(self.w);
+                    reweighed = true;
+                }
             }
         }
         if reweighed || self.tr.is_some() {
@@ -1090,13 +1141,12 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
     }
 
     /// The chain, one candidate at a time; with tracers superposed each
-    /// candidate is a bulk one with probability Λ/(Λ + Λ_t). The velocities
-    /// of the bulk candidate AHEAD places later are prefetched: while they
-    /// fit in cache, all of them; beyond, only if its first stage passes
-    /// now (a hint: the exact test is at its turn).
-    fn run(&mut self, c_limit: u64) -> Exit {
+    /// candidate is a bulk one with probability Λ/(Λ + Λ_t). The
+    /// velocities of the bulk candidate AHEAD places later are prefetched:
+    /// in one stage all of them; in two (`TWO`) only if its first stage
+    /// passes now (a hint: the exact test is at its turn).
+    fn run<const TWO: bool>(&mut self, c_limit: u64) -> Exit {
         let poisson = self.cfg.clock == Clock::Poisson;
-        let hint = self.w.len() * std::mem::size_of::<[f64; D]>() > HINT_BYTES;
         while self.clocks.collisions < c_limit {
             if poisson {
                 let u: f64 = self.rng.random();
@@ -1138,23 +1188,26 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
             self.sel.ensure(2 * AHEAD + 1);
             let c = self.sel.take();
             let h = self.sel.peek(AHEAD - 1);
-            let (hi, hj) = if hint {
-                // (the level byte twice as far ahead, for the hint and the test)
-                prefetch(self.lv.bytes(), self.sel.peek(2 * AHEAD - 1).i as usize);
-                if self.lv.first_hint(h.i as usize, h.x) {
-                    (h.i as usize, h.j as usize)
-                } else {
-                    (0, 0)
+            let (hi, hj) = match self.lv.as_ref() {
+                Some(lv) if TWO => {
+                    // (the level byte twice as far ahead, for the hint and the test)
+                    prefetch(lv.bytes(), self.sel.peek(2 * AHEAD - 1).i as usize);
+                    if lv.first_hint(h.i as usize, h.x) {
+                        (h.i as usize, h.j as usize)
+                    } else {
+                        (0, 0)
+                    }
                 }
-            } else {
-                (h.i as usize, h.j as usize)
+                _ => (h.i as usize, h.j as usize),
             };
             prefetch(self.w, hi);
             prefetch(self.w, hj);
-            if !self.lv.first(c.i as usize, c.x, c.y, &mut *self.rng) {
-                continue;
+            if let Some(lv) = self.lv.as_ref() {
+                if TWO && !lv.first(c.i as usize, c.x, c.y, &mut *self.rng) {
+                    continue;
+                }
             }
-            match self.second(&c) {
+            match self.accept::<TWO>(&c) {
                 None | Some(Exit::Done(false)) => {}
                 Some(e) => return e,
             }

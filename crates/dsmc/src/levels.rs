@@ -1,5 +1,6 @@
 //! Speed levels: one byte per particle that bounds its speed, for the
-//! two-stage thinning of the hard-sphere chain.
+//! two-stage thinning of the hard-sphere chain (used once the velocities
+//! exceed a cache: `Simulation::two_stage`).
 //!
 //! Particle i has the level q_i = ⌊|w_i|/Δ⌋ (a byte), so S_i = (q_i + 1)Δ
 //! bounds its speed, and M > every level. An ordered pair (i, j) is

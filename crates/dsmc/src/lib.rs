@@ -14,21 +14,29 @@
 //! *without time step* by uniformisation (thinning) with a state-dependent
 //! majorant Q ≥ q that is a true upper bound for every pair at every instant:
 //!
-//! - **Majorant.** Each particle carries a speed level q_i (a byte), so
-//!   that S_i = (q_i + 1)Δ ≥ |v_i| at every instant (a level is set anew with
-//!   every new speed), and M > every level. By the triangle inequality
-//!   |g_ij| ≤ S_i + S_j ≤ 2MΔ, exactly, for every pair ([`levels`]).
+//! - **Majorant.** The engine keeps upper bounds b1 ≥ b2 of the largest and
+//!   second-largest speed (updated with every new speed, recomputed exactly
+//!   every N/2 collisions to stay tight). For every pair,
+//!   |g_ij| ≤ |v_i| + |v_j| ≤ b1 + b2 =: G, exactly, at every instant.
 //! - **Candidates.** A candidate is a uniformly random ordered pair (i, j)
 //!   (exact Lemire indices); candidates form a Poisson process of total
-//!   rate Λ = λ N(N − 1) MΔ, which only changes when M does.
-//! - **Acceptance, in two stages.** The first particle passes with
-//!   probability (q_i + 1)/M (an exact integer test on its byte), then the
-//!   pair with probability |g_ij|/(S_i + S_j) ≤ 1. The two orders of a
-//!   pair together pass with probability |g_ij|/(MΔ), so the accepted
-//!   collisions of pair {i, j} form a Poisson process of rate exactly
-//!   λ|g_ij|. No pair, however fast, is ever under-sampled: the
+//!   rate Λ = λ G N(N − 1)/2, which only changes when a collision changes
+//!   the state.
+//! - **Acceptance.** A candidate collides with probability |g_ij|/G ≤ 1, so
+//!   the accepted collisions of pair {i, j} form a Poisson process of rate
+//!   exactly λ|g_ij|. No pair, however fast, is ever under-sampled: the
 //!   high-energy tail collides at its true rate (contrast Bird's running
 //!   g_max estimate, which fast particles can exceed).
+//! - **Large N: in two stages.** Once the velocities exceed a cache
+//!   ([`Simulation::two_stage`]) each particle also carries a speed level q_i
+//!   (a byte) with S_i = (q_i + 1)Δ ≥ |v_i|, and M > every level
+//!   ([`levels`]). Candidates come at the rate λ N(N − 1) MΔ (≈ the same:
+//!   MΔ ≈ b1 ≈ G/2); the first particle passes with probability
+//!   (q_i + 1)/M (an exact integer test on its byte), then the pair with
+//!   probability |g_ij|/(S_i + S_j). The two orders of a pair together pass
+//!   with probability |g_ij|/(MΔ): the same exact chain, but 70 % of the
+//!   candidates are decided on a byte in cache, without loading velocities
+//!   from memory.
 //! - **Time.** With [`Clock::Poisson`] each candidate advances time by an
 //!   exponential variate of rate Λ: this is the continuous-time process
 //!   itself. With [`Clock::Mean`] (default) it advances by 1/Λ, the
@@ -43,14 +51,14 @@
 //!
 //! Each collision is one sequential update; there is no batch of pairs per
 //! time step and hence no O(Δt) bias (docs/CONVENTIONS.md § 14). The
-//! acceptance ⟨|g|⟩/(MΔ) is ≈ 0.22 for a Maxwellian at N = 10⁵ in 3D and
-//! falls slowly (like 1/√ln N) with N; candidates are cheap: about 70 % fail
-//! the first stage on their byte, and they are drawn ahead from a separate
-//! stream (stepped in SIMD registers) so that the velocities of those that
-//! will pass are prefetched and random memory access overlaps with work.
+//! acceptance ⟨|g|⟩/G is ≈ 0.22 for a Maxwellian at N = 10⁵ in 3D and falls
+//! slowly (like 1/√ln N) with N; candidates are cheap: they are drawn 16
+//! candidates ahead from a separate stream (stepped in SIMD registers) and
+//! their velocities prefetched (in two stages, only those that will pass the
+//! first), so random memory access overlaps with work.
 //!
-//! Storage is the velocity array and the levels (8·d + 1 bytes per
-//! particle). Velocities
+//! Storage is the velocity array (8·d bytes per particle), and the levels
+//! in two stages (one more byte). Velocities
 //! are stored in units of 2^e (physical v = w·2^e) and rescaled by exact
 //! powers of two to stay O(1); the residual mean flow from rounding is
 //! removed at each rescaling (it would otherwise grow like 1/√T relative to

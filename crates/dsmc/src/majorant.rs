@@ -1,6 +1,6 @@
-//! The bounds of the largest speeds (the tracers' majorant), and the
-//! candidate selector: uniform pairs from a SIMD-stepped stream, read ahead
-//! to prefetch.
+//! The majorant of the exact hard-sphere jump chain (the bounds of the
+//! largest speeds), and the candidate selector: uniform pairs from a
+//! SIMD-stepped stream, read ahead to prefetch.
 
 use granular_kinetics::vector::norm2;
 use rand::Rng;
@@ -12,12 +12,12 @@ use serde::{Deserialize, Serialize};
 /// For every pair, |g_ij| ≤ |w_i| + |w_j| ≤ v(1) + v(2) ≤ b1 + b2, so
 /// [`Majorant::bound`] is a true upper bound of every pair's relative speed
 /// at every instant, provided every new speed is passed to
-/// [`Majorant::include`] (the bounds only grow). The hard-sphere engine
-/// thins its bulk candidates with per-particle bounds
-/// ([`crate::levels`]); b1 bounds the tracers' partners (see
-/// [`crate::tracers`]), and the engine recomputes it exactly every N/2
-/// collisions while tracers are attached, and after every rescaling and
-/// white-noise kick.
+/// [`Majorant::include`] (the bounds only grow) — the invariant the exact
+/// thinning needs. The engine recomputes it exactly every N/2 collisions to
+/// keep it tight while the gas cools (in the two-stage thinning, which
+/// uses per-particle bounds ([`crate::levels`]), only while tracers are
+/// attached: b1 bounds their partners, see [`crate::tracers`]), and after
+/// every rescaling and white-noise kick.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Majorant {
     b1: f64,
