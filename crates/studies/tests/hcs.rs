@@ -329,13 +329,15 @@ fn white_noise_energy_balance_and_a2() {
 /// relative terms, within 5 % + 3σ) and, in d = 2 where the two differ by
 /// 3–7 %, more than 4σ away from van Noije & Ernst's first-order a2 (the
 /// a3-free value, which this test rejects). Measured here (seed 61,
-/// 10⁴ × 4, 1000 collisions per particle):
-/// d = 2, r = 0.1: 0.08140 ± 0.00027 against (a2, a3) 0.08020 (+1.5 %),
-/// vNE 0.08303 (6.0σ); d = 2, r = 0.9: −0.02144 ± 0.00026 against −0.02132
-/// (+0.6 %), vNE −0.01995 (5.7σ); d = 3, r = 0.1: 0.06219 ± 0.00023 against
-/// 0.06154 (+1.1 %), vNE 0.06312 (4.0σ, not asserted). A second seed
-/// (11, 500 collisions) gave 0.08056 ± 0.00046, −0.02216 ± 0.00033 and
-/// 0.06244 ± 0.00031 (within 1.6σ of these).
+/// 10⁴ × 8, 1000 collisions per particle):
+/// d = 2, r = 0.1: 0.08186 ± 0.00021 against (a2, a3) 0.08020 (+2.1 %),
+/// vNE 0.08303 (5.4σ); d = 2, r = 0.9: −0.02150 ± 0.00019 against −0.02132
+/// (+0.9 %), vNE −0.01995 (8.3σ); d = 3, r = 0.1: 0.06203 ± 0.00016 against
+/// 0.06154 (+0.8 %), vNE 0.06312 (7.0σ, not asserted). 8 replicas: with 4
+/// the d = 2, r = 0.1 case sits ≈ 5σ from vNE, so a 1–2σ fluctuation of a
+/// seed fails the 4σ rejection (seed 61 of the random stream of issue 21
+/// gave 0.08205 ± 0.00033, 3.0σ); twelve seeds of the previous and of this
+/// engine gave the same mean, 0.08143 and 0.08138 (± 0.0001).
 #[test]
 fn white_noise_a2_against_the_sonine_solutions() {
     for (d, r, reject_vne) in [(2, 0.1, true), (2, 0.9, true), (3, 0.1, false)] {
@@ -345,7 +347,7 @@ fn white_noise_a2_against_the_sonine_solutions() {
             Model::HardSphere,
             HcsDrive::white_noise(),
             10_000,
-            4,
+            8,
             1000.0,
         );
         s.seed = 61;
