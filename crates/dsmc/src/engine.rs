@@ -1249,3 +1249,92 @@ impl<const D: usize> SnapshotView<D> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observe::Trace;
+    use granular_kinetics::GasProperties;
+
+    fn config(r: f64, drive: Drive, n: usize, seed: u64) -> Config {
+        let gas = GasProperties::dilute(3, 1.0, 1.0, 1.0).unwrap();
+        let init = Init::Maxwell { temperature: 1.0 };
+        Config::new(
+            gas,
+            r,
+            Kernel::HardSphere,
+            drive,
+            init,
+            n,
+            Clock::Mean,
+            seed,
+        )
+        .unwrap()
+    }
+
+    /// The two-stage thinning (forced at a small N) keeps the elastic
+    /// Maxwellian at the exact collision frequency ω0 and its energy, with
+    /// no majorant violation; the scaled HCS cools at a rate close to the
+    /// one-stage chain's (both exact: same law).
+    #[test]
+    fn two_stage_chain_is_exact() {
+        let run = |two: bool, r: f64, drive: Drive, seed: u64| {
+            let cfg = config(r, drive, 20_000, seed);
+            let mut sim = Simulation::<3>::new(&cfg, 0).unwrap();
+            if two {
+                sim.levels = Some(SpeedLevels::new(&sim.w));
+            }
+            let mut tr = Trace::default();
+            let pts: Vec<f64> = (0..=10).map(|k| 2.0 + 2.0 * k as f64).collect();
+            sim.run(Axis::CollisionsPerParticle, &pts, &mut tr);
+            assert_eq!(sim.clocks().majorant_violations, 0);
+            assert_eq!(sim.levels.is_some(), two);
+            let s = &tr.samples;
+            (s[0].clone(), s[s.len() - 1].clone())
+        };
+        let gas = GasProperties::dilute(3, 1.0, 1.0, 1.0).unwrap();
+        let w0 = theory::omega0(&gas, 1.0);
+        let mut rates = Vec::new();
+        for seed in 0..4 {
+            let (a, b) = run(true, 1.0, Drive::Free, seed);
+            assert!((b.temperature / a.temperature - 1.0).abs() < 1e-9);
+            let rate = (b.collisions_per_particle - a.collisions_per_particle) / (b.time - a.time);
+            rates.push(rate / w0);
+        }
+        let mean = rates.iter().sum::<f64>() / rates.len() as f64;
+        assert!((mean - 1.0).abs() < 0.005, "{rates:?}");
+        // scaled HCS, r = 0.9: ln T per unit of reduced time, both ways
+        let slope = |two: bool| {
+            (0..4)
+                .map(|seed| {
+                    let (a, b) = run(two, 0.9, Drive::Scaled, 10 + seed);
+                    (b.ln_temperature - a.ln_temperature) / (b.reduced_time - a.reduced_time)
+                })
+                .sum::<f64>()
+                / 4.0
+        };
+        let (one, two) = (slope(false), slope(true));
+        assert!((two / one - 1.0).abs() < 0.01, "{one} {two}");
+    }
+
+    /// Above 8 MiB of velocities the chain has levels, and a state taken
+    /// between runs continues bit for bit.
+    #[test]
+    fn two_stage_state_resumes_bit_for_bit() {
+        let cfg = config(0.9, Drive::Scaled, 400_000, 3);
+        assert!(Simulation::<3>::two_stage(&cfg));
+        let mut sim = Simulation::<3>::new(&cfg, 0).unwrap();
+        sim.advance(Axis::CollisionsPerParticle, 0.5);
+        let st = sim.state();
+        assert!(st.levels.is_some());
+        let text = serde_json::to_string(&st).unwrap();
+        let back: EngineState<3> = serde_json::from_str(&text).unwrap();
+        let mut resumed =
+            Simulation::<3>::from_state(&cfg, cfg.restitution, back, sim.held_temperature())
+                .unwrap();
+        sim.advance(Axis::CollisionsPerParticle, 1.0);
+        resumed.advance(Axis::CollisionsPerParticle, 1.0);
+        assert_eq!(sim.clocks(), resumed.clocks());
+        assert!(sim.w.iter().zip(resumed.w.iter()).all(|(a, b)| a == b));
+    }
+}
