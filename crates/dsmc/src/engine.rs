@@ -1290,7 +1290,7 @@ mod tests {
             assert_eq!(sim.clocks().majorant_violations, 0);
             assert_eq!(sim.levels.is_some(), two);
             let s = &tr.samples;
-            (s[0].clone(), s[s.len() - 1].clone())
+            (s[0], s[s.len() - 1])
         };
         let gas = GasProperties::dilute(3, 1.0, 1.0, 1.0).unwrap();
         let w0 = theory::omega0(&gas, 1.0);
