@@ -98,7 +98,7 @@
 //! ancestor are correlated: errors must come from independent replicas or
 //! long time blocks, never from per-copy counts.
 
-use crate::majorant::uniform_index;
+use crate::majorant::{prefetch, uniform_index};
 use granular_kinetics::sampling::{hard_sphere_impulse, unit_vector};
 use granular_kinetics::vector::{norm2, scale, sub};
 use granular_kinetics::{apply_impulse_to_first, ParameterError, Restitution};
@@ -304,6 +304,25 @@ pub struct TracerState {
     /// taken anywhere resumes bit for bit; absent: the current total.
     #[serde(default)]
     pub reservoir_total: Option<f64>,
+    /// The random words drawn ahead for the next candidate's tracer and
+    /// bulk partner (see [`Tracers`]); absent: drawn when needed.
+    #[serde(default)]
+    pub ahead: Ahead,
+}
+
+/// Random words of the engine's stream drawn one tracer candidate ahead:
+/// the tracer of the next candidate (`uniform_index(word, M)` with the
+/// population M at that candidate) and the next bulk partner, so that
+/// their records can be fetched into the cache while the chain runs on. A
+/// word drawn earlier than it is used is independent of everything in
+/// between, so the picks are uniform as before; only the stream's order
+/// changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct Ahead {
+    /// The word of the next tracer pick.
+    pub tracer: Option<u64>,
+    /// The word of the next bulk partner pick.
+    pub bulk: Option<u64>,
 }
 
 /// Emitted tracers lighter than this fraction of their band's target play
@@ -323,15 +342,25 @@ struct Reservoir {
     frac_w: f64,
     /// Σ w_s c_s / W.
     frac_wc: f64,
-    /// Suffix sums over the members k ≥ i, divided by W: Σ w_k, Σ w_k c_k,
-    /// Σ w_k/c_k (for the removal probabilities).
-    above: Vec<[f64; 3]>,
+    /// `entries[i]`: c_i (∞ for i = len) and the suffix sums over the
+    /// members k ≥ i, divided by W: Σ w_k, Σ w_k c_k, Σ w_k/c_k (for the
+    /// removal probabilities), side by side for the lookups.
+    entries: Vec<Entry>,
     /// d = 2: suffix sums Σ_{k≥i} w_k c_k^{1−2n}/W, n = 0 … DISK_TERMS − 1.
     above_disk: Vec<[f64; DISK_TERMS]>,
     /// Index grid over c: `grid[k]` is the first member with c > k·h.
     grid: Vec<u32>,
     /// Cell width h of the grid.
     grid_h: f64,
+}
+
+/// A reservoir member's speed and the suffix sums from it on (see
+/// [`Reservoir`]), in one record of half a cache line.
+#[derive(Debug, Clone, Copy)]
+#[repr(align(32))]
+struct Entry {
+    c: f64,
+    above: [f64; 3],
 }
 
 /// Terms of the series of the isotropic mean |v − u| in d = 2 for
@@ -380,6 +409,13 @@ impl Reservoir {
                 term *= inv2;
             }
         }
+        let entries = members
+            .iter()
+            .map(|m| m.0)
+            .chain([f64::INFINITY])
+            .zip(above)
+            .map(|(c, above)| Entry { c, above })
+            .collect();
         // an index grid of about four cells per member over [0, c_max]
         let c_max = members.last().map_or(1.0, |m| m.0).max(1e-300);
         let cells = (4 * members.len()).clamp(16, 1 << 22);
@@ -394,7 +430,7 @@ impl Reservoir {
             members,
             frac_w,
             frac_wc,
-            above,
+            entries,
             above_disk,
             grid,
             grid_h,
@@ -410,27 +446,45 @@ impl Reservoir {
             return self.members.len();
         };
         let mut i = start as usize;
-        while i < self.members.len() && self.members[i].0 <= x {
+        while i < self.members.len() && self.entries[i].c <= x {
             i += 1;
         }
         i
     }
 
-    /// The suffix sums over the members faster than x (thermal units).
-    fn faster_than(&self, x: f64) -> [f64; 3] {
-        self.above
-            .get(self.first_above(x))
-            .copied()
-            .unwrap_or([0.0; 3])
+    /// [`Self::first_above`], tried first at `hint` and the member after
+    /// it (the index found for a slightly smaller x), else the grid.
+    #[inline]
+    fn first_above_from(&self, x: f64, hint: u32) -> usize {
+        let n = self.members.len();
+        let i = hint as usize;
+        if i <= n && (i == 0 || self.entries[i - 1].c <= x) {
+            // (entries[n].c = ∞)
+            if self.entries[i].c > x {
+                return i;
+            }
+            if i < n && self.entries[i + 1].c > x {
+                return i + 1;
+            }
+        }
+        self.first_above(x)
+    }
+
+    /// The suffix sums over the members faster than x (thermal units) and
+    /// the index of the first of them, searched from `hint`.
+    #[inline]
+    fn faster_than(&self, x: f64, hint: u32) -> ([f64; 3], u32) {
+        let i = self.first_above_from(x, hint);
+        (self.entries[i].above, i as u32)
     }
 
     /// d = 2: Σ_{c_k > 2x} (w_k/W) c_k ₂F₁(−½, −½; 1; (x/c_k)²), the
     /// isotropic mean of |v − u| over the members more than twice as fast
-    /// as x, in thermal units (series to machine precision, as x/c_k < ½).
-    fn disk_mean_far(&self, x: f64) -> f64 {
-        let Some(s) = self.above_disk.get(self.first_above(2.0 * x)) else {
-            return 0.0;
-        };
+    /// as x, in thermal units (series to machine precision, as x/c_k < ½),
+    /// and the index of the first of them, searched from `hint`.
+    fn disk_mean_far(&self, x: f64, hint: u32) -> (f64, u32) {
+        let i = self.first_above_from(2.0 * x, hint);
+        let s = &self.above_disk[i];
         let a = disk_coefficients();
         let x2 = x * x;
         let mut xp = 1.0;
@@ -439,7 +493,7 @@ impl Reservoir {
             sum += a[n] * xp * s[n];
             xp *= x2;
         }
-        sum
+        (sum, i as u32)
     }
 
     fn is_active(&self) -> bool {
@@ -452,16 +506,44 @@ impl Reservoir {
 #[derive(Debug, Clone)]
 pub struct Tracers<const D: usize> {
     cfg: TracerConfig,
-    w: Vec<[f64; D]>,
-    speed: Vec<f64>,
-    weight: Vec<f64>,
-    /// The band of each tracer when last looked at (a hint: the band of the
-    /// current z is found by walking from it, usually zero steps).
-    band: Vec<u32>,
+    tr: Vec<Tracer<D>>,
     s_t: f64,
     vth2_bound: f64,
     reservoir: Reservoir,
     counters: TracerCounters,
+    ahead: Ahead,
+}
+
+/// One tracer in one record (a candidate touches one or two cache lines,
+/// not one per field).
+#[derive(Debug, Clone, Copy)]
+struct Tracer<const D: usize> {
+    /// Velocity (stored units).
+    v: [f64; D],
+    /// |v|.
+    speed: f64,
+    weight: f64,
+    /// The band when last looked at (a hint: the band of the current z is
+    /// found by walking from it, usually zero steps).
+    band: u32,
+    /// The reservoir index found by the last capture lookup (a hint in the
+    /// same way; [`NO_HINT`] after a rebuild of the reservoir).
+    res: u32,
+}
+
+/// A reservoir index hint that is not set.
+const NO_HINT: u32 = u32::MAX;
+
+impl<const D: usize> Tracer<D> {
+    fn new(v: [f64; D], speed: f64, weight: f64, band: u32) -> Self {
+        Self {
+            v,
+            speed,
+            weight,
+            band,
+            res: NO_HINT,
+        }
+    }
 }
 
 /// A rescaling of the stored velocities: v → (v − shift)·factor.
@@ -478,14 +560,15 @@ impl<const D: usize> Tracers<D> {
         let m = seeds.len();
         let mut t = Self {
             cfg,
-            speed: seeds.iter().map(|v| norm2(v).sqrt()).collect(),
-            w: seeds,
-            weight: vec![1.0; m],
-            band: vec![0; m],
+            tr: seeds
+                .into_iter()
+                .map(|v| Tracer::new(v, norm2(&v).sqrt(), 1.0, 0))
+                .collect(),
             s_t: 0.0,
             vth2_bound: vth2,
             reservoir: Reservoir::default(),
             counters: TracerCounters::default(),
+            ahead: Ahead::default(),
         };
         t.counters.max_population = m as u64;
         t.tighten(vth2);
@@ -518,8 +601,12 @@ impl<const D: usize> Tracers<D> {
                 a
             })
             .collect();
-        let speed: Vec<f64> = w.iter().map(|v| norm2(v).sqrt()).collect();
-        if speed.iter().any(|&x| x > s.speed_bound) {
+        let tr: Vec<Tracer<D>> = w
+            .into_iter()
+            .zip(&s.weights)
+            .map(|(v, &wt)| Tracer::new(v, norm2(&v).sqrt(), wt, 0))
+            .collect();
+        if tr.iter().any(|t| t.speed > s.speed_bound) {
             return Err(bad("speed bound violated"));
         }
         let total: f64 = s.weights.iter().sum();
@@ -529,13 +616,11 @@ impl<const D: usize> Tracers<D> {
                 s.reservoir_total.filter(|w| *w > 0.0).unwrap_or(total),
             ),
             cfg: s.config,
-            w,
-            band: vec![0; speed.len()],
-            speed,
-            weight: s.weights,
+            tr,
             s_t: s.speed_bound,
             vth2_bound: s.vth2_bound,
             counters: s.counters,
+            ahead: s.ahead,
         })
     }
 
@@ -543,13 +628,14 @@ impl<const D: usize> Tracers<D> {
     pub fn state(&self) -> TracerState {
         TracerState {
             config: self.cfg.clone(),
-            velocities: self.w.iter().flat_map(|v| v.iter().copied()).collect(),
-            weights: self.weight.clone(),
+            velocities: self.tr.iter().flat_map(|t| t.v).collect(),
+            weights: self.weights(),
             speed_bound: self.s_t,
             vth2_bound: self.vth2_bound,
             reservoir: self.reservoir.members.clone(),
             counters: self.counters,
             reservoir_total: Some(self.reservoir.total),
+            ahead: self.ahead,
         }
     }
 
@@ -560,22 +646,22 @@ impl<const D: usize> Tracers<D> {
 
     /// Number of tracers now.
     pub fn len(&self) -> usize {
-        self.w.len()
+        self.tr.len()
     }
 
     /// True if there are no tracers (never after seeding).
     pub fn is_empty(&self) -> bool {
-        self.w.is_empty()
+        self.tr.is_empty()
     }
 
     /// Total weight W (conserved: M roots of weight 1).
     pub fn total_weight(&self) -> f64 {
-        self.weight.iter().sum()
+        self.tr.iter().map(|t| t.weight).sum()
     }
 
-    /// The weights.
-    pub fn weights(&self) -> &[f64] {
-        &self.weight
+    /// The weights, in tracer order.
+    pub fn weights(&self) -> Vec<f64> {
+        self.tr.iter().map(|t| t.weight).collect()
     }
 
     /// Counters.
@@ -598,10 +684,9 @@ impl<const D: usize> Tracers<D> {
     /// and ⟨|v − u|²⟩ = `mean_sq` (stored units), paired with their weights.
     pub fn z_weights(&self, mean: [f64; D], mean_sq: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
         let f = D as f64 / (2.0 * mean_sq);
-        self.w
+        self.tr
             .iter()
-            .zip(&self.weight)
-            .map(move |(v, &w)| (norm2(&sub(v, &mean)) * f, w))
+            .map(move |t| (norm2(&sub(&t.v, &mean)) * f, t.weight))
     }
 
     fn res_active(&self) -> bool {
@@ -632,7 +717,7 @@ impl<const D: usize> Tracers<D> {
     /// Total hard-sphere tracer candidate rate in units of λ': M·B.
     #[inline]
     pub(crate) fn hs_rate(&self, b1: f64) -> f64 {
-        self.w.len() as f64 * self.hs_bound(b1)
+        self.tr.len() as f64 * self.hs_bound(b1)
     }
 
     /// Total Maxwell-model tracer candidate rate in units of ω.
@@ -643,7 +728,37 @@ impl<const D: usize> Tracers<D> {
         } else {
             1.0
         };
-        self.w.len() as f64 * f
+        self.tr.len() as f64 * f
+    }
+
+    /// The tracer of this candidate, from the word drawn ahead (the first
+    /// time: now); draws the next candidate's word and prefetches its
+    /// record (a hint: the population may change before).
+    #[inline]
+    fn pick<G: Rng + ?Sized>(&mut self, rng: &mut G) -> usize {
+        let raw = match self.ahead.tracer {
+            Some(r) => r,
+            None => rng.next_u64(),
+        };
+        let next = rng.next_u64();
+        self.ahead.tracer = Some(next);
+        let n = self.tr.len();
+        prefetch(&self.tr, uniform_index(next, n));
+        uniform_index(raw, n)
+    }
+
+    /// A uniform bulk partner from the word drawn ahead, as [`Self::pick`]
+    /// does for the tracer.
+    #[inline]
+    fn bulk_pick<G: Rng + ?Sized>(&mut self, bulk: &[[f64; D]], rng: &mut G) -> [f64; D] {
+        let raw = match self.ahead.bulk {
+            Some(r) => r,
+            None => rng.next_u64(),
+        };
+        let next = rng.next_u64();
+        self.ahead.bulk = Some(next);
+        prefetch(bulk, uniform_index(next, bulk.len()));
+        bulk[uniform_index(raw, bulk.len())]
     }
 
     /// The band of tracer `t`'s current z, walking from its cached band
@@ -651,48 +766,36 @@ impl<const D: usize> Tracers<D> {
     #[inline]
     fn band_of(&mut self, t: usize, z: f64) -> usize {
         let lz = &self.cfg.levels.z;
-        let mut b = (self.band[t] as usize).min(lz.len());
+        let mut b = (self.tr[t].band as usize).min(lz.len());
         while b < lz.len() && lz[b] <= z {
             b += 1;
         }
         while b > 0 && lz[b - 1] > z {
             b -= 1;
         }
-        self.band[t] = b as u32;
+        self.tr[t].band = b as u32;
         b
     }
 
     /// Appends a tracer.
     #[inline]
     fn push_tracer(&mut self, v: [f64; D], speed: f64, weight: f64, band: u32) {
-        self.w.push(v);
-        self.speed.push(speed);
-        self.weight.push(weight);
-        self.band.push(band);
+        self.tr.push(Tracer::new(v, speed, weight, band));
     }
 
     /// Removes tracer `t` (the last one takes its place).
     #[inline]
     fn remove_tracer(&mut self, t: usize) {
-        self.w.swap_remove(t);
-        self.speed.swap_remove(t);
-        self.weight.swap_remove(t);
-        self.band.swap_remove(t);
+        self.tr.swap_remove(t);
     }
 
     /// Keeps the tracers not marked dead, in order.
     fn retain_tracers(&mut self, dead: &[bool]) {
-        fn keep_vec<T>(v: &mut Vec<T>, dead: &[bool]) {
-            let mut i = 0;
-            v.retain(|_| {
-                i += 1;
-                !dead[i - 1]
-            });
-        }
-        keep_vec(&mut self.w, dead);
-        keep_vec(&mut self.speed, dead);
-        keep_vec(&mut self.weight, dead);
-        keep_vec(&mut self.band, dead);
+        let mut i = 0;
+        self.tr.retain(|_| {
+            i += 1;
+            !dead[i - 1]
+        });
     }
 
     /// Checks tracer `t`'s band and splits it if its weight holds ≥ 2
@@ -702,30 +805,32 @@ impl<const D: usize> Tracers<D> {
         if self.cfg.levels.z.is_empty() {
             return false;
         }
-        let z = self.speed[t] * self.speed[t] / vth2;
+        let z = self.tr[t].speed * self.tr[t].speed / vth2;
         let band = self.band_of(t, z);
         let target = self.cfg.levels.target[band];
-        let k = (self.weight[t] / target).round();
-        if k < 2.0 {
+        let q = self.tr[t].weight / target;
+        // (round(q) < 2 exactly when q < 1.5: the rounding only when needed)
+        if q < 1.5 {
             return false;
         }
+        let k = q.round();
         let k = k.min(1e9) as usize;
-        if self.w.len() + k - 1 > self.cfg.max_tracers {
+        if self.tr.len() + k - 1 > self.cfg.max_tracers {
             self.counters.capped += 1;
             return false;
         }
         let w = if self.cfg.undivided_copies {
-            self.weight[t]
+            self.tr[t].weight
         } else {
-            self.weight[t] / k as f64
+            self.tr[t].weight / k as f64
         };
-        self.weight[t] = w;
-        for _ in 1..k {
-            self.push_tracer(self.w[t], self.speed[t], w, band as u32);
-        }
+        self.tr[t].weight = w;
+        // (copies keep the band and the reservoir hint)
+        let copy = self.tr[t];
+        self.tr.extend(std::iter::repeat_n(copy, k - 1));
         self.counters.splits += 1;
         self.counters.copies += (k - 1) as u64;
-        self.counters.max_population = self.counters.max_population.max(self.w.len() as u64);
+        self.counters.max_population = self.counters.max_population.max(self.tr.len() as u64);
         true
     }
 
@@ -734,7 +839,7 @@ impl<const D: usize> Tracers<D> {
     #[inline]
     fn reservoir_partner<G: Rng + ?Sized>(&self, s: usize, vth: f64, rng: &mut G) -> [f64; D] {
         let dir: [f64; D] = unit_vector(rng);
-        scale(self.reservoir.members[s].0 * vth, &dir)
+        scale(self.reservoir.entries[s].c * vth, &dir)
     }
 
     /// True if bulk particle `wj` belongs to the reservoir's range (refused
@@ -766,20 +871,21 @@ impl<const D: usize> Tracers<D> {
             return f64::INFINITY;
         }
         let vth = vth2.sqrt();
-        let x = self.speed[t] / vth;
-        let (p, far) = if maxwell {
-            let [s0, _, _] = self.reservoir.faster_than(x);
-            (s0 / (1.0 + self.reservoir.frac_w), 1.0)
+        let x = self.tr[t].speed / vth;
+        let hint = self.tr[t].res;
+        let (p, far, i) = if maxwell {
+            let ([s0, _, _], i) = self.reservoir.faster_than(x, hint);
+            (s0 / (1.0 + self.reservoir.frac_w), 1.0, i)
         } else if D == 3 {
-            let [_, s1, sm1] = self.reservoir.faster_than(x);
-            (vth * (s1 + x * x * sm1 / 3.0) / self.hs_bound(b1), 1.0)
+            let ([_, s1, sm1], i) = self.reservoir.faster_than(x, hint);
+            (vth * (s1 + x * x * sm1 / 3.0) / self.hs_bound(b1), 1.0, i)
         } else {
-            (
-                vth * self.reservoir.disk_mean_far(x) / self.hs_bound(b1),
-                2.0,
-            )
+            let (m, i) = self.reservoir.disk_mean_far(x, hint);
+            (vth * m / self.hs_bound(b1), 2.0, i)
         };
-        self.weight[t] *= (1.0 - p).max(0.0);
+        let tr = &mut self.tr[t];
+        tr.res = i;
+        tr.weight *= (1.0 - p).max(0.0);
         far
     }
 
@@ -796,9 +902,9 @@ impl<const D: usize> Tracers<D> {
         rng: &mut G,
     ) -> bool {
         self.counters.candidates += 1;
-        let t = uniform_index(rng.next_u64(), self.w.len());
+        let t = self.pick(rng);
         let far = self.capture(t, vth2, b1, false);
-        let s2 = far * far * self.speed[t] * self.speed[t];
+        let s2 = far * far * self.tr[t].speed * self.tr[t].speed;
         let outcome = loop {
             let o = self.hs_partner(t, bulk, b1, vth2, rng);
             match o {
@@ -808,7 +914,7 @@ impl<const D: usize> Tracers<D> {
         };
         match outcome {
             Some((partner, fast)) => {
-                let p = hard_sphere_impulse(&sub(&self.w[t], &partner), rng);
+                let p = hard_sphere_impulse(&sub(&self.tr[t].v, &partner), rng);
                 self.collide(t, partner, fast, &p, vth2, restitution, rng)
             }
             None => self.check_split(t, vth2),
@@ -829,8 +935,8 @@ impl<const D: usize> Tracers<D> {
         let a = self.s_t + self.bulk_bound(b1);
         let x = rng.random::<f64>() * self.hs_bound(b1);
         if x < a {
-            let wj = bulk[uniform_index(rng.next_u64(), bulk.len())];
-            if self.in_reservoir_range(&wj, vth2) || x * x >= norm2(&sub(&self.w[t], &wj)) {
+            let wj = self.bulk_pick(bulk, rng);
+            if self.in_reservoir_range(&wj, vth2) || x * x >= norm2(&sub(&self.tr[t].v, &wj)) {
                 return None;
             }
             Some((wj, false))
@@ -844,10 +950,10 @@ impl<const D: usize> Tracers<D> {
             } else {
                 by_wc.sample(rng)
             };
-            let bound = self.s_t + self.reservoir.members[s].0 * self.vth2_bound.sqrt();
+            let bound = self.s_t + self.reservoir.entries[s].c * self.vth2_bound.sqrt();
             let u = self.reservoir_partner(s, vth2.sqrt(), rng);
             let acc = rng.random::<f64>() * bound;
-            if acc * acc >= norm2(&sub(&self.w[t], &u)) {
+            if acc * acc >= norm2(&sub(&self.tr[t].v, &u)) {
                 return None;
             }
             Some((u, true))
@@ -864,14 +970,14 @@ impl<const D: usize> Tracers<D> {
         rng: &mut G,
     ) -> bool {
         self.counters.candidates += 1;
-        let t = uniform_index(rng.next_u64(), self.w.len());
+        let t = self.pick(rng);
         let far = self.capture(t, vth2, 0.0, true);
-        let s2 = far * far * self.speed[t] * self.speed[t];
-        let per_tracer = self.maxwell_rate() / self.w.len() as f64;
+        let s2 = far * far * self.tr[t].speed * self.tr[t].speed;
+        let per_tracer = self.maxwell_rate() / self.tr.len() as f64;
         let partner = loop {
             let x = rng.random::<f64>() * per_tracer;
             let o = if x < 1.0 {
-                let wj = bulk[uniform_index(rng.next_u64(), bulk.len())];
+                let wj = self.bulk_pick(bulk, rng);
                 (!self.in_reservoir_range(&wj, vth2)).then_some((wj, false))
             } else {
                 self.reservoir
@@ -888,7 +994,7 @@ impl<const D: usize> Tracers<D> {
         match partner {
             Some((partner, fast)) => {
                 let n: [f64; D] = unit_vector(rng);
-                let gn = granular_kinetics::vector::dot(&sub(&self.w[t], &partner), &n);
+                let gn = granular_kinetics::vector::dot(&sub(&self.tr[t].v, &partner), &n);
                 self.collide(t, partner, fast, &scale(gn, &n), vth2, restitution, rng)
             }
             None => self.check_split(t, vth2),
@@ -921,10 +1027,11 @@ impl<const D: usize> Tracers<D> {
     ) -> bool {
         self.counters.collisions += 1;
         let active = self.res_active();
-        let slower = reservoir && self.speed[t] * self.speed[t] < norm2(&partner);
+        let slower = reservoir && self.tr[t].speed * self.tr[t].speed < norm2(&partner);
         let emits = active
             && !slower
-            && self.speed[t] * self.speed[t] >= self.cfg.partner_z.unwrap_or(f64::INFINITY) * vth2;
+            && self.tr[t].speed * self.tr[t].speed
+                >= self.cfg.partner_z.unwrap_or(f64::INFINITY) * vth2;
         let mut changed = false;
         if emits {
             // v2' = v2 + ((1+r)/2) p, with the tracer's weight w; lighter
@@ -937,7 +1044,7 @@ impl<const D: usize> Tracers<D> {
             apply_impulse_to_first(&mut u, &scale(-1.0, p), restitution);
             let s2 = norm2(&u);
             let floor = EMISSION_ROULETTE * self.cfg.levels.target[self.cfg.levels.band(s2 / vth2)];
-            let w = self.weight[t];
+            let w = self.tr[t].weight;
             let kept = if w >= floor {
                 Some(w)
             } else {
@@ -949,7 +1056,7 @@ impl<const D: usize> Tracers<D> {
                 self.s_t = self.s_t.max(s);
                 self.counters.emissions += 1;
                 self.counters.max_population =
-                    self.counters.max_population.max(self.w.len() as u64);
+                    self.counters.max_population.max(self.tr.len() as u64);
                 changed = true;
             }
         }
@@ -961,9 +1068,10 @@ impl<const D: usize> Tracers<D> {
             self.remove_tracer(t);
             return true;
         }
-        apply_impulse_to_first(&mut self.w[t], p, restitution);
-        let s = norm2(&self.w[t]).sqrt();
-        self.speed[t] = s;
+        apply_impulse_to_first(&mut self.tr[t].v, p, restitution);
+        let s = norm2(&self.tr[t].v).sqrt();
+        self.tr[t].speed = s;
+        self.tr[t].res = NO_HINT;
         if s > self.s_t {
             self.s_t = s;
             changed = true;
@@ -974,13 +1082,11 @@ impl<const D: usize> Tracers<D> {
     /// Applies a rescaling of the stored units (as done to the bulk) and
     /// refreshes the bounds for the bath's new squared thermal speed.
     pub(crate) fn rescale(&mut self, r: &Rescaling<D>, vth2: f64) {
-        for v in self.w.iter_mut() {
-            for (x, shift) in v.iter_mut().zip(r.shift) {
+        for t in self.tr.iter_mut() {
+            for (x, shift) in t.v.iter_mut().zip(r.shift) {
                 *x = (*x - shift) * r.factor;
             }
-        }
-        for (s, v) in self.speed.iter_mut().zip(&self.w) {
-            *s = norm2(v).sqrt();
+            t.speed = norm2(&t.v).sqrt();
         }
         self.tighten(vth2);
     }
@@ -995,14 +1101,12 @@ impl<const D: usize> Tracers<D> {
         vth2: f64,
         rng: &mut G,
     ) {
-        for v in self.w.iter_mut() {
-            for k in 0..D {
+        for t in self.tr.iter_mut() {
+            for (x, m) in t.v.iter_mut().zip(shift) {
                 let z: f64 = rng.sample(rand_distr::StandardNormal);
-                v[k] += sd * z - shift[k];
+                *x += sd * z - m;
             }
-        }
-        for (s, v) in self.speed.iter_mut().zip(&self.w) {
-            *s = norm2(v).sqrt();
+            t.speed = norm2(&t.v).sqrt();
         }
         self.tighten(vth2);
     }
@@ -1010,7 +1114,7 @@ impl<const D: usize> Tracers<D> {
     /// Tightens the speed bound to the largest speed and sets the thermal
     /// bound to the bath's current value.
     fn tighten(&mut self, vth2: f64) {
-        self.s_t = self.speed.iter().copied().fold(0.0, f64::max);
+        self.s_t = self.tr.iter().map(|t| t.speed).fold(0.0, f64::max);
         self.vth2_bound = vth2;
     }
 
@@ -1027,8 +1131,8 @@ impl<const D: usize> Tracers<D> {
         let total = self.total_weight();
         if total > 0.0 {
             let f = self.cfg.roots as f64 / total;
-            for w in self.weight.iter_mut() {
-                *w *= f;
+            for t in self.tr.iter_mut() {
+                t.weight *= f;
             }
         }
         self.tighten(vth2);
@@ -1040,13 +1144,13 @@ impl<const D: usize> Tracers<D> {
         let nb = levels.target.len();
         // light tracers per band, in index order
         let mut light: Vec<Vec<usize>> = vec![Vec::new(); nb];
-        for t in 0..self.w.len() {
-            let b = levels.band(self.speed[t] * self.speed[t] / vth2);
-            if self.weight[t] < 0.5 * levels.target[b] {
+        for t in 0..self.tr.len() {
+            let b = levels.band(self.tr[t].speed * self.tr[t].speed / vth2);
+            if self.tr[t].weight < 0.5 * levels.target[b] {
                 light[b].push(t);
             }
         }
-        let mut dead = vec![false; self.w.len()];
+        let mut dead = vec![false; self.tr.len()];
         for (b, members) in light.iter().enumerate() {
             let target = levels.target[b];
             let mut group: Vec<usize> = Vec::new();
@@ -1054,13 +1158,13 @@ impl<const D: usize> Tracers<D> {
             let mut prev: Option<usize> = None;
             for (k, &t) in members.iter().enumerate() {
                 group.push(t);
-                sum += self.weight[t];
+                sum += self.tr[t].weight;
                 let last = k + 1 == members.len();
                 if last && sum < 0.5 * target {
                     // a light remainder joins the band's last merged tracer
                     if let Some(p) = prev {
                         group.push(p);
-                        sum += self.weight[p];
+                        sum += self.tr[p].weight;
                     }
                 }
                 if sum >= target || (last && sum >= 0.5 * target) {
@@ -1069,7 +1173,7 @@ impl<const D: usize> Tracers<D> {
                     let mut acc = 0.0;
                     let mut keep = *group.last().expect("non-empty group");
                     for &g in &group {
-                        acc += self.weight[g];
+                        acc += self.tr[g].weight;
                         if x < acc {
                             keep = g;
                             break;
@@ -1081,7 +1185,7 @@ impl<const D: usize> Tracers<D> {
                         }
                     }
                     dead[keep] = false;
-                    self.weight[keep] = sum;
+                    self.tr[keep].weight = sum;
                     self.counters.merges += 1;
                     self.counters.merged_away += (group.len() - 1) as u64;
                     prev = Some(keep);
@@ -1101,15 +1205,17 @@ impl<const D: usize> Tracers<D> {
             return;
         };
         let members: Vec<(f64, f64)> = self
-            .speed
+            .tr
             .iter()
-            .zip(&self.weight)
-            .filter_map(|(&s, &w)| {
-                let z = s * s / vth2;
-                (z >= zp).then(|| (z.sqrt(), w))
+            .filter_map(|t| {
+                let z = t.speed * t.speed / vth2;
+                (z >= zp).then(|| (z.sqrt(), t.weight))
             })
             .collect();
         self.reservoir = Reservoir::new(members, self.total_weight());
+        for t in self.tr.iter_mut() {
+            t.res = NO_HINT;
+        }
     }
 }
 
@@ -1150,22 +1256,20 @@ mod tests {
         }
         assert!((t.total_weight() - 200.0).abs() < 1e-9);
         // the tracers of band ℓ now carry weight 3^{-ℓ}
-        for (v, w) in t.w.iter().zip(&t.weight) {
-            let b = t.cfg.levels.band(norm2(v));
-            assert!((w / t.cfg.levels.target[b] - 1.0).abs() < 1e-12);
+        for tr in &t.tr {
+            let b = t.cfg.levels.band(norm2(&tr.v));
+            assert!((tr.weight / t.cfg.levels.target[b] - 1.0).abs() < 1e-12);
         }
         // move everybody to band 0: all become light and are merged
-        for v in t.w.iter_mut() {
-            *v = [0.1, 0.0, 0.0];
-        }
-        for s in t.speed.iter_mut() {
-            *s = 0.1;
+        for tr in t.tr.iter_mut() {
+            tr.v = [0.1, 0.0, 0.0];
+            tr.speed = 0.1;
         }
         let before = t.len();
         t.control(1.0, &mut rng);
         assert!(t.len() < before);
         assert!((t.total_weight() - 200.0).abs() < 1e-9);
-        assert!(t.weight.iter().all(|&w| w >= 0.5));
+        assert!(t.tr.iter().all(|tr| tr.weight >= 0.5));
     }
 
     /// Merging is unbiased: over many random merges of a fixed population,
@@ -1180,15 +1284,13 @@ mod tests {
             .map(|i| [((i * 37) % 100) as f64 * 0.02, 0.0, 0.0])
             .collect();
         let mut base = Tracers::new(cfg, seeds, 1.0);
-        for (i, w) in base.weight.iter_mut().enumerate() {
-            *w = 0.01 + 0.001 * (i % 7) as f64;
+        for (i, tr) in base.tr.iter_mut().enumerate() {
+            tr.weight = 0.01 + 0.001 * (i % 7) as f64;
         }
         let moments = |t: &Tracers<3>| -> (f64, f64) {
-            t.w.iter()
-                .zip(&t.weight)
-                .fold((0.0, 0.0), |(a, b), (v, w)| {
-                    (a + w * v[0], b + w * v[0] * v[0])
-                })
+            t.tr.iter().fold((0.0, 0.0), |(a, b), tr| {
+                (a + tr.weight * tr.v[0], b + tr.weight * tr.v[0] * tr.v[0])
+            })
         };
         let (a0, b0) = moments(&base);
         let n = 4000;
@@ -1259,10 +1361,11 @@ mod tests {
                         .sum::<f64>()
             })
             .sum();
-        assert!((res.disk_mean_far(x) - direct).abs() < 1e-12);
+        assert!((res.disk_mean_far(x, NO_HINT).0 - direct).abs() < 1e-12);
     }
 
-    /// The reservoir's index grid finds exactly what a binary search finds.
+    /// The reservoir's index grid, and the walk from a hint, find exactly
+    /// what a binary search finds.
     #[test]
     fn reservoir_grid_matches_binary_search() {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
@@ -1270,13 +1373,21 @@ mod tests {
             .map(|_| (2.0 + 10.0 * rng.random::<f64>().powi(3), 1.0))
             .collect();
         let res = Reservoir::new(members, 500.0);
+        let mut hint = NO_HINT;
         for k in 0..20_000 {
             let x = 14.0 * k as f64 / 20_000.0;
-            assert_eq!(
-                res.first_above(x),
-                res.members.partition_point(|m| m.0 <= x),
-                "x = {x}"
-            );
+            let exact = res.members.partition_point(|m| m.0 <= x);
+            assert_eq!(res.first_above(x), exact, "x = {x}");
+            assert_eq!(res.first_above_from(x, hint), exact, "x = {x}");
+            // hints from a neighbour below, above, far away and out of range
+            for h in [exact.saturating_sub(3), exact + 2, 0, 500, 10_000] {
+                assert_eq!(
+                    res.first_above_from(x, h as u32),
+                    exact,
+                    "x = {x}, hint {h}"
+                );
+            }
+            hint = exact as u32;
         }
     }
 }
