@@ -146,8 +146,14 @@ class HcsResult(Record):
     ``tail`` (the fit: ``kind``, ``z_min``, ``z_max``, ``slope``,
     ``exponent``, ...; None if the data support none, then ``tail_error``);
     ``depth`` (``z``, ``phi`` of the smallest phi resolved to 10 %);
-    ``asymptote`` (``value``, ``stat_err``, ``sys_err``, ``total_err``,
-    ``converged`` of beta, beta' or a; of the deep phi if there is one);
+    ``asymptote`` (beta, beta' or a extrapolated in 1/c beyond the turning
+    point of the local slope, of the deep phi if there is one: ``value``,
+    ``stat_err``, ``sys_err``, ``total_err``, ``converged``, ``summary``
+    (one line: what was extrapolated from where), ``checks``,
+    ``extrapolation``, ``second_order``, ``reduced_range``,
+    ``prefactor_exponent`` (hard spheres: kappa measured and theory),
+    ``theory`` (value, stderr, sigmas), ``windows``; the command's
+    ``tail.asymptote``);
     ``deep`` (None, or the deep-tail sampler's ``phi`` arrays, ``depth``,
     ``levels``, ``stationary``, ``stationarity``, ``overlap``,
     ``tracers``, ``short_blocks``: True if the deep blocks are shorter than

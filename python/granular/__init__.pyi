@@ -73,15 +73,24 @@ class DeepTail(Record):
 
 class Asymptote(Record):
     form: str
+    quantity: str
     value: float
     stat_err: float
     sys_err: float
     total_err: float
     converged: bool
-    plateau_windows: int
-    windows: int
-    decades: float
-    corrected: Optional[Estimate]
+    summary: str
+    checks: Record
+    decades_per_window: float
+    turning_point_c: Optional[float]
+    approach_windows: int
+    extrapolation: Optional[Record]
+    second_order: Optional[Record]
+    reduced_range: Optional[Record]
+    turning_fit: Optional[Record]
+    prefactor_exponent: Optional[Record]
+    theory: Optional[Record]
+    windows: List[Record]
 
 class HcsResult(Record):
     parameters: Record

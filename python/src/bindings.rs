@@ -292,7 +292,7 @@ fn estimate<'py>(
     s.warmup = warmup;
     s.snapshot_interval = snapshot_interval;
     s.blocks_per_replica = count("blocks", blocks)?;
-    s.bins = HcsStudy::tail_bins(bin_width).map_err(param_err)?;
+    s.bins = HcsStudy::tail_bins(bin_width, s.model).map_err(param_err)?;
     s.z_min = z_min;
     s.z_max = z_max;
     s.clock = self::clock(clock)?;
@@ -380,23 +380,10 @@ fn hcs_dict<'py>(py: Python<'py>, s: &HcsStudy, r: HcsResult) -> PyResult<Bound<
     d.set_item("tail_error", &r.tail_error)?;
     d.set_item("depth", depth(py, r.depth)?)?;
     match &r.asymptote {
-        Some(a) => {
-            let x = PyDict::new(py);
-            x.set_item("form", parameters(py, &a.form)?)?;
-            x.set_item("value", a.number.value)?;
-            x.set_item("stat_err", a.number.stat_err)?;
-            x.set_item("sys_err", a.number.sys_err)?;
-            x.set_item("total_err", a.number.total_err())?;
-            x.set_item("converged", a.number.converged)?;
-            x.set_item("plateau_windows", a.plateau_windows)?;
-            x.set_item("windows", a.windows.len())?;
-            x.set_item("decades", a.decades)?;
-            match a.corrected {
-                Some(c) => x.set_item("corrected", est(py, c)?)?,
-                None => x.set_item("corrected", py.None())?,
-            }
-            d.set_item("asymptote", x)?;
-        }
+        Some(_) => d.set_item(
+            "asymptote",
+            to_py(py, &granular_studies::json::tail_asymptote(&r))?,
+        )?,
         None => d.set_item("asymptote", py.None())?,
     }
     d.set_item("asymptote_error", &r.asymptote_error)?;
@@ -415,6 +402,8 @@ fn hcs_dict<'py>(py: Python<'py>, s: &HcsStudy, r: HcsResult) -> PyResult<Bound<
         ("haff_a_vne", t.haff_a_vne),
         ("zeta_over_omega", t.zeta_over_omega),
         ("tail_slope", t.tail_slope),
+        ("tail_slope_stderr", t.tail_slope_stderr),
+        ("tail_prefactor_exponent", t.tail_prefactor_exponent),
         ("tail_slope_first_order", t.tail_slope_first_order),
         ("tail_exponent", t.tail_exponent),
         ("temperature", t.temperature),

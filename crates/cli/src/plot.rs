@@ -187,11 +187,7 @@ where
     let df = d as f64;
     let lg = ln_gamma_half_d(d);
     let form = s.tail_form();
-    let z_of = |x: f64| match form {
-        TailForm::Exponential => x * x,
-        TailForm::Stretched => x.powf(4.0 / 3.0),
-        TailForm::PowerLaw => (2.0 * x).exp(),
-    };
+    let z_of = |x: f64| form.z_of_x(x);
     // ln φ = ln f̃ + (d/2 − 1) ln z − ln Γ(d/2)
     let ln_dos = |z: f64| (df / 2.0 - 1.0) * z.ln() - lg;
     let direct = ln_phi_points(&r.phi, form);
@@ -277,51 +273,50 @@ where
         sr.label(label)
             .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
     }
-    // the asymptote (plateau fit) and the theory through it
-    if let Some(a) = &r.asymptote {
-        let red = RGBColor(200, 30, 30);
-        let green = RGBColor(20, 140, 40);
-        let c0 = a.plateau.intercept.value;
-        let slope = |q: f64| match form {
-            TailForm::PowerLaw => -(q + df),
-            _ => -q,
-        };
-        let x0 = form.x(a.plateau.z_min);
-        let x_end = x_hi;
-        let q = a.number.value;
-        let fitted = curve(&|z: f64| c0 + slope(q) * form.x(z) + ln_dos(z), x0, x_end);
+    // the extrapolated asymptote and the theory through it
+    let name = match form {
+        TailForm::PowerLaw => "a",
+        TailForm::Stretched => "β'",
+        TailForm::Exponential => "β",
+    };
+    let q_th = match form {
+        TailForm::PowerLaw => r.theory.tail_exponent,
+        _ => r.theory.tail_slope,
+    };
+    let red = RGBColor(200, 30, 30);
+    let green = RGBColor(20, 140, 40);
+    if let Some((a, f)) = r.asymptote.as_ref().and_then(|a| a.first.map(|f| (a, f))) {
+        let x0 = form.x((1.0 / f.g_max).powi(2));
+        let fitted = curve(&|z: f64| a.model_ln_reduced(z) + ln_dos(z), x0, x_hi);
         let sr = chart.draw_series(LineSeries::new(fitted, red.stroke_width(2)))?;
-        let name = match form {
-            TailForm::PowerLaw => "a",
-            TailForm::Stretched => "β'",
-            TailForm::Exponential => "β",
-        };
         sr.label(format!(
-            "asymptote {name} = {:.3} ± {:.3} (stat) ± {:.3} (sys){}",
-            q,
-            a.number.stat_err,
-            a.number.sys_err,
+            "asymptote {name}∞ = {:.3} ± {:.3} (total), {}, extrapolated from c ≥ {:.1}",
+            a.number.value,
+            a.number.total_err(),
             if a.number.converged {
-                ""
+                "converged"
             } else {
-                ", not converged"
-            }
+                "NOT converged"
+            },
+            1.0 / f.g_max
         ))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
-        let q_th = match form {
-            TailForm::PowerLaw => r.theory.tail_exponent,
-            _ => r.theory.tail_slope,
-        };
         if q_th.is_finite() {
-            // through the fitted line at the plateau's lower end
-            let c0t = c0 + (slope(q) - slope(q_th)) * x0;
-            let pred = curve(
-                &|z: f64| c0t + slope(q_th) * form.x(z) + ln_dos(z),
-                x0,
-                x_end,
-            );
+            // the theory's asymptote (with the theory's prefactor where
+            // there is one) through the model at the approach's start
+            let kappa = r.theory.tail_prefactor_exponent;
+            let b1 = if kappa.is_finite() {
+                -kappa
+            } else {
+                f.b1.value
+            };
+            let dshift = if form == TailForm::PowerLaw { df } else { 0.0 };
+            let th = |z: f64| -(q_th + dshift) * form.x(z) - b1 * form.approach_term(1, z.sqrt());
+            let z0 = form.z_of_x(x0);
+            let c0t = a.model_ln_reduced(z0) - th(z0);
+            let pred = curve(&|z: f64| c0t + th(z) + ln_dos(z), x0, x_hi);
             let sr = chart.draw_series(DashedLineSeries::new(pred, 8, 5, green.stroke_width(2)))?;
-            sr.label(format!("{} {name} = {q_th:.3}", theory_words(form)))
+            sr.label(format!("{} {name}∞ = {q_th:.3}", theory_words(form)))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], green));
         }
     }
@@ -332,32 +327,50 @@ where
         .border_style(BLACK)
         .label_font(("sans-serif", 14))
         .draw()?;
-    // ---------- right: the local tail quantity, window by window
+    // ---------- right: the local tail quantity, window by window, against 1/c
     let Some(a) = &r.asymptote else {
         return Ok(());
     };
-    let wins: Vec<(f64, f64, f64)> = a
+    draw_windows(&right, a, r, name, q_th)
+}
+
+/// The right panel: the windows' tail quantity against their effective 1/c,
+/// the extrapolation to 1/c = 0 with its total error, the second order,
+/// the turning point and the theory.
+fn draw_windows<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    a: &granular_similarity::tail::Asymptote,
+    r: &HcsResult,
+    name: &str,
+    q_th: f64,
+) -> PlotResult<()>
+where
+    DB::ErrorType: 'static,
+{
+    let red = RGBColor(200, 30, 30);
+    let green = RGBColor(20, 140, 40);
+    let blue = RGBColor(20, 80, 200);
+    let q = a.number;
+    // the x range: to the turning region (twice the approach's 1/c), so
+    // that the shallow Maxwellian windows do not squeeze the approach
+    let g_end = match a.first {
+        Some(f) => (2.0 * f.g_max).min(a.windows.iter().map(|w| w.g1).fold(0.0, f64::max)),
+        None => a.windows.iter().map(|w| w.g1).fold(0.0, f64::max),
+    };
+    let g_end = 1.04 * g_end.max(1e-3);
+    let approach = a.first.map_or(0, |f| f.windows);
+    let wins: Vec<(f64, f64, f64, bool)> = a
         .windows
         .iter()
-        .map(|w| {
-            (
-                0.5 * (form.x(w.z_min) + form.x(w.z_max)),
-                w.value.value,
-                w.value.stderr,
-            )
-        })
-        .filter(|w| w.1.is_finite() && w.2.is_finite())
+        .enumerate()
+        .map(|(k, w)| (w.g1, w.fit.value.value, w.fit.value.stderr, k < approach))
+        .filter(|w| w.1.is_finite() && w.2.is_finite() && w.0 <= g_end)
         .collect();
     if wins.is_empty() {
         return Ok(());
     }
-    let q_th = match form {
-        TailForm::PowerLaw => r.theory.tail_exponent,
-        _ => r.theory.tail_slope,
-    };
-    let q = a.number;
-    let mut lo = q.value - 3.0 * q.total_err();
-    let mut hi = q.value + 3.0 * q.total_err();
+    let mut lo = q.value - 2.0 * q.total_err();
+    let mut hi = q.value + 2.0 * q.total_err();
     for w in &wins {
         lo = lo.min(w.1 - w.2);
         hi = hi.max(w.1 + w.2);
@@ -368,75 +381,140 @@ where
     }
     let pad = 0.08 * (hi - lo).max(1e-6);
     let (lo, hi) = (lo - pad, hi + pad);
-    let (wx0, wx1) = (
-        wins.iter().map(|w| w.0).fold(f64::INFINITY, f64::min),
-        wins.iter().map(|w| w.0).fold(f64::NEG_INFINITY, f64::max),
-    );
-    let span = (wx1 - wx0).max(1e-6);
-    let (wx0, wx1) = (wx0 - 0.05 * span, wx1 + 0.05 * span);
-    let name = match form {
+    let local = match a.form {
         TailForm::PowerLaw => "local exponent a",
         TailForm::Stretched => "local β'",
-        TailForm::Exponential => "local slope β = −d ln F/d√z",
+        TailForm::Exponential => "local slope β = −d ln f̃/dc",
     };
-    let mut cb = ChartBuilder::on(&right);
+    let mut cb = ChartBuilder::on(area);
     cb.margin(15)
         .caption(
-            format!("{name} over windows of {} decades of φ", a.decades),
+            format!("{local} in windows of {} decades of φ", a.decades),
             ("sans-serif", 20),
         )
         .x_label_area_size(40)
         .y_label_area_size(65);
-    let mut chart = cb.build_cartesian_2d(wx0..wx1, lo..hi)?;
+    let mut chart = cb.build_cartesian_2d(0.0..g_end, lo..hi)?;
     chart
         .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(name)
+        .x_desc("1/c of the window (0: the asymptote)")
+        .y_desc(local)
         .label_style(("sans-serif", 14))
         .draw()?;
-    let red = RGBColor(200, 30, 30);
-    let green = RGBColor(20, 140, 40);
-    let band = [q.value - q.total_err(), q.value + q.total_err()];
-    let sr = chart.draw_series(LineSeries::new(
-        vec![(wx0, q.value), (wx1, q.value)],
-        red.stroke_width(2),
-    ))?;
-    sr.label(format!(
-        "plateau of {} windows: {:.3} ± {:.3} (total){}",
-        a.plateau_windows,
-        q.value,
-        q.total_err(),
-        if q.converged { "" } else { ", not converged" }
-    ))
-    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
-    for b in band {
-        chart.draw_series(DashedLineSeries::new(
-            vec![(wx0, b), (wx1, b)],
-            4,
-            4,
-            red.mix(0.6).stroke_width(1),
+    let samples = |g0: f64, g1: f64, f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
+        (0..=100)
+            .map(|k| {
+                let g = g0 + (g1 - g0) * k as f64 / 100.0;
+                (g, f(g))
+            })
+            .filter(|p| p.1 >= lo && p.1 <= hi)
+            .collect()
+    };
+    if let Some(t) = a.turning_point {
+        let g = 1.0 / t;
+        if g < g_end {
+            let sr = chart.draw_series(DashedLineSeries::new(
+                vec![(g, lo), (g, hi)],
+                3,
+                4,
+                BLACK.mix(0.5).stroke_width(1),
+            ))?;
+            sr.label(format!("turning point c = {t:.1}"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+        }
+    }
+    if let Some(s2) = a.second {
+        let b2 = s2.b2.map_or(0.0, |b| b.value);
+        let pts = samples(0.0, s2.g_max, &|g| {
+            s2.value.value + s2.b1.value * g + b2 * g * g
+        });
+        let sr = chart.draw_series(DashedLineSeries::new(
+            pts,
+            2,
+            3,
+            red.mix(0.5).stroke_width(1),
         ))?;
+        sr.label(format!(
+            "with b2/c²: {name}∞ = {:.3} ± {:.3}",
+            s2.value.value, s2.value.stderr
+        ))
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.mix(0.5)));
+    }
+    if let Some(f) = a.first {
+        let line = |g: f64| f.value.value + f.b1.value * g;
+        chart.draw_series(DashedLineSeries::new(
+            samples(0.0, f.g_min, &line),
+            6,
+            4,
+            red.stroke_width(2),
+        ))?;
+        let sr = chart.draw_series(LineSeries::new(
+            samples(f.g_min, f.g_max, &line),
+            red.stroke_width(2),
+        ))?;
+        sr.label(format!(
+            "{name}∞ + b/c: {name}∞ = {:.3} ± {:.3} ± {:.3}, b = {:.2} ± {:.2}",
+            q.value, q.stat_err, q.sys_err, f.b1.value, f.b1.stderr
+        ))
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
+        let g0 = 0.012 * g_end;
+        chart.draw_series(std::iter::once(ErrorBar::new_vertical(
+            g0,
+            q.value - q.total_err(),
+            q.value,
+            q.value + q.total_err(),
+            red.stroke_width(2),
+            8,
+        )))?;
     }
     if q_th.is_finite() {
+        let kappa = r.theory.tail_prefactor_exponent;
+        let e = r.theory.tail_slope_stderr;
+        let g0 = 0.03 * g_end;
+        if e.is_finite() && e > 0.0 {
+            chart.draw_series(std::iter::once(ErrorBar::new_vertical(
+                g0,
+                q_th - e,
+                q_th,
+                q_th + e,
+                green.stroke_width(2),
+                8,
+            )))?;
+        }
+        let label = if kappa.is_finite() {
+            format!(
+                "{} {q_th:.3}, leading approach −κ/c, κ = {kappa:.3}",
+                theory_words(a.form)
+            )
+        } else {
+            format!("{} {q_th:.3}", theory_words(a.form))
+        };
+        let slope = if kappa.is_finite() { -kappa } else { 0.0 };
         let sr = chart.draw_series(DashedLineSeries::new(
-            vec![(wx0, q_th), (wx1, q_th)],
+            samples(0.0, g_end, &|g| q_th + slope * g),
             8,
             5,
             green.stroke_width(2),
         ))?;
-        sr.label(format!("{} {q_th:.3}", theory_words(form)))
+        sr.label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], green));
     }
-    chart
-        .draw_series(wins.iter().map(|&(x, y, e)| {
-            ErrorBar::new_vertical(x, y - e, y, y + e, RGBColor(20, 80, 200), 4)
-        }))?;
+    chart.draw_series(
+        wins.iter()
+            .map(|&(x, y, e, _)| ErrorBar::new_vertical(x, y - e, y, y + e, blue, 4)),
+    )?;
+    chart.draw_series(
+        wins.iter()
+            .filter(|w| !w.3)
+            .map(|&(x, y, _, _)| Circle::new((x, y), 3, blue.stroke_width(1))),
+    )?;
     let sr = chart.draw_series(
         wins.iter()
-            .map(|&(x, y, _)| Circle::new((x, y), 3, RGBColor(20, 80, 200).filled())),
+            .filter(|w| w.3)
+            .map(|&(x, y, _, _)| Circle::new((x, y), 3, blue.filled())),
     )?;
-    sr.label("fit over each window ± 1σ")
-        .legend(|(x, y)| Circle::new((x + 10, y), 3, RGBColor(20, 80, 200).filled()));
+    sr.label("windows ± 1σ (filled: the extrapolated approach)")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 3, blue.filled()));
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
@@ -452,7 +530,7 @@ fn theory_words(form: TailForm) -> &'static str {
     match form {
         TailForm::PowerLaw => "exact IMM",
         TailForm::Stretched => "theory (2/3)√(2dβ1/μ2)",
-        TailForm::Exponential => "asymptotic theory dβ1/μ2, measured μ2:",
+        TailForm::Exponential => "theory dβ1/μ2 (measured μ2):",
     }
 }
 

@@ -72,7 +72,7 @@ pub struct TailArgs {
     /// Batch-means blocks per replica.
     #[arg(allow_negative_numbers = true, long, default_value_t = 16)]
     blocks: usize,
-    /// Histogram bin width in √z (uniform in √z up to z = 400, then 40 bins per decade of z).
+    /// Histogram bin width in √z (uniform in √z; hard spheres to z = 10⁴, the Maxwell model to z = 400, then 40 bins per decade of z).
     #[arg(
         allow_negative_numbers = true,
         long = "bin-width",
@@ -284,14 +284,7 @@ impl TailArgs {
         study.warmup = self.warmup;
         study.snapshot_interval = self.snapshot_interval;
         study.blocks_per_replica = self.blocks;
-        if !(self.bin_width.is_finite() && (1e-3..=2.0).contains(&self.bin_width)) {
-            return Err(crate::usage(format!(
-                "invalid bin-width = {}: must be in [0.001, 2] (bin width in sqrt(z))",
-                self.bin_width
-            )));
-        }
-        study.bins = granular_similarity::BinSpec::new(self.bin_width, 400.0, 40.0)
-            .map_err(|e| crate::usage(format!("invalid bin-width = {}: {e}", self.bin_width)))?;
+        study.bins = HcsStudy::tail_bins(self.bin_width, study.model)?;
         study.z_min = self.z_min;
         study.z_max = self.z_max;
         study.clock = self.clock.into();
@@ -651,23 +644,7 @@ pub fn document(s: &HcsStudy, r: &HcsResult, wall: f64) -> Value {
 
 /// The tail quantity with its total error (`tail.asymptote` in the JSON).
 fn asymptote_json(r: &HcsResult) -> Value {
-    match &r.asymptote {
-        Some(a) => json!({
-            "form": a.form,
-            "value": num(a.number.value),
-            "stat_err": num(a.number.stat_err),
-            "sys_err": num(a.number.sys_err),
-            "converged": a.number.converged,
-            "plateau_windows": a.plateau_windows,
-            "decades_per_window": a.decades,
-            "corrected": a.corrected.map(est),
-            "windows": a.windows.iter().map(|w| json!({
-                "z_min": num(w.z_min), "z_max": num(w.z_max), "points": w.points,
-                "value": num(w.value.value), "stderr": num(w.value.stderr),
-            })).collect::<Vec<_>>(),
-        }),
-        None => json!({ "error": r.asymptote_error }),
-    }
+    granular_studies::json::tail_asymptote(r)
 }
 
 /// The `deep` block of the JSON document.
@@ -817,46 +794,55 @@ fn print_deep(d: &DeepTail, direct: Option<(f64, f64)>) {
     }
 }
 
-/// The asymptote line: the tail quantity with its total error, compared
-/// in σ with exact theory (IMM) and in relative terms with asymptotic or
-/// approximate theory (hard spheres).
-fn print_asymptote(s: &HcsStudy, r: &HcsResult) {
+/// The asymptote lines: the tail quantity with its total error and what
+/// was extrapolated from where, compared in σ with exact theory (the
+/// Maxwell model's exponent; the hard-sphere HCS's dβ1/μ2, exact given the
+/// measured μ2) and in relative terms with approximate theory (white noise).
+fn print_asymptote(r: &HcsResult) {
     let Some(a) = &r.asymptote else {
         if let Some(e) = &r.asymptote_error {
             say!("  asymptote: none ({e})");
         }
         return;
     };
-    let n = a.number;
-    let t = &r.theory;
-    let (name, theory, exact) = match a.form {
-        granular_similarity::tail::TailForm::PowerLaw => ("a", t.tail_exponent, true),
-        granular_similarity::tail::TailForm::Stretched => ("β'", t.tail_slope, false),
-        granular_similarity::tail::TailForm::Exponential => ("β", t.tail_slope, false),
+    let doc = asymptote_json(r);
+    let name = match a.form {
+        granular_similarity::tail::TailForm::PowerLaw => "a",
+        granular_similarity::tail::TailForm::Stretched => "β'",
+        granular_similarity::tail::TailForm::Exponential => "β",
     };
-    let cmp = if !theory.is_finite() {
-        String::new()
-    } else if exact && s.model == Model::Maxwell {
-        format!(
-            "; exact {theory:.4}: {:+.2} σ of the total error ({})",
-            (n.value - theory) / n.total_err(),
-            crate::common::rel_dev(n.value, theory)
-        )
-    } else {
-        format!(
-            "; asymptotic theory with the measured μ2 {theory:.4}: {}",
-            crate::common::rel_dev(n.value, theory)
-        )
-    };
-    say!(
-        "  asymptote: {name} = {:.4} ± {:.4} (stat) ± {:.4} (sys), {} (plateau of {} windows of {} decades of φ){cmp}",
-        n.value,
-        n.stat_err,
-        n.sys_err,
-        if n.converged { "converged" } else { "NOT converged — the local curve still moves" },
-        a.plateau_windows,
-        a.decades
-    );
+    say!("  asymptote: {}", a.describe(name));
+    let th = &doc["theory"];
+    if let (Some(v), Some(sig), Some(rel)) = (
+        th["value"].as_f64(),
+        th["sigmas"].as_f64(),
+        th["relative"].as_f64(),
+    ) {
+        let what = match a.form {
+            granular_similarity::tail::TailForm::PowerLaw => "exact",
+            granular_similarity::tail::TailForm::Stretched => "approximate theory (2/3)√(2dβ1/μ2)",
+            granular_similarity::tail::TailForm::Exponential => {
+                "dβ1/μ2, exact given the measured μ2,"
+            }
+        };
+        let e = th["stderr"].as_f64().unwrap_or(0.0);
+        if th["exact"].as_bool() == Some(true) {
+            say!(
+                "    {what} {v:.4} ± {e:.4}: {sig:+.2} σ of the total error ({:+.2} %)",
+                100.0 * rel
+            );
+        } else {
+            say!("    {what} {v:.4}: {:+.2} %", 100.0 * rel);
+        }
+    }
+    if r.tail_prefactor_exponent.value.is_finite() {
+        say!(
+            "    prefactor f̃ ≈ B c^κ e^(−βc): κ = −b = {:.3} ± {:.3}; leading-order theory (grazing gain, docs/TAILS.md) {:.3}",
+            r.tail_prefactor_exponent.value,
+            r.tail_prefactor_exponent.stderr,
+            r.theory.tail_prefactor_exponent
+        );
+    }
 }
 
 fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
@@ -1001,7 +987,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
     if let Some(d) = &r.deep {
         print_deep(d, r.phi.depth(0.1));
     }
-    print_asymptote(s, r);
+    print_asymptote(r);
     say!(
         "  {:.2} s wall, {:.2e} collisions/s, {:.2e} z-values/s into the histograms ({:.2e} per CPU second of sampling){}",
         wall,

@@ -114,6 +114,36 @@ pub fn tail_beta_hcs(d: usize, mu2: f64) -> f64 {
     d as f64 * beta1(d) / mu2
 }
 
+/// Fraction α = (1+r)(3−r)/4 of the normal part of a fast particle's
+/// energy lost when it grazes a particle at rest: its speed goes from c' to
+/// c'√(1 − αμ²), μ = ĉ'·σ̂ (from the collision rule of docs/CONVENTIONS.md).
+pub fn grazing_loss_fraction(r: f64) -> f64 {
+    (1.0 + r) * (3.0 - r) / 4.0
+}
+
+/// Prefactor exponent κ of the hard-sphere HCS tail f̃(c) ≈ B c^κ e^{−Ac},
+/// A = dβ1/μ2, at leading order in 1/c: κ = S_{d−1}/(αβ1) − d, with
+/// S_{d−1} = 2π^{(d−1)/2}/Γ((d−1)/2) (2 in d = 2, 2π in d = 3) and α of
+/// [`grazing_loss_fraction`] — d = 2: κ = 1/α − 2; d = 3: κ = 2/α − 3
+/// (r = 0.5: −0.933 and −0.867). Equivalently, the local slope approaches
+/// A from above as −d ln f̃/dc = A − κ/c + O(c^{−2}).
+///
+/// Derivation (docs/TAILS.md): at large c the loss rate is β1c (exactly, to
+/// O(1/c)), and the only gain of the same exponential order comes from
+/// *grazing* collisions of slightly faster particles with the bath,
+/// σ̂·v ∝ z^{−1/2} (Esipov & Pöschel, J. Stat. Phys. 86, 1385, 1997, who
+/// note that these events make the gain O(z^{−1/2}) relative to the loss,
+/// "up to a number"). Evaluating that gain with the bath at rest gives
+/// S_{d−1}P(c)/(αA) for the speed density P ∝ c^{d−1}f̃, and the balance of
+/// the O(c⁰) terms of the scaled equation (μ2/d)(cP)' = −β1cP + gain fixes
+/// κ, independently of μ2. The O(c^{−2}) terms of the slope (bath
+/// velocities, the finite grazing angle) are not included.
+pub fn tail_prefactor_exponent_hcs(d: usize, r: f64) -> f64 {
+    let df = d as f64;
+    let s_dm1 = 2.0 * PI.powf((df - 1.0) / 2.0) / gamma((df - 1.0) / 2.0);
+    s_dm1 / (grazing_loss_fraction(r) * beta1(d)) - df
+}
+
 /// White-noise tail exponent β' of f̃(c) ~ exp(−β' c^{3/2}),
 /// β' = (2/3)√(2dβ1/μ2) (docs/CONVENTIONS.md).
 pub fn tail_beta_white_noise(d: usize, mu2: f64) -> f64 {
@@ -499,6 +529,60 @@ pub fn shear_critical_length(gas: &GasProperties, r: f64, a2: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    /// κ of [`tail_prefactor_exponent_hcs`] against an independent
+    /// quadrature of the grazing gain: for a speed density P(c') =
+    /// c'^{d−1+κ} e^{−Ac'} and a bath at rest, the gain into speed c is
+    /// ∫dc' P(c') ∫dσ̂ Θ(μ) c'μ δ(c − c'√(1−αμ²)), with dσ̂ =
+    /// S_{d−1}(1−μ²)^{(d−3)/2}dμ; its ratio to P(c) must tend to S_{d−1}/(αA)
+    /// as c grows (the asymptotic evaluation the formula rests on), and the
+    /// balance (μ2/d)(1 + κ_s) = gain/P then returns the formula's κ. The
+    /// tolerance (2 % at c = 200) rejects the loss-only prefactor κ = −d
+    /// (the gain dropped: the ratio would have to be 0) and an α of 1 (the
+    /// elastic grazing loss: 6 % off at r = 0.5).
+    #[test]
+    fn tail_prefactor_from_the_grazing_gain_quadrature() {
+        for d in [2usize, 3] {
+            for r in [0.1, 0.5, 0.9] {
+                let df = d as f64;
+                let a2 = a2_hcs_vne(d, r);
+                let a = tail_beta_hcs(d, mu2(d, r, a2));
+                let kappa = tail_prefactor_exponent_hcs(d, r);
+                let alpha = grazing_loss_fraction(r);
+                let s_dm1 = 2.0 * PI.powf((df - 1.0) / 2.0) / gamma((df - 1.0) / 2.0);
+                let c = 200.0;
+                let ks = kappa + df - 1.0;
+                let p = |x: f64| (ks * (x / c).ln() - a * (x - c)).exp();
+                // gain/P(c) with P(c) = 1: at fixed μ the δ sets
+                // c' = c/√(1−αμ²) and contributes 1/√(1−αμ²) = c'/c, so
+                // gain = ∫dμ S(1−μ²)^{(d−3)/2} c'μ (c'/c) P(c')
+                let n = 200_000;
+                let mut gain = 0.0;
+                for k in 0..n {
+                    let mu = (k as f64 + 0.5) / n as f64;
+                    let cp = c / (1.0 - alpha * mu * mu).sqrt();
+                    let jac = (1.0 - mu * mu).powf((df - 3.0) / 2.0);
+                    gain += s_dm1 * jac * cp * mu * (cp / c) * p(cp) / n as f64;
+                }
+                let ratio = gain;
+                let expect = s_dm1 / (alpha * a);
+                assert!(
+                    (ratio / expect - 1.0).abs() < 0.02,
+                    "d={d} r={r}: quadrature {ratio} vs asymptotic {expect}"
+                );
+                // the O(c⁰) balance with μ2/d = β1/A returns κ
+                let back = ratio * a / beta1(d) - 1.0 - (df - 1.0);
+                assert!(
+                    (back - kappa).abs() < 0.03,
+                    "d={d} r={r}: κ {back} vs {kappa}"
+                );
+                assert!(
+                    (kappa + df).abs() > 0.5,
+                    "loss-only κ = −d must be rejected"
+                );
+            }
+        }
+    }
 
     /// The white-noise (a2, a3) machinery: with a3 ≡ 0 it is van Noije &
     /// Ernst's a2 (to quadrature accuracy); the a3 it adds is small.

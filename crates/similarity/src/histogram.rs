@@ -445,6 +445,12 @@ impl ScaledDistribution {
         let z_sum: Vec<f64> = self.bin_sums.iter().map(|b| b.z).collect();
         phi_table(self.dim, &self.spec, &blocks, &z_sum, self.z_max)
     }
+
+    /// The delete-one-block estimates of φ over the bins of [`Self::phi`]
+    /// (see [`JackknifePhi`]). Needs ≥ 2 blocks.
+    pub fn jackknife_phi(&self) -> Result<JackknifePhi> {
+        jackknife_phi(&self.spec, &self.blocks(), self.bin_sums.len())
+    }
 }
 
 /// The per-block sums a φ table is estimated from: the (possibly weighted)
@@ -553,6 +559,81 @@ fn phi_table<B: BlockCounts>(
         z_max,
         rows,
     })
+}
+
+/// Delete-one-block estimates of φ: `phi[i][j]` is φ over bin j estimated
+/// without block i (the same ratio estimator as the [`PhiTable`]). Any
+/// statistic θ(φ) then has the jackknife variance (B−1)/B Σ_i (θ_i − θ̄)²
+/// with all correlations between bins included — between neighbouring
+/// bins of the deep tail they are strong (a family of tracer copies feeds
+/// many bins of one block), so errors of fitted slopes from the per-bin
+/// errors alone are not honest there.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct JackknifePhi {
+    /// φ per deleted block (outer) and bin (inner).
+    pub phi: Vec<Vec<f64>>,
+}
+
+impl JackknifePhi {
+    /// Number of delete-one estimates (blocks).
+    pub fn len(&self) -> usize {
+        self.phi.len()
+    }
+
+    /// True if there are none.
+    pub fn is_empty(&self) -> bool {
+        self.phi.is_empty()
+    }
+
+    /// The jackknife covariance (B−1)/B Σ_i (a_i − ā)(b_i − b̄) of two
+    /// statistics given as their delete-one values.
+    pub fn covariance(a: &[f64], b: &[f64]) -> f64 {
+        let n = a.len().min(b.len());
+        if n < 2 {
+            return f64::NAN;
+        }
+        let ma = a[..n].iter().sum::<f64>() / n as f64;
+        let mb = b[..n].iter().sum::<f64>() / n as f64;
+        let s: f64 = a[..n]
+            .iter()
+            .zip(&b[..n])
+            .map(|(x, y)| (x - ma) * (y - mb))
+            .sum();
+        s * (n - 1) as f64 / n as f64
+    }
+}
+
+fn jackknife_phi<B: BlockCounts>(
+    spec: &BinSpec,
+    blocks: &[&B],
+    bins: usize,
+) -> Result<JackknifePhi> {
+    let nb = blocks.len();
+    if nb < 2 {
+        return Err(insufficient(format!(
+            "a jackknife needs ≥ 2 blocks of snapshots, have {nb}"
+        )));
+    }
+    let n: f64 = blocks.iter().map(|b| b.total()).sum();
+    let dz: Vec<f64> = (0..bins)
+        .map(|j| {
+            let (lo, hi) = spec.edges(j);
+            hi - lo
+        })
+        .collect();
+    let c: Vec<f64> = (0..bins)
+        .map(|j| blocks.iter().map(|b| b.mass(j)).sum())
+        .collect();
+    let phi = blocks
+        .iter()
+        .map(|b| {
+            let rest = n - b.total();
+            (0..bins)
+                .map(|j| (c[j] - b.mass(j)).max(0.0) / (rest * dz[j]))
+                .collect()
+        })
+        .collect();
+    Ok(JackknifePhi { phi })
 }
 
 /// Additive statistics of one block of weighted snapshots.
@@ -768,6 +849,12 @@ impl WeightedDistribution {
     pub fn phi(&self) -> Result<PhiTable> {
         let blocks = self.blocks();
         phi_table(self.dim, &self.spec, &blocks, &self.z_sum, self.z_max)
+    }
+
+    /// The delete-one-block estimates of φ over the bins of [`Self::phi`]
+    /// (see [`JackknifePhi`]). Needs ≥ 2 blocks.
+    pub fn jackknife_phi(&self) -> Result<JackknifePhi> {
+        jackknife_phi(&self.spec, &self.blocks(), self.z_sum.len())
     }
 }
 

@@ -20,6 +20,8 @@
 //! - [`report`]: all of the above for one run, with the theory values, serialisable;
 //! - [`logistic`]: phase boundaries by Firth-penalised logistic regression
 //!   in log–log space, with bootstrap errors;
+//! - [`asymptote`]: the tail quantity extrapolated in 1/c beyond the
+//!   turning point, with its total error and a `converged` flag;
 //! - [`stats`]: straight-line least squares, batch means, jackknife.
 //!
 //! Every estimate is an [`Estimate`] (value and standard error); each
@@ -48,6 +50,7 @@
 
 #![warn(missing_docs)]
 
+pub mod asymptote;
 pub mod cooling;
 pub mod error;
 pub mod estimate;
@@ -65,7 +68,9 @@ pub use cooling::{CoolingAccumulator, CoolingRate};
 pub use error::{Result, SimilarityError};
 pub use estimate::Estimate;
 pub use haff::{fit_haff, fit_haff_replicas, HaffFit, HaffOptions, HaffTrace};
-pub use histogram::{BinSpec, PhiRow, PhiTable, ScaledDistribution, WeightedDistribution};
+pub use histogram::{
+    BinSpec, JackknifePhi, PhiRow, PhiTable, ScaledDistribution, WeightedDistribution,
+};
 pub use report::{analyse, AnalysisSpec, ScaledStateAnalysis};
 pub use sonine::{sonine_robust, Sonine};
 pub use stats::BatchMeans;

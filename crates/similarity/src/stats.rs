@@ -136,6 +136,158 @@ pub fn weighted_line(x: &[f64], y: &[f64], w: &[f64]) -> Result<LineFit> {
     })
 }
 
+/// Result of a weighted linear least-squares fit y ≈ Σ_j p_j X_j(x) with
+/// weights w_i = 1/σ_i² (see [`weighted_least_squares`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinearFit {
+    /// The parameters p_j.
+    pub params: Vec<f64>,
+    /// Their covariance (XᵀWX)⁻¹, row-major, `params.len()`² entries.
+    pub cov: Vec<f64>,
+    /// χ² = Σ w_i (y_i − Σ_j p_j X_ij)².
+    pub chi2: f64,
+    /// Number of points with positive weight.
+    pub n: usize,
+}
+
+impl LinearFit {
+    /// Degrees of freedom n − (number of parameters), at least 0.
+    pub fn dof(&self) -> usize {
+        self.n.saturating_sub(self.params.len())
+    }
+
+    /// Parameter j with its standard error, the covariance multiplied by
+    /// `scale` (e.g. max(1, χ²/dof) when the weights may be too large).
+    pub fn estimate(&self, j: usize, scale: f64) -> Estimate {
+        let k = self.params.len();
+        Estimate::new(self.params[j], (self.cov[j * k + j] * scale).sqrt())
+    }
+}
+
+/// Weighted linear least squares: the parameters p minimising
+/// Σ_i w_i (y_i − Σ_j p_j X_ij)² for the design rows `design[i]` (all of one
+/// length k ≥ 1) and weights w_i ≥ 0, by the normal equations with the
+/// columns scaled to unit weighted norm and a Cholesky factorisation (k is
+/// small: a handful of terms). Errors: mismatched lengths, non-finite
+/// input, fewer weighted points than parameters, or a singular design.
+pub fn weighted_least_squares(design: &[Vec<f64>], y: &[f64], w: &[f64]) -> Result<LinearFit> {
+    let n = design.len();
+    if n != y.len() || n != w.len() {
+        return Err(invalid(format!(
+            "least squares: lengths differ (design {n}, y {}, w {})",
+            y.len(),
+            w.len()
+        )));
+    }
+    let k = design.first().map_or(0, Vec::len);
+    if k == 0 || design.iter().any(|r| r.len() != k) {
+        return Err(invalid(
+            "least squares: design rows must all have one length ≥ 1",
+        ));
+    }
+    for i in 0..n {
+        if !(y[i].is_finite() && w[i].is_finite() && w[i] >= 0.0)
+            || design[i].iter().any(|x| !x.is_finite())
+        {
+            return Err(invalid(format!(
+                "least squares: non-finite point or negative weight at index {i}"
+            )));
+        }
+    }
+    let used = w.iter().filter(|&&x| x > 0.0).count();
+    if used < k {
+        return Err(insufficient(format!(
+            "least squares with {k} parameters needs at least {k} weighted points, got {used}"
+        )));
+    }
+    // column scales (unit weighted norm) for conditioning
+    let mut scale = vec![0.0; k];
+    for (row, &wi) in design.iter().zip(w) {
+        for (s, x) in scale.iter_mut().zip(row) {
+            *s += wi * x * x;
+        }
+    }
+    if scale.iter().any(|&s| s <= 0.0) {
+        return Err(insufficient(
+            "least squares: a column of the design is zero",
+        ));
+    }
+    for s in scale.iter_mut() {
+        *s = s.sqrt();
+    }
+    // normal equations M p' = v in the scaled columns
+    let mut m = vec![0.0; k * k];
+    let mut v = vec![0.0; k];
+    for ((row, &yi), &wi) in design.iter().zip(y).zip(w) {
+        for a in 0..k {
+            let xa = row[a] / scale[a];
+            v[a] += wi * xa * yi;
+            for b in 0..=a {
+                m[a * k + b] += wi * xa * row[b] / scale[b];
+            }
+        }
+    }
+    // Cholesky M = L Lᵀ (lower triangle in place)
+    for a in 0..k {
+        for b in 0..=a {
+            let mut sum = m[a * k + b];
+            for c in 0..b {
+                sum -= m[a * k + c] * m[b * k + c];
+            }
+            if a == b {
+                if sum.is_nan() || sum <= 1e-13 {
+                    return Err(insufficient("least squares: the design is singular"));
+                }
+                m[a * k + a] = sum.sqrt();
+            } else {
+                m[a * k + b] = sum / m[b * k + b];
+            }
+        }
+    }
+    let solve = |rhs: &[f64]| -> Vec<f64> {
+        let mut z = rhs.to_vec();
+        for a in 0..k {
+            for c in 0..a {
+                z[a] -= m[a * k + c] * z[c];
+            }
+            z[a] /= m[a * k + a];
+        }
+        for a in (0..k).rev() {
+            for c in a + 1..k {
+                z[a] -= m[c * k + a] * z[c];
+            }
+            z[a] /= m[a * k + a];
+        }
+        z
+    };
+    let p_scaled = solve(&v);
+    let params: Vec<f64> = p_scaled.iter().zip(&scale).map(|(p, s)| p / s).collect();
+    let mut cov = vec![0.0; k * k];
+    for b in 0..k {
+        let mut e = vec![0.0; k];
+        e[b] = 1.0;
+        let col = solve(&e);
+        for a in 0..k {
+            cov[a * k + b] = col[a] / (scale[a] * scale[b]);
+        }
+    }
+    let chi2 = design
+        .iter()
+        .zip(y)
+        .zip(w)
+        .map(|((row, &yi), &wi)| {
+            let r = yi - row.iter().zip(&params).map(|(x, p)| x * p).sum::<f64>();
+            wi * r * r
+        })
+        .sum();
+    Ok(LinearFit {
+        params,
+        cov,
+        chi2,
+        n: used,
+    })
+}
+
 /// Mean and standard error of the mean of independent values
 /// (sample standard deviation/√n). Needs n ≥ 2.
 pub fn mean_stderr(values: &[f64]) -> Result<Estimate> {
@@ -282,6 +434,33 @@ where
 
 #[cfg(test)]
 mod tests {
+
+    /// The general solver reproduces the closed-form straight line and an
+    /// exact quadratic, and refuses a singular design.
+    #[test]
+    fn least_squares_matches_the_line_and_a_quadratic() {
+        let x = [0.5, 1.0, 2.0, 3.5, 4.0, 6.0];
+        let y = [1.1, 2.3, 3.9, 7.2, 8.1, 12.5];
+        let w = [1.0, 2.0, 0.5, 1.5, 1.0, 0.25];
+        let line = weighted_line(&x, &y, &w).unwrap();
+        let design: Vec<Vec<f64>> = x.iter().map(|&x| vec![1.0, x]).collect();
+        let f = weighted_least_squares(&design, &y, &w).unwrap();
+        assert!((f.params[0] - line.intercept).abs() < 1e-12);
+        assert!((f.params[1] - line.slope).abs() < 1e-12);
+        assert!((f.cov[3] - line.var_slope).abs() < 1e-12);
+        assert!((f.cov[0] - line.var_intercept).abs() < 1e-12);
+        assert!((f.chi2 - line.chi2).abs() < 1e-10);
+        let q: Vec<f64> = x.iter().map(|&x| 2.0 - 3.0 * x + 0.5 * x * x).collect();
+        let d3: Vec<Vec<f64>> = x.iter().map(|&x| vec![1.0, x, x * x]).collect();
+        let f = weighted_least_squares(&d3, &q, &w).unwrap();
+        for (p, e) in f.params.iter().zip([2.0, -3.0, 0.5]) {
+            assert!((p - e).abs() < 1e-10, "{:?}", f.params);
+        }
+        assert!(f.chi2 < 1e-18);
+        let bad: Vec<Vec<f64>> = x.iter().map(|&x| vec![x, 2.0 * x]).collect();
+        assert!(weighted_least_squares(&bad, &y, &w).is_err());
+    }
+
     use super::*;
 
     #[test]

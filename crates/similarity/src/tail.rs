@@ -7,7 +7,10 @@
 //!   f̃ ~ c^{−(d+a)}), a straight line in ln c = ½ ln z;
 //! - [`local_slope`]: −d ln f̃/d√z as a function of z (the approach to the
 //!   asymptote);
-//! - [`compare_hcs_theory`], [`chi2_vs_maxwellian`]: comparisons.
+//! - [`compare_hcs_theory`], [`chi2_vs_maxwellian`]: comparisons;
+//! - [`asymptote`] (re-exported from [`crate::asymptote`]): the tail
+//!   quantity extrapolated in 1/c with its total error and a `converged`
+//!   flag.
 //!
 //! # Errors
 //! Fit errors are the weighted least-squares errors from the per-bin
@@ -30,6 +33,11 @@ use crate::stats::{weighted_line, LineFit};
 use crate::Estimate;
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+pub use crate::asymptote::{
+    asymptote, asymptote_jackknife, Asymptote, AsymptoteOptions, Checks, Extrapolation, TailForm,
+    TailNumber, WindowFit,
+};
 
 /// Fit window in z; `None` bounds are chosen automatically.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -71,7 +79,7 @@ impl TailWindow {
         })
     }
 
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         for z in [self.z_min, self.z_max].into_iter().flatten() {
             if !(z.is_finite() && z >= 0.0) {
                 return Err(invalid(format!(
@@ -90,7 +98,7 @@ impl TailWindow {
         Ok(())
     }
 
-    fn significant(&self, r: &PhiRow) -> bool {
+    pub(crate) fn significant(&self, r: &PhiRow) -> bool {
         r.count >= self.min_count
             && r.phi > 0.0
             && r.stderr > 0.0
@@ -166,7 +174,7 @@ fn select<'a>(
     Ok((rows, z_min, z_end))
 }
 
-fn fit_rows(rows: &[&PhiRow], x: impl Fn(f64) -> f64) -> Result<LineFit> {
+pub(crate) fn fit_rows(rows: &[&PhiRow], x: impl Fn(f64) -> f64) -> Result<LineFit> {
     let xs: Vec<f64> = rows.iter().map(|r| x(r.z)).collect();
     let ys: Vec<f64> = rows.iter().map(|r| r.reduced.ln()).collect();
     let ws: Vec<f64> = rows
@@ -234,7 +242,7 @@ pub fn fit_power_tail(t: &PhiTable, w: &TailWindow) -> Result<TailFit> {
     })
 }
 
-fn weighted_chi2(rows: &[&PhiRow], f: &LineFit, x: impl Fn(f64) -> f64) -> f64 {
+pub(crate) fn weighted_chi2(rows: &[&PhiRow], f: &LineFit, x: impl Fn(f64) -> f64) -> f64 {
     let chi2: f64 = rows
         .iter()
         .map(|r| {
@@ -368,340 +376,4 @@ pub fn chi2_vs_maxwellian(t: &PhiTable, min_expected: f64) -> Result<Chi2Test> {
         dof += 1;
     }
     Chi2Test::new(chi2, dof)
-}
-
-/// The functional form of a high-energy tail, in the variable in which it
-/// is a straight line: ln f̃ = c0 − q·x.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TailForm {
-    /// f̃ ~ exp(−βc), x = c = √z, q = β (hard-sphere HCS).
-    Exponential,
-    /// f̃ ~ exp(−β'c^{3/2}), x = c^{3/2} = z^{3/4}, q = β' (white noise).
-    Stretched,
-    /// f̃ ~ c^{−(d+a)}, x = ln c = ½ ln z, q = a (inelastic Maxwell model;
-    /// the straight-line slope is d + a).
-    PowerLaw,
-}
-
-impl TailForm {
-    /// The straight-line variable x(z).
-    pub fn x(&self, z: f64) -> f64 {
-        match self {
-            TailForm::Exponential => z.sqrt(),
-            TailForm::Stretched => z.powf(0.75),
-            TailForm::PowerLaw => 0.5 * z.ln(),
-        }
-    }
-
-    /// The tail quantity q from the slope s = d ln f̃/dx in dimension d.
-    fn quantity(&self, slope: f64, d: usize) -> f64 {
-        match self {
-            TailForm::PowerLaw => -slope - d as f64,
-            _ => -slope,
-        }
-    }
-
-    /// The leading-correction term h(z) of the asymptotic fit
-    /// ln f̃ = c0 − q x + κ h: a power of c in front of the exponential
-    /// (h = ln c), or a 1/c correction of the power law.
-    fn correction(&self, z: f64) -> f64 {
-        match self {
-            TailForm::PowerLaw => 1.0 / z.sqrt(),
-            _ => 0.5 * z.ln(),
-        }
-    }
-}
-
-/// A tail quantity with every error that can be estimated: the statistical
-/// error of the fit and the systematic error of the window (how far the
-/// local curve still moves; see [`asymptote`]), and whether the local curve
-/// has flattened within its errors. Not converged means: the value is a
-/// bound on the approach, not the asymptote.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct TailNumber {
-    /// The value (the fit over the deepest window).
-    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
-    pub value: f64,
-    /// Statistical error (one σ, from the batch-means errors of the bins).
-    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
-    pub stat_err: f64,
-    /// Systematic error from the window dependence.
-    #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
-    pub sys_err: f64,
-    /// True if the local curve has flattened within its errors.
-    pub converged: bool,
-}
-
-impl TailNumber {
-    /// √(stat² + sys²).
-    pub fn total_err(&self) -> f64 {
-        self.stat_err.hypot(self.sys_err)
-    }
-
-    /// |value − exact| in units of the total error.
-    pub fn sigmas_from(&self, exact: f64) -> f64 {
-        (self.value - exact).abs() / self.total_err()
-    }
-}
-
-/// Options of [`asymptote`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct AsymptoteOptions {
-    /// Decades of φ per window (≥ 0.5).
-    pub decades: f64,
-    /// Bins below this z are not used.
-    pub z_from: f64,
-    /// Minimum raw samples of a resolved bin.
-    pub min_count: u64,
-    /// Maximum relative error of a resolved bin.
-    pub max_rel: f64,
-}
-
-impl Default for AsymptoteOptions {
-    /// One-decade windows above z = 2, bins with ≥ 10 samples and ≤ 30 % error.
-    fn default() -> Self {
-        Self {
-            decades: 1.0,
-            z_from: 2.0,
-            min_count: 10,
-            max_rel: 0.3,
-        }
-    }
-}
-
-/// The asymptotic analysis of a tail (see [`asymptote`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Asymptote {
-    /// The form fitted.
-    pub form: TailForm,
-    /// The tail quantity (β, β' or a) with its total error.
-    pub number: TailNumber,
-    /// The fit over the plateau (the windows that agree), its `value` is q.
-    pub plateau: TailFit,
-    /// The fits over the windows of `decades` decades of φ, deepest first.
-    pub windows: Vec<TailFit>,
-    /// Windows in the plateau (from the deepest on); 1 means none agrees
-    /// with the deepest, i.e. not converged.
-    pub plateau_windows: usize,
-    /// q of the fit with the leading correction over the plateau's bins
-    /// (ln f̃ = c0 − q x + κ h; h = ln c for exponential tails, 1/c for
-    /// power laws), if converged and determined.
-    pub corrected: Option<Estimate>,
-    /// Decades of φ per window.
-    pub decades: f64,
-}
-
-/// The asymptote of the tail of `t` in the given form, with honest errors.
-///
-/// The resolved bins are the significant bins (see [`TailWindow`]) from
-/// `z_from` down to the deepest one; φ_end is the smallest φ resolved to
-/// 10 %. Windows of `decades` decades of φ are cut from the deep end
-/// upwards (W1 holds the resolved bins with φ ≤ 10^decades φ_end, W2 the
-/// next decades, …), each fitted by a straight line of ln f̃ against the
-/// form's x, giving q_k ± σ_k. The **plateau** W1…Wm grows from the
-/// deepest window while the next window agrees with the median of those
-/// already in within 2.5σ (combined; robust against one noisy deep window),
-/// so that a still rising approach stays out. If m ≥ 2
-/// the value is the weighted mean of q_1…q_m (stat_err its error; the
-/// windows hold disjoint bins), `converged` is true, and sys_err is the
-/// larger of the largest deviation of a window beyond twice its error and
-/// the shift of the fit with the leading correction term over the
-/// plateau's bins when that shift exceeds twice its error. If m = 1 the
-/// value is q_1 ± σ_1, not converged, and sys_err = |q_1 − q_2| (how much
-/// the local curve still moves).
-pub fn asymptote(t: &PhiTable, form: TailForm, o: &AsymptoteOptions) -> Result<Asymptote> {
-    if !(o.decades.is_finite() && o.decades >= 0.5) {
-        return Err(invalid(format!(
-            "window of {} decades must be ≥ 0.5",
-            o.decades
-        )));
-    }
-    let w = TailWindow {
-        z_min: Some(o.z_from.max(0.0)),
-        z_max: None,
-        min_count: o.min_count,
-        max_rel: o.max_rel,
-    };
-    w.validate()?;
-    let rows: Vec<&PhiRow> = t
-        .rows
-        .iter()
-        .filter(|r| r.z >= o.z_from && w.significant(r))
-        .collect();
-    // the deep end: the smallest φ resolved to 10 % (the deepest window
-    // then takes every resolved bin from there on)
-    let phi_end = rows
-        .iter()
-        .filter(|r| r.stderr <= 0.1 * r.phi)
-        .map(|r| r.phi)
-        .fold(f64::INFINITY, f64::min);
-    if !phi_end.is_finite() {
-        return Err(insufficient("no tail bins resolved to 10 %"));
-    }
-    let k = 10f64.powf(o.decades);
-    let mut windows_rows: Vec<Vec<&PhiRow>> = Vec::new();
-    let mut hi = phi_end * k;
-    let mut lo = 0.0;
-    loop {
-        let win: Vec<&PhiRow> = rows
-            .iter()
-            .copied()
-            .filter(|r| r.phi > lo && r.phi <= hi)
-            .collect();
-        if win.len() < 3 {
-            break;
-        }
-        windows_rows.push(win);
-        lo = hi;
-        hi *= k;
-    }
-    if windows_rows.len() < 2 {
-        return Err(insufficient(format!(
-            "the resolved tail spans fewer than two windows of {} decades with ≥ 3 bins each",
-            o.decades
-        )));
-    }
-    let fit = |rows: &[&PhiRow]| -> Result<TailFit> {
-        let mut rows = rows.to_vec();
-        rows.sort_by(|a, b| a.z.total_cmp(&b.z));
-        let f = fit_rows(&rows, |z| form.x(z))?;
-        Ok(TailFit {
-            value: Estimate::new(form.quantity(f.slope, t.dim), f.var_slope.sqrt()),
-            intercept: f.intercept_estimate(),
-            z_min: rows[0].z,
-            z_max: rows[rows.len() - 1].z,
-            points: rows.len(),
-            chi2_per_dof: weighted_chi2(&rows, &f, |z| form.x(z)),
-        })
-    };
-    let windows = windows_rows
-        .iter()
-        .map(|r| fit(r))
-        .collect::<Result<Vec<_>>>()?;
-    // the plateau: from the deepest window on, each next window joins while
-    // it agrees (within 2.5σ combined) with the median of the windows
-    // already in — robust against one noisy deep window, and a still
-    // rising approach is excluded window by window
-    let mean_of = |q: &[TailFit]| -> Estimate {
-        let wsum: f64 = q.iter().map(|f| f.value.stderr.powi(-2)).sum();
-        let mean = q
-            .iter()
-            .map(|f| f.value.value * f.value.stderr.powi(-2))
-            .sum::<f64>()
-            / wsum;
-        Estimate::new(mean, wsum.powf(-0.5))
-    };
-    let median_of = |q: &[TailFit]| -> Estimate {
-        let mut v: Vec<f64> = q.iter().map(|f| f.value.value).collect();
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        let med = if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        };
-        // the median's standard error: about 1.25 that of the mean
-        Estimate::new(med, 1.25 * mean_of(q).stderr)
-    };
-    let mut m = 1;
-    while m < windows.len() {
-        let anchor = median_of(&windows[..m]);
-        let next = windows[m].value;
-        if (next.value - anchor.value).abs() > 2.5 * next.stderr.hypot(anchor.stderr) {
-            break;
-        }
-        m += 1;
-    }
-    let plateau_rows: Vec<&PhiRow> = windows_rows[..m].iter().flatten().copied().collect();
-    let plateau = fit(&plateau_rows)?;
-    let corrected = if m >= 2 {
-        corrected_fit(&plateau_rows, form, t.dim)
-    } else {
-        None
-    };
-    let (value, stat, sys, converged) = if m >= 2 {
-        // the weighted mean of the windows (independent bins)
-        let q = &windows[..m];
-        let Estimate { value, stderr } = mean_of(q);
-        // what a window deviates beyond its 2σ noise, and a significant
-        // shift of the fit with the leading correction
-        let excess = q
-            .iter()
-            .map(|f| ((f.value.value - value).abs() - 2.0 * f.value.stderr).max(0.0))
-            .fold(0.0, f64::max);
-        let shift = match corrected {
-            Some(c) if (c.value - value).abs() > 2.0 * c.stderr => (c.value - value).abs(),
-            _ => 0.0,
-        };
-        (value, stderr, excess.max(shift), true)
-    } else {
-        let (a, b) = (windows[0].value, windows[1].value);
-        (a.value, a.stderr, (a.value - b.value).abs(), false)
-    };
-    Ok(Asymptote {
-        form,
-        number: TailNumber {
-            value,
-            stat_err: stat,
-            sys_err: sys,
-            converged,
-        },
-        plateau,
-        windows,
-        plateau_windows: m,
-        corrected,
-        decades: o.decades,
-    })
-}
-
-/// Weighted least squares of ln f̃ = c0 + b x + κ h over `rows`; returns q
-/// from b with its error (√max(1, χ²/dof) scaled), or None if singular.
-fn corrected_fit(rows: &[&PhiRow], form: TailForm, d: usize) -> Option<Estimate> {
-    if rows.len() < 5 {
-        return None;
-    }
-    // normal equations M p = v for p = (c0, b, κ), in centred variables
-    let pts: Vec<(f64, f64, f64, f64)> = rows
-        .iter()
-        .map(|r| {
-            let s = r.reduced_stderr / r.reduced;
-            (
-                form.x(r.z),
-                form.correction(r.z),
-                r.reduced.ln(),
-                1.0 / (s * s),
-            )
-        })
-        .collect();
-    let sw: f64 = pts.iter().map(|p| p.3).sum();
-    let mx = pts.iter().map(|p| p.3 * p.0).sum::<f64>() / sw;
-    let mh = pts.iter().map(|p| p.3 * p.1).sum::<f64>() / sw;
-    let my = pts.iter().map(|p| p.3 * p.2).sum::<f64>() / sw;
-    let (mut sxx, mut sxh, mut shh, mut sxy, mut shy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for &(x, h, y, w) in &pts {
-        let (x, h, y) = (x - mx, h - mh, y - my);
-        sxx += w * x * x;
-        sxh += w * x * h;
-        shh += w * h * h;
-        sxy += w * x * y;
-        shy += w * h * y;
-    }
-    let det = sxx * shh - sxh * sxh;
-    if !(det.is_finite() && det > 1e-12 * sxx * shh) {
-        return None;
-    }
-    let b = (sxy * shh - shy * sxh) / det;
-    let kappa = (shy * sxx - sxy * sxh) / det;
-    let chi2: f64 = pts
-        .iter()
-        .map(|&(x, h, y, w)| {
-            let r = (y - my) - b * (x - mx) - kappa * (h - mh);
-            w * r * r
-        })
-        .sum();
-    let dof = pts.len() as f64 - 3.0;
-    let var_b = shh / det * (chi2 / dof).max(1.0);
-    let q = form.quantity(b, d);
-    (q.is_finite() && var_b.is_finite()).then(|| Estimate::new(q, var_b.sqrt()))
 }

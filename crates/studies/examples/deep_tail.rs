@@ -76,14 +76,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     match &res.asymptote {
         Some(a) => {
-            println!(
-                "asymptote {:?}: {:.4} ± {:.4} (stat) ± {:.4} (sys), converged {}, plateau of {} windows of {} decades; corrected {:?}",
-                a.form, a.number.value, a.number.stat_err, a.number.sys_err, a.number.converged, a.plateau_windows, a.decades, a.corrected
-            );
+            println!("asymptote {:?}: {}", a.form, a.describe("q"));
             for w in &a.windows {
                 println!(
-                    "    window z {:9.2} … {:9.2}: {:.4} ± {:.4}",
-                    w.z_min, w.z_max, w.value.value, w.value.stderr
+                    "    window z {:9.2} … {:9.2} (1/c {:.4}): {:.4} ± {:.4}",
+                    w.fit.z_min, w.fit.z_max, w.g1, w.fit.value.value, w.fit.value.stderr
                 );
             }
         }

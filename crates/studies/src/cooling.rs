@@ -730,7 +730,7 @@ pub struct CoolingFit {
 }
 
 /// NaN ± NaN (fields missing from older checkpoints).
-fn nan_estimate() -> Estimate {
+pub(crate) fn nan_estimate() -> Estimate {
     Estimate::new(f64::NAN, f64::NAN)
 }
 

@@ -76,7 +76,7 @@ use granular_kinetics::error::check;
 use granular_kinetics::ParameterError;
 use granular_similarity::histogram::PhiTable;
 use granular_similarity::tail::{Chi2Test, TailForm};
-use granular_similarity::{SimilarityError, WeightedDistribution};
+use granular_similarity::{JackknifePhi, SimilarityError, WeightedDistribution};
 use serde::{Deserialize, Serialize};
 
 /// How the splitting levels are chosen.
@@ -257,15 +257,6 @@ fn tail_mass(phi: &PhiTable) -> Vec<(f64, f64, f64, u64)> {
     out
 }
 
-/// The inverse of the tail variable x(z) of `form`.
-fn z_of_x(form: TailForm, x: f64) -> f64 {
-    match form {
-        TailForm::Exponential => x * x,
-        TailForm::Stretched => x.powf(4.0 / 3.0),
-        TailForm::PowerLaw => (2.0 * x).exp(),
-    }
-}
-
 /// Levels where the tail mass of `phi` falls by `split` per level, down to
 /// Φ̄ = `floor`: interpolated in (x, ln Φ̄) where Φ̄ is resolved (≥ 20
 /// samples above, ≤ 20 % error), extrapolated beyond along x with the
@@ -328,7 +319,7 @@ pub(crate) fn levels_from(
             None if y >= pts[0].1 => pts[0].0,
             None => x_end + (y - y_end) / slope,
         };
-        let zl = z_of_x(form, x);
+        let zl = form.z_of_x(x);
         if zl > z.last().copied().unwrap_or(0.0) * (1.0 + 1e-9) && zl.is_finite() {
             z.push(zl);
         }
@@ -418,6 +409,10 @@ pub struct DeepTail {
     /// (measured: by 15–25 % with blocks of 2.7 relaxation times).
     #[serde(default)]
     pub short_blocks: bool,
+    /// The delete-one-block estimates of `phi` (the errors of the
+    /// asymptote; not serialised).
+    #[serde(skip)]
+    pub jackknife: JackknifePhi,
 }
 
 /// The per-replica deep accumulators (two halves of the sampling).
@@ -531,6 +526,7 @@ pub(crate) fn analyse(
     let mut whole = first.clone();
     whole.merge(second.clone())?;
     let phi = whole.phi()?;
+    let jackknife = whole.jackknife_phi()?;
     let depth = phi.depth(0.1);
     let z_max_resolved = phi
         .rows
@@ -607,6 +603,7 @@ pub(crate) fn analyse(
         overlap,
         max_replica_share,
         short_blocks,
+        jackknife,
     })
 }
 

@@ -42,6 +42,7 @@
 //! # Ok::<(), granular_studies::StudyError>(())
 //! ```
 
+use crate::cooling::nan_estimate;
 pub use crate::cooling::Model;
 use crate::deep::{self, DeepAcc, LevelChoice, PartnerChoice};
 pub use crate::deep::{DeepSpec, DeepTail};
@@ -59,8 +60,8 @@ use granular_similarity::sonine::{sonine, sonine_robust};
 pub use granular_similarity::sonine::{Sonine, SonineMethod};
 use granular_similarity::stats::jackknife;
 use granular_similarity::tail::{
-    asymptote, fit_exponential_tail, fit_power_tail, fit_stretched_tail, local_slope,
-    AsymptoteOptions, TailWindow,
+    asymptote, asymptote_jackknife, fit_exponential_tail, fit_power_tail, fit_stretched_tail,
+    local_slope, AsymptoteOptions, TailWindow,
 };
 pub use granular_similarity::tail::{Asymptote, LocalSlope, TailFit, TailForm, TailNumber};
 use granular_similarity::SimilarityError;
@@ -69,6 +70,11 @@ use granular_similarity::{CoolingAccumulator, ScaledDistribution, WeightedDistri
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 use std::time::Instant;
+
+/// NaN (theory fields missing from older results).
+fn nan() -> f64 {
+    f64::NAN
+}
 
 /// The drive of a steady-state study.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -269,6 +275,16 @@ pub struct HcsTheory {
     /// Tail slope β = dβ1/μ2 with the measured μ2 (hard-sphere HCS), or
     /// white noise β' = (2/3)√(2dβ1/μ2).
     pub tail_slope: f64,
+    /// The standard error of `tail_slope` from the measured μ2's (the
+    /// hard-sphere HCS value is exact given μ2: the loss-only balance of
+    /// the large-c equation).
+    #[serde(default)]
+    pub tail_slope_stderr: f64,
+    /// Hard-sphere HCS: the leading-order prefactor exponent κ of
+    /// f̃ ≈ B c^κ e^{−βc} ([`theory::tail_prefactor_exponent_hcs`]; the
+    /// local slope is β − κ/c + O(c^{−2})); NaN otherwise.
+    #[serde(default = "nan")]
+    pub tail_prefactor_exponent: f64,
     /// The same with the first-order μ2 and the van Noije–Ernst a2.
     pub tail_slope_first_order: f64,
     /// Maxwell-model HCS: the exact power-law exponent a (root of λ_s = sλ1).
@@ -327,6 +343,10 @@ pub struct HcsResult {
     /// The tail quantity (β, β' or a) with statistical and systematic
     /// errors and whether it has converged (of the deep φ if there is one).
     pub asymptote: Option<Asymptote>,
+    /// Hard-sphere HCS: the measured prefactor exponent κ = −b1 of the
+    /// asymptote's extrapolation (f̃ ≈ B c^κ e^{−βc}); NaN otherwise.
+    #[serde(default = "nan_estimate")]
+    pub tail_prefactor_exponent: Estimate,
     /// Why there is no asymptote (if there is none).
     pub asymptote_error: Option<String>,
     /// The deep-tail estimate, if the run had the deep sampler.
@@ -357,7 +377,7 @@ impl HcsStudy {
             collisions: 3000.0,
             snapshot_interval: 1.0,
             blocks_per_replica: 16,
-            bins: BinSpec::new(0.1, 400.0, 40.0)?,
+            bins: Self::tail_bins(0.1, model)?,
             z_min: None,
             z_max: None,
             local_slope_half_width: 0.5,
@@ -533,8 +553,13 @@ impl HcsStudy {
     }
 
     /// The bins of `granular tail --bin-width W`: width `W` in √z (in
-    /// [0.001, 2]) up to z = 400, then 40 logarithmic bins per decade.
-    pub fn tail_bins(sqrt_z_width: f64) -> Result<BinSpec, ParameterError> {
+    /// [0.001, 2]) up to z = [`Self::linear_bins_to`] of the model, then 40
+    /// logarithmic bins per decade. Hard-sphere tails are straight lines in
+    /// √z, so their bins stay uniform in √z (and narrow in ln φ: Δ ln φ ≈ βW)
+    /// as deep as the deep sampler reaches; the Maxwell model's power laws
+    /// are straight in ln z and reach z ≫ 10⁴, so logarithmic bins (Δ ln φ ≈
+    /// (d + a) ln 10/80 ≈ 0.3) take over at z = 400.
+    pub fn tail_bins(sqrt_z_width: f64, model: Model) -> Result<BinSpec, ParameterError> {
         let allowed = "in [0.001, 2] (bin width in sqrt(z))";
         let w = check(
             "bin-width",
@@ -542,8 +567,18 @@ impl HcsStudy {
             |x| (1e-3..=2.0).contains(&x),
             allowed,
         )?;
-        BinSpec::new(w, 400.0, 40.0)
+        BinSpec::new(w, Self::linear_bins_to(model), 40.0)
             .map_err(|e| ParameterError::out_of_range("bin-width", w, format!("{allowed}: {e}")))
+    }
+
+    /// Where the bins of [`Self::tail_bins`] turn logarithmic: z = 10⁴
+    /// (c = 100, far beyond any reachable hard-sphere depth) for hard
+    /// spheres, z = 400 for the Maxwell model.
+    pub fn linear_bins_to(model: Model) -> f64 {
+        match model {
+            Model::HardSphere => 1e4,
+            Model::Maxwell => 400.0,
+        }
     }
 
     /// Snapshots per replica (the first at the end of the warm-up included).
@@ -849,19 +884,31 @@ impl HcsStudy {
             Some((_, p)) if p < 1e-10 => 2.0,
             _ => 1.0,
         };
-        let (asymptote, asymptote_error) = match asymptote(
-            phi,
-            self.tail_form(),
-            &AsymptoteOptions {
-                decades,
-                // the deep sampler's deepest bins are its noisiest (few
-                // families): its windows take bins resolved to 10 %
-                max_rel: if deep.is_some() { 0.1 } else { 0.3 },
-                ..AsymptoteOptions::default()
-            },
-        ) {
+        let options = AsymptoteOptions {
+            decades,
+            // the deep sampler's deepest bins are its noisiest (few
+            // families): its windows take bins resolved to 10 %
+            max_rel: if deep.is_some() { 0.1 } else { 0.3 },
+            ..AsymptoteOptions::default()
+        };
+        // errors from the delete-one-block estimates of the same φ (the
+        // bins of the deep tail are strongly correlated)
+        let jackknife = match &deep {
+            Some(d) => Some(d.jackknife.clone()),
+            None => hist.jackknife_phi().ok(),
+        };
+        let fitted = match &jackknife {
+            Some(jk) => asymptote_jackknife(phi, jk, self.tail_form(), &options),
+            None => asymptote(phi, self.tail_form(), &options),
+        };
+        let (asymptote, asymptote_error) = match fitted {
             Ok(a) => (Some(a), None),
             Err(e) => (None, Some(e.to_string())),
+        };
+        let hs_hcs = self.model == Model::HardSphere && !white;
+        let tail_prefactor_exponent = match asymptote.as_ref().and_then(|a| a.first) {
+            Some(f) if hs_hcs => Estimate::new(-f.b1.value, f.b1.stderr),
+            _ => nan,
         };
         // theory
         let a2m = son.a2.value;
@@ -905,6 +952,17 @@ impl HcsStudy {
                     haff_a_vne: theory::haff_a(&self.gas, r, a2_vne),
                     zeta_over_omega: theory::zeta_over_omega_sonine(d, r, a2m, a3m),
                     tail_slope: if r < 1.0 { beta(mu2.value) } else { f64::NAN },
+                    // β ∝ 1/μ2 (HCS), β' ∝ μ2^{−1/2} (white noise)
+                    tail_slope_stderr: if r < 1.0 {
+                        beta(mu2.value) * mu2.stderr / mu2.value * if white { 0.5 } else { 1.0 }
+                    } else {
+                        f64::NAN
+                    },
+                    tail_prefactor_exponent: if r < 1.0 && !white {
+                        theory::tail_prefactor_exponent_hcs(d, r)
+                    } else {
+                        f64::NAN
+                    },
                     tail_slope_first_order: if r < 1.0 { beta(mu2_first) } else { f64::NAN },
                     tail_exponent: f64::NAN,
                     temperature: if white {
@@ -931,6 +989,8 @@ impl HcsStudy {
                     haff_a_vne: f64::NAN,
                     zeta_over_omega: zo,
                     tail_slope: f64::NAN,
+                    tail_slope_stderr: f64::NAN,
+                    tail_prefactor_exponent: f64::NAN,
                     tail_slope_first_order: f64::NAN,
                     tail_exponent: if white || r >= 1.0 {
                         f64::NAN
@@ -967,6 +1027,7 @@ impl HcsStudy {
             depth,
             asymptote,
             asymptote_error,
+            tail_prefactor_exponent,
             deep,
             theory,
             sampling_seconds,

@@ -184,7 +184,7 @@ fn hard_sphere_slope_approaches_theory() {
             100.0 * (n.value / beta - 1.0),
             a.windows
                 .iter()
-                .map(|w| (w.z_min.round(), (1e3 * w.value.value).round() / 1e3))
+                .map(|w| (w.fit.z_min.round(), (1e3 * w.fit.value.value).round() / 1e3))
                 .collect::<Vec<_>>()
         );
         assert!(n.converged, "r={r}: not converged");
