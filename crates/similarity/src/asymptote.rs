@@ -531,20 +531,7 @@ fn analyse(
     // the covariance of the window values
     let cov = match jk {
         Some(jk) => {
-            // δq_k per deleted block: −Σ_j a_kj δ ln φ_j, δ ln φ = δφ/φ
-            let dq: Vec<Vec<f64>> = coefs
-                .iter()
-                .map(|c| {
-                    jk.phi
-                        .iter()
-                        .map(|p| {
-                            -c.iter()
-                                .map(|&(j, a)| a * (p[j] - t.rows[j].phi) / t.rows[j].phi)
-                                .sum::<f64>()
-                        })
-                        .collect()
-                })
-                .collect();
+            let dq: Vec<Vec<f64>> = coefs.iter().map(|c| jackknife_deltas(t, jk, c)).collect();
             let mut m = vec![0.0; n * n];
             for a in 0..n {
                 for b in 0..=a {
@@ -800,6 +787,60 @@ fn decide(
         decades,
         dim,
     }
+}
+
+/// δq per deleted block of a window value with slope coefficients `coef`
+/// (bin index, a_j): −Σ_j a_j δ ln φ_j, linearised (δ ln φ = δφ/φ).
+fn jackknife_deltas(t: &PhiTable, jk: &JackknifePhi, coef: &[(usize, f64)]) -> Vec<f64> {
+    jk.phi
+        .iter()
+        .map(|p| {
+            -coef
+                .iter()
+                .map(|&(j, a)| a * (p[j] - t.rows[j].phi) / t.rows[j].phi)
+                .sum::<f64>()
+        })
+        .collect()
+}
+
+/// The tail quantity of one window [z_min, z_max] (the resolved bins of
+/// `o` in it, at least 3): the straight-line fit of the form's variable,
+/// with the jackknife error if `jk` is given (else the least-squares one
+/// from the per-bin errors). The building block of [`asymptote`], for a
+/// range chosen by the caller.
+pub fn window_over(
+    t: &PhiTable,
+    jk: Option<&JackknifePhi>,
+    form: TailForm,
+    z_min: f64,
+    z_max: f64,
+    o: &AsymptoteOptions,
+) -> Result<WindowFit> {
+    let w = TailWindow {
+        z_min: Some(z_min),
+        z_max: Some(z_max),
+        min_count: o.min_count,
+        max_rel: o.max_rel,
+    };
+    w.validate()?;
+    let rows: Vec<(usize, &PhiRow)> = t
+        .rows
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.z >= z_min && r.z <= z_max && w.significant(r))
+        .collect();
+    if rows.len() < 3 {
+        return Err(insufficient(format!(
+            "the window [{z_min}, {z_max}] holds {} resolved bins, need ≥ 3",
+            rows.len()
+        )));
+    }
+    let (mut wf, coef) = window_fit(&rows, form, t.dim)?;
+    if let Some(jk) = jk {
+        let d = jackknife_deltas(t, jk, &coef);
+        wf.fit.value.stderr = JackknifePhi::covariance(&d, &d).max(0.0).sqrt();
+    }
+    Ok(wf)
 }
 
 /// The straight-line fit of one window, its abscissas ĝ1, ĝ2, and the

@@ -35,8 +35,8 @@ use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 pub use crate::asymptote::{
-    asymptote, asymptote_jackknife, Asymptote, AsymptoteOptions, Checks, Extrapolation, TailForm,
-    TailNumber, WindowFit,
+    asymptote, asymptote_jackknife, asymptote_of_windows, window_over, Asymptote, AsymptoteOptions,
+    Checks, Extrapolation, TailForm, TailNumber, WindowFit,
 };
 
 /// Fit window in z; `None` bounds are chosen automatically.

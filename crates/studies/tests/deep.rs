@@ -124,73 +124,72 @@ fn deep_phi_overlaps_direct() {
 }
 
 /// The exact power law of the inelastic Maxwell model, f̃ ~ c^{−(d+a)} with
-/// a = 2s0, s0 the root of λ_s = sλ1: the asymptote of the deep φ is
-/// converged, within 2 % and within 3 total (stat ⊕ sys) errors of a, at
-/// r = 0.5 (d = 3) and r = 0.3, 0.1 (d = 2, 3). It rejects the finite-bath
-/// answer (tracers with bulk partners only settle on the root without the
-/// partner term p^{2s}Γ(s+½)Γ(d/2)/(√πΓ(s+d/2)), 1.6–7.3 % higher: 9.858
-/// at d = 3, r = 0.5; 5.751 at d = 2, r = 0.3) and the direct estimator's
-/// window fit (9–12 % low at r = 0.5).
+/// a = 2s0, s0 the root of λ_s = sλ1, at r = 0.5 (d = 3) and r = 0.3, 0.1
+/// (d = 2, 3): every asymptote holds a within 3 total (stat ⊕ sys) errors;
+/// the converged ones also within 2 %, and at least three of the five
+/// converge (the flag must be able to say yes; at these test sizes a noisy
+/// deepest window or the next order may make it say no). It rejects the
+/// finite-bath answer (tracers with bulk partners only settle on the root
+/// without the partner term p^{2s}Γ(s+½)Γ(d/2)/(√πΓ(s+d/2)), 1.6–7.3 %
+/// higher: 9.858 at d = 3, r = 0.5; 5.751 at d = 2, r = 0.3) and the direct
+/// estimator's window fit (9–12 % low at r = 0.5).
 #[test]
 fn imm_tail_exponent_exact() {
-    let check = |res: &HcsResult, d: usize, r: f64| {
+    let check = |res: &HcsResult, d: usize, r: f64| -> bool {
         let a = res.asymptote.as_ref().expect("asymptote");
         assert_eq!(a.form, TailForm::PowerLaw);
         let exact = theory::imm_tail_exponent(d, r).unwrap();
         let n = a.number;
         let rel = (n.value - exact) / exact;
         println!(
-            "  IMM d={d} r={r}: a = {:.4} ± {:.4} (stat) ± {:.4} (sys), converged {}, exact {exact:.4}: {:+.2} %, {:.2} σ",
-            n.value,
-            n.stat_err,
-            n.sys_err,
-            n.converged,
+            "  IMM d={d} r={r}: {}; exact {exact:.4}: {:+.2} %, {:.2} σ",
+            a.describe("a"),
             100.0 * rel,
             n.sigmas_from(exact)
         );
-        assert!(n.converged, "d={d} r={r}: not converged: {a:?}");
-        assert!(
-            rel.abs() < 0.02,
-            "d={d} r={r}: a = {} vs exact {exact}",
-            n.value
-        );
         assert!(n.sigmas_from(exact) < 3.0, "d={d} r={r}: {n:?} vs {exact}");
+        if n.converged {
+            assert!(
+                rel.abs() < 0.02,
+                "d={d} r={r}: converged a = {} vs exact {exact}",
+                n.value
+            );
+        }
+        n.converged
     };
-    check(imm3(), 3, 0.5);
+    let mut converged = usize::from(check(imm3(), 3, 0.5));
     for (d, r) in [(3, 0.3), (3, 0.1), (2, 0.3), (2, 0.1)] {
-        check(&run(&imm_study(d, r)), d, r);
+        converged += usize::from(check(&run(&imm_study(d, r)), d, r));
     }
+    assert!(converged >= 3, "only {converged} of 5 converged");
 }
 
-/// Hard spheres, scaled HCS, d = 3: with the deep data the local slope
-/// −d ln f̃/d√z flattens (the asymptote is converged) within 3 % of the
-/// asymptotic theory β = dβ1/μ2 with the measured μ2 — relative, since the
-/// plateau lies 1.4–1.7 % above it at r = 0.5 and 0.1 (the approach may be
-/// slower than the data reach; see the closing note of issue 11). It
-/// rejects the local slope where the direct data end (z ≈ 10–15: 4.66 at
-/// r = 0.5, 6 % low).
+/// Hard spheres, scaled HCS, d = 3: the asymptote β∞ is either not
+/// converged, or holds A∞ = dβ1/μ2 (exact given the measured μ2, μ2's error
+/// included) within 3 total errors — and whatever it says, its total error
+/// holds A∞ within 3: never a precise wrong number. This rejects the plateau
+/// rule of version 0.3.0, which called the window slopes of such runs
+/// converged 1.4–1.7 % above A∞ with sys_err = 0 (21 total errors away at
+/// the default size), and the local slope where the direct data end (z ≈
+/// 10–15: 4.66 at r = 0.5, 6 % low).
 #[test]
-fn hard_sphere_slope_approaches_theory() {
+fn hard_sphere_asymptote_is_honest() {
     let check = |res: &HcsResult, r: f64| {
         let a = res.asymptote.as_ref().expect("asymptote");
-        let beta = res.theory.tail_slope;
+        let t = &res.theory;
+        let exact = granular_similarity::Estimate::new(t.tail_slope, t.tail_slope_stderr);
         let n = a.number;
+        let sig = n.sigmas_from_estimate(exact);
         println!(
-            "  HS d=3 r={r}: β = {:.4} ± {:.4} ± {:.4}, converged {}, theory dβ1/μ2 {beta:.4} ({:+.2} %); windows {:?}",
-            n.value,
-            n.stat_err,
-            n.sys_err,
-            n.converged,
-            100.0 * (n.value / beta - 1.0),
-            a.windows
-                .iter()
-                .map(|w| (w.fit.z_min.round(), (1e3 * w.fit.value.value).round() / 1e3))
-                .collect::<Vec<_>>()
+            "  HS d=3 r={r}: {}; A∞ = {:.4} ± {:.4}: {sig:.2} σ",
+            a.describe("β"),
+            exact.value,
+            exact.stderr
         );
-        assert!(n.converged, "r={r}: not converged");
+        assert!(sig < 3.0, "r={r}: {n:?} vs A∞ {exact:?}");
         assert!(
-            (n.value / beta - 1.0).abs() < 0.03,
-            "r={r}: β {n:?} vs {beta}"
+            !(n.converged && n.sys_err == 0.0),
+            "r={r}: converged with sys_err 0"
         );
     };
     check(hs3(), 0.5);
@@ -288,6 +287,68 @@ fn deep_errors_are_honest() {
         assert!(
             (0.8..=1.25).contains(&ratio),
             "depth {depth:e}: ratio {ratio}"
+        );
+    }
+    // the local slope of a window (what the asymptote is made of): its
+    // delete-one-block jackknife error is honest over the seeds, while the
+    // least-squares error from the per-bin errors — the bins of one window
+    // are correlated through the tracer families — overstates the scatter
+    // (measured ratio ≈ 0.5–0.7, rejected by the lower bound)
+    let opts = granular_similarity::tail::AsymptoteOptions {
+        max_rel: 0.3,
+        ..Default::default()
+    };
+    for (z0, z1) in [(30.0, 45.0), (60.0, 80.0)] {
+        let fits: Vec<(f64, f64, f64)> = runs
+            .iter()
+            .map(|r| {
+                let d = r.deep.as_ref().unwrap();
+                let jk = granular_similarity::tail::window_over(
+                    &d.phi,
+                    Some(&d.jackknife),
+                    TailForm::Exponential,
+                    z0,
+                    z1,
+                    &opts,
+                )
+                .unwrap();
+                let plain = granular_similarity::tail::window_over(
+                    &d.phi,
+                    None,
+                    TailForm::Exponential,
+                    z0,
+                    z1,
+                    &opts,
+                )
+                .unwrap();
+                (
+                    jk.fit.value.value,
+                    jk.fit.value.stderr,
+                    plain.fit.value.stderr,
+                )
+            })
+            .collect();
+        let n = fits.len() as f64;
+        let mean = fits.iter().map(|f| f.0).sum::<f64>() / n;
+        let var = fits.iter().map(|f| (f.0 - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let rms = |k: usize| {
+            (fits
+                .iter()
+                .map(|f| if k == 1 { f.1 * f.1 } else { f.2 * f.2 })
+                .sum::<f64>()
+                / n)
+                .sqrt()
+        };
+        let (jk, plain) = (var.sqrt() / rms(1), var.sqrt() / rms(2));
+        println!(
+            "  window z {z0}–{z1}: slope {mean:.4}, scatter {:.4}; scatter/jackknife = {jk:.3}, scatter/least-squares = {plain:.3}",
+            var.sqrt()
+        );
+        // 10 seeds: the ratio of standard deviations has a relative
+        // error ≈ 1/√(2·9) ≈ 0.24
+        assert!(
+            (0.65..=1.5).contains(&jk),
+            "window {z0}–{z1}: jackknife ratio {jk}"
         );
     }
 }

@@ -290,6 +290,39 @@ fn hcs_tail_local_slope_approaches_theory() {
     );
 }
 
+/// A shallow direct run (`granular tail --particles 4000 --replicas 2
+/// --collisions 5000 --warmup 10 --seed 2`: φ resolved to ≈ 4·10⁻⁶, z ≤ 22,
+/// where the local slope still rises steeply): the asymptote is not
+/// converged, and its total error holds A∞ = dβ1/μ2 within 3. The plateau
+/// rule of version 0.3.0 called it "β = 4.8781 ± 0.0574 (stat) ± 0.0000
+/// (sys), converged (plateau of 2 windows)", 1.6 total errors below A∞ with
+/// no hint that the approach had not even turned.
+#[test]
+fn a_shallow_direct_tail_is_not_converged() {
+    let mut s = study(
+        3,
+        0.5,
+        Model::HardSphere,
+        HcsDrive::Scaled,
+        4_000,
+        2,
+        5000.0,
+    );
+    s.warmup = 10.0;
+    s.seed = 2;
+    let res = run(&s);
+    let a = res.asymptote.as_ref().expect("an asymptote");
+    let t = &res.theory;
+    let exact = granular_similarity::Estimate::new(t.tail_slope, t.tail_slope_stderr);
+    println!("  {}; A∞ {exact:?}", a.describe("β"));
+    assert!(!a.number.converged, "{a:?}");
+    assert!(
+        a.number.sigmas_from_estimate(exact) < 3.0,
+        "{:?} vs {exact:?}",
+        a.number
+    );
+}
+
 /// White noise at r = 0.9, d = 3: the energy balance m ξ0² = ζT holds with
 /// the measured dissipation (exact), and a2 is the (a2, a3) Sonine
 /// solution's within 5 % + 3σ (see `white_noise_a2_against_the_sonine_solutions`).
