@@ -304,7 +304,18 @@ pub struct TracerState {
     /// taken anywhere resumes bit for bit; absent: the current total.
     #[serde(default)]
     pub reservoir_total: Option<f64>,
+    /// Candidates since the light tracers were last merged.
+    #[serde(default)]
+    pub since_merge: u64,
 }
+
+/// Candidates per tracer between merges of the light tracers (see
+/// [`Tracers::merge_due`]). Measured (d = 3, r = 0.5, the default deep run):
+/// merging only at the control points leaves 3.3× the population (tracers
+/// that fell into shallower bands, light there, colliding until the next
+/// control) for the same errors; every 4, 1 and ¼ candidates per tracer
+/// cost 0.85, 0.67 and 0.80 of the CPU time at equal errors.
+const MERGE_EVERY: f64 = 1.0;
 
 /// Emitted tracers lighter than this fraction of their band's target play
 /// Russian roulette (see [`Tracers::collide`]).
@@ -490,6 +501,11 @@ pub struct Tracers<const D: usize> {
     vth2_bound: f64,
     reservoir: Reservoir,
     counters: TracerCounters,
+    /// Candidates since the light tracers were last merged.
+    since_merge: u64,
+    /// Reused buffers of [`Self::merge_light`] (not state).
+    scratch_groups: Vec<Vec<u32>>,
+    scratch_dead: Vec<bool>,
 }
 
 /// A rescaling of the stored velocities: v → (v − shift)·factor.
@@ -514,6 +530,9 @@ impl<const D: usize> Tracers<D> {
             vth2_bound: vth2,
             reservoir: Reservoir::default(),
             counters: TracerCounters::default(),
+            since_merge: 0,
+            scratch_groups: Vec::new(),
+            scratch_dead: Vec::new(),
         };
         t.counters.max_population = m as u64;
         t.tighten(vth2);
@@ -564,6 +583,9 @@ impl<const D: usize> Tracers<D> {
             s_t: s.speed_bound,
             vth2_bound: s.vth2_bound,
             counters: s.counters,
+            since_merge: s.since_merge,
+            scratch_groups: Vec::new(),
+            scratch_dead: Vec::new(),
         })
     }
 
@@ -578,6 +600,7 @@ impl<const D: usize> Tracers<D> {
             reservoir: self.reservoir.members.clone(),
             counters: self.counters,
             reservoir_total: Some(self.reservoir.total),
+            since_merge: self.since_merge,
         }
     }
 
@@ -776,6 +799,24 @@ impl<const D: usize> Tracers<D> {
         }
     }
 
+    /// Counts a candidate and merges the light tracers of every band when
+    /// the population has had [`MERGE_EVERY`] candidates per tracer since the
+    /// last merge (between the control points as well: tracers that fell
+    /// into shallower bands carry little weight there but cost as much per
+    /// collision as any other). Returns true if it merged.
+    #[inline]
+    fn merge_due<G: Rng + ?Sized>(&mut self, vth2: f64, rng: &mut G) -> bool {
+        self.since_merge += 1;
+        if self.cfg.levels.z.is_empty()
+            || (self.since_merge as f64) < MERGE_EVERY * self.w.len() as f64
+        {
+            return false;
+        }
+        self.since_merge = 0;
+        self.merge_light(vth2, rng);
+        true
+    }
+
     /// Implicit capture at a candidate of tracer `t`: its weight is
     /// multiplied by 1 − p, p the probability that the candidate is a
     /// removal by a reservoir partner faster than `far` times the tracer's
@@ -834,6 +875,9 @@ impl<const D: usize> Tracers<D> {
         rng: &mut G,
     ) -> bool {
         self.counters.candidates += 1;
+        if self.merge_due(vth2, rng) {
+            return true;
+        }
         let t = uniform_index(rng.next_u64(), self.w.len());
         let far = self.capture(t, vth2, self.hs_bound(b1), false);
         let s2 = far * far * self.speed[t] * self.speed[t];
@@ -905,6 +949,9 @@ impl<const D: usize> Tracers<D> {
         rng: &mut G,
     ) -> bool {
         self.counters.candidates += 1;
+        if self.merge_due(vth2, rng) {
+            return true;
+        }
         let t = uniform_index(rng.next_u64(), self.w.len());
         let far = self.capture(t, vth2, 1.0, true);
         let s2 = far * far * self.speed[t] * self.speed[t];
@@ -1076,64 +1123,95 @@ impl<const D: usize> Tracers<D> {
         self.rebuild_reservoir(vth2);
     }
 
+    /// Merges the light tracers (w < W_b/2) of every band b, in index order:
+    /// groups whose summed weight reaches W_b keep one member, chosen with
+    /// probability ∝ weight, with the group's weight; a band's light
+    /// remainder merges on its own if it holds W_b/2, else joins the band's
+    /// last survivor. One pass over the tracers (bands by walking from the
+    /// cached band), with reused buffers.
     fn merge_light<G: Rng + ?Sized>(&mut self, vth2: f64, rng: &mut G) {
-        let levels = &self.cfg.levels;
-        let nb = levels.target.len();
-        // light tracers per band, in index order
-        let mut light: Vec<Vec<usize>> = vec![Vec::new(); nb];
-        for t in 0..self.w.len() {
-            let b = levels.band(self.speed[t] * self.speed[t] / vth2);
-            if self.weight[t] < 0.5 * levels.target[b] {
-                light[b].push(t);
+        let nb = self.cfg.levels.target.len();
+        let n = self.w.len();
+        let mut groups = std::mem::take(&mut self.scratch_groups);
+        groups.resize_with(nb, Vec::new);
+        for g in groups.iter_mut() {
+            g.clear();
+        }
+        let mut sums = vec![0.0f64; nb];
+        let mut prev: Vec<Option<u32>> = vec![None; nb];
+        let mut dead = std::mem::take(&mut self.scratch_dead);
+        dead.clear();
+        dead.resize(n, false);
+        let mut any = false;
+        for t in 0..n {
+            let z = self.speed[t] * self.speed[t] / vth2;
+            let b = self.band_of(t, z);
+            let target = self.cfg.levels.target[b];
+            if self.weight[t] >= 0.5 * target {
+                continue;
+            }
+            groups[b].push(t as u32);
+            sums[b] += self.weight[t];
+            if sums[b] >= target {
+                let keep = self.merge_group(&groups[b], sums[b], &mut dead, rng);
+                prev[b] = Some(keep);
+                groups[b].clear();
+                sums[b] = 0.0;
+                any = true;
             }
         }
-        let mut dead = vec![false; self.w.len()];
-        for (b, members) in light.iter().enumerate() {
-            let target = levels.target[b];
-            let mut group: Vec<usize> = Vec::new();
-            let mut sum = 0.0;
-            let mut prev: Option<usize> = None;
-            for (k, &t) in members.iter().enumerate() {
-                group.push(t);
-                sum += self.weight[t];
-                let last = k + 1 == members.len();
-                if last && sum < 0.5 * target {
-                    // a light remainder joins the band's last merged tracer
-                    if let Some(p) = prev {
-                        group.push(p);
-                        sum += self.weight[p];
+        for b in 0..nb {
+            if groups[b].is_empty() {
+                continue;
+            }
+            let target = self.cfg.levels.target[b];
+            if sums[b] < 0.5 * target {
+                // a light remainder joins the band's last survivor
+                match prev[b] {
+                    Some(p) => {
+                        groups[b].push(p);
+                        sums[b] += self.weight[p as usize];
                     }
-                }
-                if sum >= target || (last && sum >= 0.5 * target) {
-                    // survivor chosen with probability ∝ weight
-                    let x = rng.random::<f64>() * sum;
-                    let mut acc = 0.0;
-                    let mut keep = *group.last().expect("non-empty group");
-                    for &g in &group {
-                        acc += self.weight[g];
-                        if x < acc {
-                            keep = g;
-                            break;
-                        }
-                    }
-                    for &g in &group {
-                        if g != keep {
-                            dead[g] = true;
-                        }
-                    }
-                    dead[keep] = false;
-                    self.weight[keep] = sum;
-                    self.counters.merges += 1;
-                    self.counters.merged_away += (group.len() - 1) as u64;
-                    prev = Some(keep);
-                    group.clear();
-                    sum = 0.0;
+                    None => continue,
                 }
             }
+            self.merge_group(&groups[b], sums[b], &mut dead, rng);
+            any = true;
         }
-        if dead.iter().any(|&d| d) {
+        if any {
             self.retain_tracers(&dead);
         }
+        self.scratch_groups = groups;
+        self.scratch_dead = dead;
+    }
+
+    /// Merges `group` (summed weight `sum`) into one member chosen with
+    /// probability ∝ weight (unbiased: E[W g(v_chosen)] = Σ w_i g(v_i)),
+    /// marking the others dead; returns the survivor.
+    fn merge_group<G: Rng + ?Sized>(
+        &mut self,
+        group: &[u32],
+        sum: f64,
+        dead: &mut [bool],
+        rng: &mut G,
+    ) -> u32 {
+        let x = rng.random::<f64>() * sum;
+        let mut acc = 0.0;
+        let mut keep = *group.last().expect("non-empty group");
+        for &g in group {
+            acc += self.weight[g as usize];
+            if x < acc {
+                keep = g;
+                break;
+            }
+        }
+        for &g in group {
+            dead[g as usize] = g != keep;
+        }
+        self.weight[keep as usize] = sum;
+        self.counters.merges += 1;
+        self.counters.merged_away += (group.len() - 1) as u64;
+        keep
     }
 
     fn rebuild_reservoir(&mut self, vth2: f64) {

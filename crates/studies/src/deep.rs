@@ -41,7 +41,8 @@
 //! Errors are batch means over blocks of independent replicas
 //! (`replicas × blocks_per_replica` blocks, each far longer than a tracer
 //! family lives); the seed-scatter tests check them. A χ² test of the first
-//! against the second half over the deepest resolved decades reports
+//! against the second half over the deepest resolved decades (windows of 8
+//! bins with jackknife errors: the bins are correlated) reports
 //! `stationary`; the largest share of one replica in a deep bin flags a
 //! population burst; and the deep and direct φ are compared where the
 //! direct one is resolved to 10 %.
@@ -396,8 +397,9 @@ pub struct DeepTail {
     pub tracers: DeepCounts,
     /// The drift test.
     pub stationarity: Stationarity,
-    /// χ² of deep against direct φ where the direct one is resolved to 10 %
-    /// (None if there are no such bins).
+    /// χ² of deep against direct φ where the direct one is resolved to 10 %,
+    /// over windows of 8 bins with jackknife errors (None if there are no
+    /// such bins).
     pub overlap: Option<Chi2Test>,
     /// The largest share of one replica in the summed weight of a bin of
     /// the deepest resolved decade (1/replicas for equal shares; a burst of
@@ -425,20 +427,14 @@ pub(crate) struct DeepAcc {
     pub(crate) counters: TracerCounters,
 }
 
-/// Bins of `a` and `b` both resolved to ≤ `max_rel` (and ≥ 10 samples), from z ≥ `z_from`.
-fn paired<'a>(
-    a: &'a PhiTable,
-    b: &'a PhiTable,
-    z_from: f64,
-    max_rel: (f64, f64),
-) -> Vec<(
-    &'a granular_similarity::PhiRow,
-    &'a granular_similarity::PhiRow,
-)> {
+/// Indices of the bins of `a` and `b` both resolved to ≤ `max_rel` (and
+/// ≥ 10 samples), from z ≥ `z_from`.
+fn paired(a: &PhiTable, b: &PhiTable, z_from: f64, max_rel: (f64, f64)) -> Vec<usize> {
     a.rows
         .iter()
         .zip(&b.rows)
-        .filter(|(x, y)| {
+        .enumerate()
+        .filter(|(_, (x, y))| {
             x.z >= z_from
                 && x.count >= 10
                 && y.count >= 10
@@ -449,21 +445,64 @@ fn paired<'a>(
                 && x.stderr <= max_rel.0 * x.phi
                 && y.stderr <= max_rel.1 * y.phi
         })
+        .map(|(j, _)| j)
         .collect()
 }
 
-/// χ² of the difference of two independent φ estimates over `pairs`.
-fn chi2_of(
-    pairs: &[(&granular_similarity::PhiRow, &granular_similarity::PhiRow)],
+/// Bins per window of [`window_chi2`].
+const WINDOW_BINS: usize = 8;
+
+/// χ² of the difference of two independent φ estimates `a` and `b` (with
+/// their delete-one-block estimates) over windows of [`WINDOW_BINS`]
+/// consecutive bins of `bins` (a remainder of fewer than half joins the
+/// last window): each window's mass Σ_j φ_jΔz_j with its jackknife error,
+/// which holds every correlation between the window's bins. Bin by bin
+/// with the per-bin errors the χ² is not χ²-distributed here — the bins of
+/// the deep tail are strongly correlated (one family of tracer copies
+/// feeds many neighbouring bins of a block) — and its p-values fell below
+/// 10⁻⁴ for unbiased runs.
+fn window_chi2(
+    a: &PhiTable,
+    ja: &JackknifePhi,
+    b: &PhiTable,
+    jb: &JackknifePhi,
+    bins: &[usize],
 ) -> Option<Chi2Test> {
-    if pairs.is_empty() {
-        return None;
+    let mut windows: Vec<&[usize]> = bins.chunks(WINDOW_BINS).collect();
+    if windows.len() >= 2 && windows[windows.len() - 1].len() < WINDOW_BINS / 2 {
+        let n = windows.len();
+        let start = bins.len() - windows[n - 1].len() - windows[n - 2].len();
+        windows.truncate(n - 2);
+        windows.push(&bins[start..]);
     }
-    let chi2: f64 = pairs
-        .iter()
-        .map(|(x, y)| ((x.phi - y.phi) / x.stderr.hypot(y.stderr)).powi(2))
-        .sum();
-    Chi2Test::new(chi2, pairs.len()).ok()
+    let mass = |t: &PhiTable, w: &[usize]| -> f64 {
+        w.iter()
+            .map(|&j| t.rows[j].phi * (t.rows[j].z_hi - t.rows[j].z_lo))
+            .sum()
+    };
+    let var = |t: &PhiTable, jk: &JackknifePhi, w: &[usize]| -> f64 {
+        let d: Vec<f64> = jk
+            .phi
+            .iter()
+            .map(|p| {
+                w.iter()
+                    .map(|&j| p[j] * (t.rows[j].z_hi - t.rows[j].z_lo))
+                    .sum::<f64>()
+            })
+            .collect();
+        JackknifePhi::covariance(&d, &d)
+    };
+    let mut chi2 = 0.0;
+    let mut dof = 0;
+    for w in windows {
+        let v = var(a, ja, w) + var(b, jb, w);
+        if !(v > 0.0 && v.is_finite()) {
+            continue;
+        }
+        chi2 += (mass(a, w) - mass(b, w)).powi(2) / v;
+        dof += 1;
+    }
+    Chi2Test::new(chi2, dof).ok()
 }
 
 /// How a deep run was set up (reported with its result).
@@ -487,6 +526,7 @@ pub(crate) struct DeepSetup {
 pub(crate) fn analyse(
     accs: Vec<DeepAcc>,
     direct: &PhiTable,
+    direct_jackknife: &JackknifePhi,
     setup: DeepSetup,
 ) -> Result<DeepTail, SimilarityError> {
     let DeepSetup {
@@ -545,7 +585,8 @@ pub(crate) fn analyse(
         })
         .unwrap_or(f64::NAN);
     let test = if z_from.is_finite() {
-        chi2_of(&paired(&p1, &p2, z_from, (0.3, 0.3)))
+        let (j1, j2) = (first.jackknife_phi()?, second.jackknife_phi()?);
+        window_chi2(&p1, &j1, &p2, &j2, &paired(&p1, &p2, z_from, (0.3, 0.3)))
     } else {
         None
     };
@@ -554,7 +595,13 @@ pub(crate) fn analyse(
         test,
         z_from,
     };
-    let overlap = chi2_of(&paired(&phi, direct, 0.0, (0.3, 0.1)));
+    let overlap = window_chi2(
+        &phi,
+        &jackknife,
+        direct,
+        direct_jackknife,
+        &paired(&phi, direct, 0.0, (0.3, 0.1)),
+    );
     // the largest share of one replica in the deepest resolved decade
     let max_replica_share = match depth {
         Some((_, phi_min)) if replicas > 1 => {

@@ -791,6 +791,7 @@ impl HcsStudy {
             Some((accs, run, warmup)) => Some(deep::analyse(
                 accs,
                 &direct,
+                &hist.jackknife_phi()?,
                 deep::DeepSetup {
                     levels: run.levels,
                     partner_z: run.partner_z,

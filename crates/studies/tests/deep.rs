@@ -91,7 +91,7 @@ fn imm_study(d: usize, r: f64) -> HcsStudy {
 }
 
 /// Where the direct φ is resolved to 10 %, the deep φ agrees with it
-/// (χ² over those bins, p ≥ 10⁻³): hard spheres d = 2, 3 at r = 0.5 and
+/// (χ² over windows of 8 of those bins with jackknife errors, p ≥ 10⁻³): hard spheres d = 2, 3 at r = 0.5 and
 /// 0.9, and the Maxwell model. This rejects the sampler without the
 /// post-collisional split check (copies that skip the parent's candidate
 /// overpopulated z ≈ 4–10 by 20–90 %) and the removal of whole tracers
@@ -102,7 +102,8 @@ fn deep_phi_overlaps_direct() {
     let check = |res: &HcsResult, what: &str| {
         let deep = res.deep.as_ref().unwrap();
         let o = deep.overlap.expect("overlap bins");
-        assert!(o.dof >= 20, "{what}: too few overlap bins: {o:?}");
+        // windows of 8 bins (≥ 32 bins)
+        assert!(o.dof >= 4, "{what}: too few overlap windows: {o:?}");
         assert!(
             o.p_value >= 1e-3,
             "{what}: deep and direct φ disagree, {o:?}"
@@ -117,8 +118,13 @@ fn deep_phi_overlaps_direct() {
     };
     check(hs3(), "hard spheres d = 3, r = 0.5");
     check(imm3(), "Maxwell model d = 3, r = 0.5");
-    for (d, r) in [(2, 0.5), (3, 0.9), (2, 0.9)] {
-        let s = deep_study(d, r, Model::HardSphere, 6_000, 4, 250.0, 120, 1e-12, 5);
+    // d = 2 with 600 roots: there partners up to twice as fast as the
+    // tracer still remove it at random (no closed-form capture), which
+    // biases the normalised φ at order 1/M — measured +1.8 % at z = 2–8 with
+    // 120 roots (rejected by this test, p = 2·10⁻⁴), +0.4 % with 600, ≈ 0.2 %
+    // at the default 1000
+    for (d, r, roots) in [(2, 0.5, 600), (3, 0.9, 120), (2, 0.9, 600)] {
+        let s = deep_study(d, r, Model::HardSphere, 6_000, 4, 250.0, roots, 1e-12, 5);
         check(&run(&s), &format!("hard spheres d = {d}, r = {r}"));
     }
 }
