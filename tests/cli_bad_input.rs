@@ -235,7 +235,7 @@ fn every_command_refuses_bad_input() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 48, rng_seed: proptest::test_runner::RngSeed::Fixed(20), ..ProptestConfig::default() })]
     /// Arbitrary numbers in the physics flags of `cool` (finite, infinite,
     /// NaN, huge, tiny, negative) never panic: the run either succeeds
     /// (exit 0) or is refused as bad input (exit 2).

@@ -46,8 +46,18 @@ pub struct GasProperties {
     chi: f64,
 }
 
+/// The range of a dimensional input (density, diameter, mass): far from
+/// the floating-point limits, so that every rate and time derived from
+/// them is finite.
+const SCALE: &str = "in [1e-100, 1e100]";
+
+fn in_scale(x: f64) -> bool {
+    (1e-100..=1e100).contains(&x)
+}
+
 impl GasProperties {
-    /// A dilute gas (χ = 1) of number density `density`, diameter `diameter`, mass `mass`.
+    /// A dilute gas (χ = 1) of number density `density`, diameter `diameter`,
+    /// mass `mass` (each in [1e-100, 1e100], and n σ^{d−1} too).
     ///
     /// The packing fraction is still computed and reported, but χ is set to 1
     /// (the Boltzmann limit).
@@ -58,17 +68,28 @@ impl GasProperties {
         mass: f64,
     ) -> Result<Self, ParameterError> {
         let dim = check_dim(dim)?;
-        let density = check("density", density, |x| x > 0.0, "finite and > 0")?;
-        let diameter = check("diameter", diameter, |x| x > 0.0, "finite and > 0")?;
-        let mass = check("mass", mass, |x| x > 0.0, "finite and > 0")?;
-        Ok(Self {
+        let density = check("density", density, in_scale, SCALE)?;
+        let diameter = check("diameter", diameter, in_scale, SCALE)?;
+        let mass = check("mass", mass, in_scale, SCALE)?;
+        let g = Self {
             dim,
             density,
             diameter,
             mass,
             packing_fraction: density * particle_volume(dim, diameter),
             chi: 1.0,
-        })
+        };
+        // the collision rates (and times) stay finite
+        check(
+            "density",
+            density,
+            |_| in_scale(g.rate_prefactor()),
+            &format!(
+                "such that n σ^(d−1) = {:e} lies in [1e-100, 1e100]",
+                g.rate_prefactor()
+            ),
+        )?;
+        Ok(g)
     }
 
     /// A dense (Enskog) gas at packing fraction `eta`: the density follows from
@@ -80,11 +101,11 @@ impl GasProperties {
         let eta = check(
             "packing-fraction",
             eta,
-            |x| x > 0.0 && x < cp,
-            &format!("in [0, {cp:.4}) (close packing in d = {dim})"),
+            |x| x >= 1e-100 && x < cp,
+            &format!("0 (dilute) or in [1e-100, {cp:.4}) (close packing in d = {dim})"),
         )?;
-        let diameter = check("diameter", diameter, |x| x > 0.0, "finite and > 0")?;
-        let mass = check("mass", mass, |x| x > 0.0, "finite and > 0")?;
+        let diameter = check("diameter", diameter, in_scale, SCALE)?;
+        let mass = check("mass", mass, in_scale, SCALE)?;
         Ok(Self {
             dim,
             density: eta / particle_volume(dim, diameter),
