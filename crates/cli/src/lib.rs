@@ -40,6 +40,7 @@ mod phase_plot;
 pub mod plot;
 pub mod ranks;
 pub mod resources;
+pub mod survey;
 pub mod tail;
 pub mod validate;
 
@@ -96,6 +97,8 @@ pub enum Command {
     Phase(phase::PhaseArgs),
     /// Continue a checkpointed run (written by --checkpoint or on Ctrl-C).
     Resume(ResumeArgs),
+    /// The tail survey: the asymptote of the high-energy tail over the collision model, d and r (deep `tail` runs), against exact theory, with seed-scatter checks; resumable.
+    TailSurvey(survey::SurveyArgs),
     /// Validation suite: DSMC vs EDMD vs kinetic theory, the paper's experiments (report.md, report.json, figures).
     Validate(validate::ValidateArgs),
     /// Throughput benchmarks: `bench dsmc` (collisions per second of the DSMC engine) and `bench md` (the event-driven MD).
@@ -118,7 +121,7 @@ pub struct ResumeArgs {
 
 /// Continues the run stored in a checkpoint (read by rank 0 alone in an
 /// MPI job, which shares the replicas out over the ranks).
-fn resume(a: ResumeArgs, g: &dyn ranks::Group) -> anyhow::Result<()> {
+pub(crate) fn resume(a: ResumeArgs, g: &dyn ranks::Group) -> anyhow::Result<()> {
     let threads = ranks::agree(g, common::threads(a.threads))?;
     let read = g.is_root().then(|| checkpoint::read_raw(&a.file));
     let (command, body) = match read {
@@ -260,6 +263,7 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
             | Command::Md(_)
             | Command::Phase(_)
             | Command::Resume(_)
+            | Command::TailSurvey(_)
     ) {
         // from the start: a Ctrl-C while the run is being set up is acted on
         // at its first step (partial results, checkpoint), not lost
@@ -267,7 +271,11 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
     }
     let distributed = matches!(
         cli.command,
-        Command::Cool(_) | Command::Tail(_) | Command::Phase(_) | Command::Resume(_)
+        Command::Cool(_)
+            | Command::Tail(_)
+            | Command::Phase(_)
+            | Command::Resume(_)
+            | Command::TailSurvey(_)
     );
     if g.size() > 1 && !distributed {
         let what = match &cli.command {
@@ -281,6 +289,7 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
         Command::Cool(a) => cool::run(a, g),
         Command::Resume(a) => resume(a, g),
         Command::Tail(a) => tail::run(a, g),
+        Command::TailSurvey(a) => survey::run(a, g),
         Command::Md(a) => md::run(a),
         Command::Phase(a) => phase::run_cli(a, g),
         Command::Validate(a) => validate::run(a),

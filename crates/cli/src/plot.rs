@@ -286,7 +286,8 @@ where
     let red = RGBColor(200, 30, 30);
     let green = RGBColor(20, 140, 40);
     if let Some((a, f)) = r.asymptote.as_ref().and_then(|a| a.first.map(|f| (a, f))) {
-        let x0 = form.x((1.0 / f.g_max).powi(2));
+        let c0 = form.c_of_g(f.g_max);
+        let x0 = form.x(c0 * c0);
         let fitted = curve(&|z: f64| a.model_ln_reduced(z) + ln_dos(z), x0, x_hi);
         let sr = chart.draw_series(LineSeries::new(fitted, red.stroke_width(2)))?;
         sr.label(format!(
@@ -298,7 +299,7 @@ where
             } else {
                 "NOT converged"
             },
-            1.0 / f.g_max
+            c0
         ))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
         if q_th.is_finite() {
@@ -397,7 +398,11 @@ where
     let mut chart = cb.build_cartesian_2d(0.0..g_end, lo..hi)?;
     chart
         .configure_mesh()
-        .x_desc("1/c of the window (0: the asymptote)")
+        .x_desc(if a.form == TailForm::PowerLaw {
+            "1/c² of the window (0: the asymptote)"
+        } else {
+            "1/c of the window (0: the asymptote)"
+        })
         .y_desc(local)
         .label_style(("sans-serif", 14))
         .draw()?;
@@ -411,7 +416,7 @@ where
             .collect()
     };
     if let Some(t) = a.turning_point {
-        let g = 1.0 / t;
+        let g = t.powf(-a.form.approach_power());
         if g < g_end {
             let sr = chart.draw_series(DashedLineSeries::new(
                 vec![(g, lo), (g, hi)],
@@ -435,7 +440,7 @@ where
             red.mix(0.5).stroke_width(1),
         ))?;
         sr.label(format!(
-            "with b2/c²: {name}∞ = {:.3} ± {:.3}",
+            "with the next order: {name}∞ = {:.3} ± {:.3}",
             s2.value.value, s2.value.stderr
         ))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.mix(0.5)));
@@ -453,8 +458,13 @@ where
             red.stroke_width(2),
         ))?;
         sr.label(format!(
-            "{name}∞ + b/c: {name}∞ = {:.3} ± {:.3} ± {:.3}, b = {:.2} ± {:.2}",
-            q.value, q.stat_err, q.sys_err, f.b1.value, f.b1.stderr
+            "{name}∞ + b/c{}: {name}∞ = {:.3} ± {:.3} ± {:.3}, b = {:.2} ± {:.2}",
+            if a.form == TailForm::PowerLaw { "²" } else { "" },
+            q.value,
+            q.stat_err,
+            q.sys_err,
+            f.b1.value,
+            f.b1.stderr
         ))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
         let g0 = 0.012 * g_end;

@@ -47,10 +47,10 @@ pub fn tail_asymptote(r: &crate::hcs::HcsResult) -> Value {
     };
     let n = a.number;
     let t = &r.theory;
-    let (name, theory, theory_err, exact) = match a.form {
-        TailForm::PowerLaw => ("a", t.tail_exponent, 0.0, true),
-        TailForm::Stretched => ("beta_prime", t.tail_slope, t.tail_slope_stderr, false),
-        TailForm::Exponential => ("beta", t.tail_slope, t.tail_slope_stderr, true),
+    let (name, symbol, theory, theory_err, exact) = match a.form {
+        TailForm::PowerLaw => ("a", "a", t.tail_exponent, 0.0, true),
+        TailForm::Stretched => ("beta_prime", "β'", t.tail_slope, t.tail_slope_stderr, false),
+        TailForm::Exponential => ("beta", "β", t.tail_slope, t.tail_slope_stderr, true),
     };
     let comparison = if theory.is_finite() {
         let e = if theory_err.is_finite() {
@@ -76,7 +76,7 @@ pub fn tail_asymptote(r: &crate::hcs::HcsResult) -> Value {
         "sys_err": num(n.sys_err),
         "total_err": num(n.total_err()),
         "converged": n.converged,
-        "summary": a.describe(name),
+        "summary": a.describe(symbol),
         "checks": a.checks,
         "decades_per_window": a.decades,
         "turning_point_c": a.turning_point.map(num),

@@ -40,6 +40,7 @@ pub mod md_run;
 pub mod pacing;
 pub mod parts;
 pub mod phase;
+pub mod tail_survey;
 pub mod thermal_wall;
 
 pub use granular_kinetics::{GasProperties, ParameterError};
