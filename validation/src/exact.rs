@@ -3,8 +3,9 @@
 
 use crate::{run_err, Case, Check, Expect, Figure, Mode, Series, ValidationError};
 use granular_kinetics::theory;
-use granular_similarity::tail::chi2_vs_maxwellian;
+use granular_similarity::tail::{chi2_vs_maxwellian, fit_power_tail, TailWindow};
 use granular_studies::cooling::Model;
+use granular_studies::deep::DeepSpec;
 use granular_studies::hcs::{HcsDrive, HcsResult, HcsStudy};
 use serde_json::json;
 
@@ -89,69 +90,126 @@ pub fn imm(mode: Mode) -> Result<Vec<Case>, ValidationError> {
             Expect::Disagree,
         ));
         if d == 3 {
+            // the deep sampler: weighted tracers split on energy levels,
+            // φ resolved decades below the direct estimator's reach
             let mut s = study(
                 3,
                 0.1,
                 Model::Maxwell,
                 HcsDrive::Scaled,
-                20_000,
+                10_000,
                 match mode {
-                    Mode::Quick => 500.0,
+                    Mode::Quick => 300.0,
                     Mode::Full => 1000.0,
                 },
                 31,
             )
             .map_err(|e| run_err(&name, e))?;
-            s.warmup = 100.0;
-            s.z_min = Some(32.0);
+            s.deep = Some(DeepSpec {
+                depth: match mode {
+                    Mode::Quick => 1e-15,
+                    Mode::Full => 1e-25,
+                },
+                tracers: match mode {
+                    Mode::Quick => 250,
+                    Mode::Full => 1000,
+                },
+                ..DeepSpec::default()
+            });
             let rt = run(&name, &s)?;
             let ex = theory::imm_tail_exponent(3, 0.1).map_err(|e| run_err(&name, e))?;
-            if let Some(t) = &rt.tail {
-                case.checks.push(Check::new(
-                    format!("tail exponent a of f̃ ~ c^−(d+a), r = 0.1, fit on z ∈ [{:.0}, {:.0}] vs the root of λ_s = sλ1", t.fit.z_min, t.fit.z_max),
-                    t.exponent.value,
-                    t.exponent.stderr,
+            if rt.asymptote.is_none() || rt.deep.is_none() {
+                // no silent skip: a missing asymptote fails the case
+                case.checks.push(Check::with_tolerance(
+                    format!(
+                        "tail exponent a∞, deep sampler: no asymptote ({})",
+                        rt.asymptote_error.as_deref().unwrap_or("no deep tail")
+                    ),
+                    f64::NAN,
+                    f64::NAN,
                     ex,
                     0.0,
                     0.0,
-                    0.05 * ex,
-                    "5 %: the local exponent still rises slowly towards the asymptote (4.2, 5.0, 5.39, 5.54, 5.57 on successive windows; studies tests)",
+                    "an asymptote is required",
                     Expect::Agree,
                 ));
-                case.set("tail", t);
+            }
+            if let (Some(a), Some(deep)) = (&rt.asymptote, &rt.deep) {
+                let n = a.number;
+                case.checks.push(Check::new(
+                    format!(
+                        "tail exponent a∞ of f̃ ~ c^−(d+a), r = 0.1, deep sampler ({}) vs the root of λ_s = sλ1",
+                        a.describe("a")
+                    ),
+                    n.value,
+                    n.total_err(),
+                    ex,
+                    0.0,
+                    3.0,
+                    0.0,
+                    "3 total errors (jackknife stat ⊕ sys of the 1/c² extrapolation)",
+                    Expect::Agree,
+                ));
+                // the tolerance rejects the direct estimator's window fit,
+                // which sits on the still rising local exponent (z ≥ 32)
+                let win = TailWindow {
+                    z_min: Some(32.0),
+                    ..TailWindow::default()
+                };
+                if let Ok(direct) = fit_power_tail(&rt.phi, &win) {
+                    case.checks.push(Check::new(
+                        format!(
+                            "negative control: the direct φ's window fit on z ∈ [{:.0}, {:.0}] (must fail at the same tolerance)",
+                            direct.z_min, direct.z_max
+                        ),
+                        direct.value.value,
+                        n.total_err(),
+                        ex,
+                        0.0,
+                        3.0,
+                        0.0,
+                        "same tolerance",
+                        Expect::Disagree,
+                    ));
+                }
+                case.set("tail_asymptote", n);
+                let points =
+                    |t: &granular_similarity::PhiTable, min: u64| -> Vec<(f64, f64, f64)> {
+                        t.rows
+                            .iter()
+                            .filter(|x| x.count >= min && x.reduced > 0.0)
+                            .map(|x| (x.z.sqrt(), x.reduced, x.reduced_stderr))
+                            .collect()
+                    };
+                let deep_pts = points(&deep.phi, 10);
+                // the exact power law through the extrapolated model at the
+                // deepest window (where the model is the asymptote)
+                let anchor = a.first.map(|f| {
+                    let c0 = a.form.c_of_g(f.g_min);
+                    (c0, a.model_ln_reduced(c0 * c0).exp())
+                });
+                let c_end = deep_pts.iter().map(|p| p.0).fold(1.0, f64::max);
+                let c_start = 2.0f64;
                 case.figures.push(Figure {
                     file: "exact-imm-3d-tail.png".into(),
-                    title: "IMM d = 3, r = 0.1: reduced distribution F = Γ(d/2) φ(z)/z^(d/2−1) vs c = √z".into(),
+                    title: "IMM d = 3, r = 0.1: reduced distribution F = Γ(d/2) φ(z)/z^(d/2−1) vs c = √z (deep sampler)".into(),
                     x_label: "c = √z".into(),
                     y_label: "F(c)".into(),
                     log_x: true,
                     log_y: true,
                     series: vec![
-                        Series::points_with_errors(
-                            "DSMC ± 1σ (batch means)",
-                            rt.phi
-                                .rows
-                                .iter()
-                                .filter(|x| x.count >= 5 && x.reduced > 0.0)
-                                .map(|x| (x.z.sqrt(), x.reduced, x.reduced_stderr))
-                                .collect(),
-                        ),
-                        Series::reference(format!("c^−(3 + a), exact a = {ex:.3}, through the first bin at z ≥ 32"), {
-                            let anchor = rt
-                                .phi
-                                .rows
-                                .iter()
-                                .filter(|x| x.count >= 100 && x.z >= 32.0)
-                                .map(|x| (x.z.sqrt(), x.reduced))
-                                .next();
+                        Series::points_with_errors("deep: weighted tracers ± 1σ", deep_pts),
+                        Series::points_with_errors("direct: the bulk ± 1σ", points(&rt.phi, 5)),
+                        Series::reference(
+                            format!("c^−(3 + a), exact a = {ex:.3}, through the deepest window"),
                             match anchor {
-                                Some((c0, f0)) => (0..=40)
-                                    .map(|k| c0 * 10f64.powf(k as f64 / 40.0))
+                                Some((c0, f0)) => (0..=60)
+                                    .map(|k| c_start * (c_end / c_start).powf(k as f64 / 60.0))
                                     .map(|c| (c, f0 * (c / c0).powf(-(3.0 + ex))))
                                     .collect(),
                                 None => vec![],
-                            }
-                        }),
+                            },
+                        ),
                     ],
                     ..Default::default()
                 });

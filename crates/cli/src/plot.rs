@@ -459,7 +459,11 @@ where
         ))?;
         sr.label(format!(
             "{name}∞ + b/c{}: {name}∞ = {:.3} ± {:.3} ± {:.3}, b = {:.2} ± {:.2}",
-            if a.form == TailForm::PowerLaw { "²" } else { "" },
+            if a.form == TailForm::PowerLaw {
+                "²"
+            } else {
+                ""
+            },
             q.value,
             q.stat_err,
             q.sys_err,

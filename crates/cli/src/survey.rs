@@ -170,7 +170,11 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
     let all = cases(preset);
     if a.list {
         for c in &all {
-            say!("{}  granular tail {}", c.name(), c.tail_flags(preset, a.seed).join(" "));
+            say!(
+                "{}  granular tail {}",
+                c.name(),
+                c.tail_flags(preset, a.seed).join(" ")
+            );
         }
         return Ok(());
     }
@@ -186,7 +190,12 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         .map_err(|e| usage(format!("cannot create {}: {e}", dir.display())))?;
     let mut rows = Vec::new();
     for (k, c) in chosen.iter().enumerate() {
-        say!("tail survey, case {} of {}: {}", k + 1, chosen.len(), c.name());
+        say!(
+            "tail survey, case {} of {}: {}",
+            k + 1,
+            chosen.len(),
+            c.name()
+        );
         let (doc, cpu) = run_case(
             c.tail_flags(preset, a.seed),
             &dir.join(c.name()),
@@ -196,7 +205,11 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         )?;
         match SurveyRow::from_document(*c, &doc, cpu) {
             Some(r) => rows.push(r),
-            None => say!("  {}: no asymptote ({})", c.name(), doc["tail"]["asymptote"]["error"]),
+            None => say!(
+                "  {}: no asymptote ({})",
+                c.name(),
+                doc["tail"]["asymptote"]["error"]
+            ),
         }
     }
     let mut scatter = Vec::new();
@@ -289,8 +302,18 @@ fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
     };
     let mut out = Vec::new();
     for (model, name, file, q) in [
-        (Model::HardSphere, "hard spheres: β∞ against A∞ = dβ1/μ2 (measured μ2)", "survey-hard-spheres.png", "β∞"),
-        (Model::Maxwell, "Maxwell model: a∞ against the exact exponent", "survey-maxwell.png", "a∞"),
+        (
+            Model::HardSphere,
+            "hard spheres: β∞ against A∞ = dβ1/μ2 (measured μ2)",
+            "survey-hard-spheres.png",
+            "β∞",
+        ),
+        (
+            Model::Maxwell,
+            "Maxwell model: a∞ against the exact exponent",
+            "survey-maxwell.png",
+            "a∞",
+        ),
     ] {
         let mut series = Vec::new();
         for dim in [2, 3] {
@@ -298,7 +321,14 @@ fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
                 let pts = dev(model, dim, conv);
                 if !pts.is_empty() {
                     series.push(Series::points_with_errors(
-                        format!("d = {dim}{}", if conv { ", converged" } else { ", not converged" }),
+                        format!(
+                            "d = {dim}{}",
+                            if conv {
+                                ", converged"
+                            } else {
+                                ", not converged"
+                            }
+                        ),
                         pts,
                     ));
                 }
@@ -327,14 +357,23 @@ fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
                 .map(|r| (r.case.restitution, r.kappa, r.kappa_err))
                 .collect();
             if !pts.is_empty() {
-                series.push(Series::points_with_errors(format!("measured, d = {dim}"), pts));
+                series.push(Series::points_with_errors(
+                    format!("measured, d = {dim}"),
+                    pts,
+                ));
                 let th: Vec<(f64, f64)> = (0..=50)
                     .map(|k| {
                         let r = 0.05 + 0.9 * k as f64 / 50.0;
-                        (r, granular_kinetics::theory::tail_prefactor_exponent_hcs(dim, r))
+                        (
+                            r,
+                            granular_kinetics::theory::tail_prefactor_exponent_hcs(dim, r),
+                        )
                     })
                     .collect();
-                series.push(Series::reference(format!("leading-order theory, d = {dim}"), th));
+                series.push(Series::reference(
+                    format!("leading-order theory, d = {dim}"),
+                    th,
+                ));
             }
         }
         out.push(Figure {

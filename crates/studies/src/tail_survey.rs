@@ -291,7 +291,12 @@ impl ScatterCheck {
 }
 
 /// The survey's JSON document.
-pub fn document(preset: SurveyPreset, seed: u64, rows: &[SurveyRow], scatter: &[ScatterCheck]) -> Value {
+pub fn document(
+    preset: SurveyPreset,
+    seed: u64,
+    rows: &[SurveyRow],
+    scatter: &[ScatterCheck],
+) -> Value {
     json!({
         "command": "tail-survey",
         "version": env!("CARGO_PKG_VERSION"),
@@ -309,7 +314,11 @@ pub fn document(preset: SurveyPreset, seed: u64, rows: &[SurveyRow], scatter: &[
 /// A number with its error to the error's second significant digit.
 fn pm(v: f64, e: f64) -> String {
     if !(v.is_finite() && e.is_finite() && e > 0.0) {
-        return if v.is_finite() { format!("{v:.4}") } else { "–".into() };
+        return if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            "–".into()
+        };
     }
     let digits = (2 - e.log10().floor() as i32 - 1).clamp(0, 6) as usize;
     format!("{v:.digits$} ± {e:.digits$}")
@@ -394,7 +403,10 @@ pub fn markdown(
              deviation of q∞ against the root-mean-square statistical error (1 for honest \
              errors; the ratio's own error ≈ 1/√(2(n − 1))).\n"
         );
-        let _ = writeln!(s, "| case | seeds | converged | mean q∞ | scatter | rms stat error | ratio |");
+        let _ = writeln!(
+            s,
+            "| case | seeds | converged | mean q∞ | scatter | rms stat error | ratio |"
+        );
         let _ = writeln!(s, "|---|---|---|---|---|---|---|");
         for c in scatter {
             let _ = writeln!(
@@ -434,7 +446,10 @@ mod tests {
         assert_eq!(c.len(), 18);
         assert_eq!(c[2].name(), "hs-d2-r0.5");
         assert_eq!(c[17].name(), "imm-d3-r0.7");
-        assert!("deeper".parse::<SurveyPreset>().unwrap_err().contains("preset"));
+        assert!("deeper"
+            .parse::<SurveyPreset>()
+            .unwrap_err()
+            .contains("preset"));
         let flags = c[2].tail_flags(SurveyPreset::Deep, 5).join(" ");
         assert!(flags.contains("--depth 1e-50"), "{flags}");
     }
