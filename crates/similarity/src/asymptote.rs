@@ -15,8 +15,10 @@
 //!
 //! # Windows
 //! The resolved bins (≥ `min_count` samples, relative error ≤ `max_rel`,
-//! z ≥ `z_from`) are cut into windows of `decades` decades of φ from the
-//! deepest bin resolved to 10 % upwards (W1 the deepest). A weighted
+//! z ≥ `z_from`, up to the first gap of more than `decades` decades of φ
+//! between neighbours) are cut into windows of `decades` decades of φ from the
+//! deepest bin resolved to 10 % upwards (W1 the deepest; a window with
+//! fewer than 3 bins takes the next decades too). A weighted
 //! straight line over each window gives q_k ± σ_k; because least squares is
 //! linear in the data, q_k = q∞ + b1ĝ1_k + b2ĝ2_k **exactly** for the model,
 //! with ĝ_ik = cov_w(x, G_i)/var_w(x) over the window's bins
@@ -479,13 +481,21 @@ fn analyse(
         max_rel: o.max_rel,
     };
     w.validate()?;
-    // resolved bins with their index in the table
-    let rows: Vec<(usize, &PhiRow)> = t
-        .rows
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| r.z >= o.z_from && w.significant(r))
-        .collect();
+    // resolved bins with their index in the table, up to the first gap of
+    // more than a window's decades of φ between neighbouring resolved bins
+    // (scattered deep bins beyond such a gap come from a few families and
+    // are not a tail to fit)
+    let k = 10f64.powf(o.decades);
+    let mut rows: Vec<(usize, &PhiRow)> = Vec::new();
+    for (j, r) in t.rows.iter().enumerate() {
+        if !(r.z >= o.z_from && w.significant(r)) {
+            continue;
+        }
+        if rows.last().is_some_and(|(_, p)| p.phi > k * r.phi) {
+            break;
+        }
+        rows.push((j, r));
+    }
     // the deep end: the smallest φ resolved to 10 % (the deepest window
     // then takes every resolved bin from there on)
     let phi_end = rows
@@ -496,18 +506,24 @@ fn analyse(
     if !phi_end.is_finite() {
         return Err(insufficient("no tail bins resolved to 10 %"));
     }
-    let k = 10f64.powf(o.decades);
+    let phi_top = rows.iter().map(|(_, r)| r.phi).fold(0.0, f64::max);
     let mut windows_rows: Vec<Vec<(usize, &PhiRow)>> = Vec::new();
     let mut hi = phi_end * k;
     let mut lo = 0.0;
-    loop {
+    while lo < phi_top {
         let mut win: Vec<(usize, &PhiRow)> = rows
             .iter()
             .copied()
             .filter(|(_, r)| r.phi > lo && r.phi <= hi)
             .collect();
         if win.len() < 3 {
-            break;
+            // sparse resolved bins (a deep end of scattered bins, coarse
+            // logarithmic bins): the window takes the next decades too
+            if hi >= phi_top {
+                break;
+            }
+            hi *= k;
+            continue;
         }
         win.sort_by(|a, b| a.1.z.total_cmp(&b.1.z));
         windows_rows.push(win);
