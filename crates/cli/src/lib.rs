@@ -98,6 +98,7 @@ pub enum Command {
     /// Continue a checkpointed run (written by --checkpoint or on Ctrl-C).
     Resume(ResumeArgs),
     /// The tail survey: the asymptote of the high-energy tail over the collision model, d and r (deep `tail` runs), against exact theory, with seed-scatter checks; resumable.
+    #[command(allow_negative_numbers = true)]
     TailSurvey(survey::SurveyArgs),
     /// Validation suite: DSMC vs EDMD vs kinetic theory, the paper's experiments (report.md, report.json, figures).
     Validate(validate::ValidateArgs),
