@@ -17,12 +17,24 @@ fn survey_rejects_bad_input() {
     let cases: &[(&[&str], &str)] = &[
         (&["--preset", "deeper"], "preset"),
         (&["--cases", "hs-d4-r0.5"], "cases"),
-        (&["--scatter-seeds", "1", "--scatter-cases", "hs-d3-r0.5"], "scatter-seeds"),
-        (&["--scatter-seeds", "2", "--scatter-cases", "nope"], "scatter-cases"),
+        (
+            &["--scatter-seeds", "1", "--scatter-cases", "hs-d3-r0.5"],
+            "scatter-seeds",
+        ),
+        (
+            &["--scatter-seeds", "2", "--scatter-cases", "nope"],
+            "scatter-cases",
+        ),
         (&["--seed", "-1"], "seed"),
     ];
     for (args, word) in cases {
-        let mut a = vec!["tail-survey", "--preset", "quick", "--out", "/tmp/never-written"];
+        let mut a = vec![
+            "tail-survey",
+            "--preset",
+            "quick",
+            "--out",
+            "/tmp/never-written",
+        ];
         a.extend_from_slice(args);
         let out = granular(&a);
         let err = String::from_utf8_lossy(&out.stderr);
@@ -38,7 +50,11 @@ fn quick_survey_writes_the_table_and_keeps_finished_cases() {
     let out = dir.path().join("survey");
     let o = out.to_str().unwrap();
     let run = granular(&["tail-survey", "--preset", "quick", "--out", o, "--quiet"]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let doc: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("survey.json")).unwrap()).unwrap();
     let rows = doc["rows"].as_array().unwrap();
@@ -63,5 +79,8 @@ fn quick_survey_writes_the_table_and_keeps_finished_cases() {
     assert!(again.status.success());
     let said = String::from_utf8_lossy(&again.stdout);
     assert_eq!(said.matches("done earlier (kept)").count(), 2, "{said}");
-    assert_eq!(std::fs::read(out.join("cases/hs-d3-r0.5.json")).unwrap(), before);
+    assert_eq!(
+        std::fs::read(out.join("cases/hs-d3-r0.5.json")).unwrap(),
+        before
+    );
 }

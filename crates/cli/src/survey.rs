@@ -277,26 +277,30 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
     );
     for c in &scatter {
         say!(
-            "  seed scatter of {}: {} seeds, scatter/stat error = {:.2} ± {:.2}",
+            "  seed scatter of {}: {} seeds, scatter/stat error = {:.2} ± {:.2}, rms pull against the theory {:.2}",
             c.name,
             c.values.len(),
             c.ratio,
-            c.ratio_err
+            c.ratio_err,
+            c.pull_rms
         );
     }
     Ok(())
 }
 
-/// The summary figures: the deviation from the exact theory against r
-/// (hard spheres and the Maxwell model, d = 2 and 3), and the hard-sphere
-/// prefactor exponent κ against its leading-order theory.
+/// The summary figures: the deviation from the exact theory against r in
+/// units of the total error (hard spheres and the Maxwell model, d = 2 and
+/// 3, converged or not), and the hard-sphere prefactor exponent κ against
+/// its leading-order theory. (The deviations in per cent are in the table;
+/// near-elastic cases not reached span tens of per cent.)
 fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
-    let dev = |model: Model, dim: usize, converged: bool| -> Vec<(f64, f64, f64)> {
+    let pulls = |model: Model, dim: usize, converged: bool| -> Vec<(f64, f64, f64)> {
         rows.iter()
             .filter(|r| r.case.model == model && r.case.dim == dim && r.converged == converged)
             .map(|r| {
-                let e = r.total_err().hypot(r.theory_err);
-                (r.case.restitution, 100.0 * r.relative, 100.0 * e / r.theory)
+                // d = 2 and 3 side by side
+                let x = r.case.restitution + if dim == 2 { -0.008 } else { 0.008 };
+                (x, r.sigmas, 1.0)
             })
             .collect()
     };
@@ -318,7 +322,7 @@ fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
         let mut series = Vec::new();
         for dim in [2, 3] {
             for conv in [true, false] {
-                let pts = dev(model, dim, conv);
+                let pts = pulls(model, dim, conv);
                 if !pts.is_empty() {
                     series.push(Series::points_with_errors(
                         format!(
@@ -337,17 +341,22 @@ fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
         if series.is_empty() {
             continue;
         }
-        series.push(Series::reference("theory", vec![(0.0, 0.0), (1.0, 0.0)]));
+        // within the data's r range (reference lines are clipped to it)
+        series.push(Series::reference("theory", vec![(0.1, 0.0), (0.9, 0.0)]));
         out.push(Figure {
             file: file.into(),
             title: name.into(),
             x_label: "restitution r".into(),
-            y_label: format!("{q}/theory − 1 (%), ± total error"),
+            y_label: format!("({q} − theory)/total error (bars: ±1)"),
             series,
             ..Figure::default()
         });
     }
-    let kap: Vec<&SurveyRow> = rows.iter().filter(|r| r.kappa.is_finite()).collect();
+    // κ where the approach beyond a turning point was resolved
+    let kap: Vec<&SurveyRow> = rows
+        .iter()
+        .filter(|r| r.kappa.is_finite() && r.turning_point_c.is_finite())
+        .collect();
     if !kap.is_empty() {
         let mut series = Vec::new();
         for dim in [2, 3] {
@@ -378,7 +387,7 @@ fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
         }
         out.push(Figure {
             file: "survey-prefactor.png".into(),
-            title: "hard spheres: prefactor exponent κ of f̃ ≈ B c^κ e^(−Ac)".into(),
+            title: "hard spheres: prefactor exponent κ of f̃ ≈ B c^κ e^(−Ac) (runs with a turning point)".into(),
             x_label: "restitution r".into(),
             y_label: "κ = −b of β∞ + b/c".into(),
             series,

@@ -178,6 +178,9 @@ pub struct SurveyRow {
     pub kappa_err: f64,
     /// The leading-order theory of κ (docs/TAILS.md).
     pub kappa_theory: f64,
+    /// c of the located turning point (NaN if none: then the approach was
+    /// not resolved and κ says little).
+    pub turning_point_c: f64,
     /// The smallest φ resolved to 10 % and its z.
     pub depth_phi: f64,
     /// z of `depth_phi`.
@@ -221,6 +224,7 @@ impl SurveyRow {
             kappa: f(&pe["measured"]["value"]),
             kappa_err: f(&pe["measured"]["stderr"]),
             kappa_theory: f(&pe["theory"]),
+            turning_point_c: f(&a["turning_point_c"]),
             depth_phi: f(&doc["deep"]["min_resolved_phi"]),
             depth_z: f(&doc["deep"]["z_at_min_resolved_phi"]),
             max_replica_share: f(&doc["deep"]["max_replica_share"]),
@@ -260,6 +264,12 @@ pub struct ScatterCheck {
     pub ratio: f64,
     /// The ratio's own standard error, ratio/√(2(n − 1)).
     pub ratio_err: f64,
+    /// √(mean of total_err²) (statistical ⊕ systematic: the error bar).
+    pub rms_total_err: f64,
+    /// The root mean square of the pulls (value − theory)/(total error ⊕
+    /// theory error): ≈ 1 for honest error bars, below 1 for conservative
+    /// ones; the exact theory is the truth here.
+    pub pull_rms: f64,
 }
 
 impl ScatterCheck {
@@ -276,7 +286,16 @@ impl ScatterCheck {
             (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
         let rms = (stat_errs.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
         let ratio = scatter / rms;
+        let rms_total = (rows.iter().map(|r| r.total_err().powi(2)).sum::<f64>() / n as f64).sqrt();
+        let pull_rms = (rows
+            .iter()
+            .map(|r| ((r.value - r.theory) / r.total_err().hypot(r.theory_err)).powi(2))
+            .sum::<f64>()
+            / n as f64)
+            .sqrt();
         Some(Self {
+            rms_total_err: rms_total,
+            pull_rms,
             name: name.into(),
             converged: rows.iter().filter(|r| r.converged).count(),
             values,
@@ -401,17 +420,19 @@ pub fn markdown(
             s,
             "Independent runs of one case (seeds after the survey's): the sample standard \
              deviation of q∞ against the root-mean-square statistical error (1 for honest \
-             errors; the ratio's own error ≈ 1/√(2(n − 1))).\n"
+             statistical errors; the ratio's own error ≈ 1/√(2(n − 1))), and the root mean \
+             square of the pulls (q∞ − theory)/(total error ⊕ theory error) against the exact \
+             theory (≈ 1 for honest error bars, < 1 for conservative ones).\n"
         );
         let _ = writeln!(
             s,
-            "| case | seeds | converged | mean q∞ | scatter | rms stat error | ratio |"
+            "| case | seeds | converged | mean q∞ | scatter | rms stat error | scatter/stat | rms total error | rms pull |"
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
         for c in scatter {
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.2} ± {:.2} |",
+                "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.2} ± {:.2} | {:.4} | {:.2} |",
                 c.name,
                 c.values.len(),
                 c.converged,
@@ -419,7 +440,9 @@ pub fn markdown(
                 c.scatter,
                 c.rms_stat_err,
                 c.ratio,
-                c.ratio_err
+                c.ratio_err,
+                c.rms_total_err,
+                c.pull_rms
             );
         }
     }
