@@ -501,7 +501,7 @@ fn tail_warmup_args(json: &Path) -> Vec<String> {
             "--replicas",
             "2",
             "--warmup",
-            "100",
+            "1000",
             "--collisions",
             "20",
             "--blocks",
@@ -573,10 +573,14 @@ fn early_sigint(args: fn(&Path) -> Vec<String>, after: Duration) -> serde_json::
 /// the initial state; the warm-up is repeated).
 #[test]
 fn tail_sigint_in_the_warmup_acts_at_once() {
-    let partial = early_sigint(tail_warmup_args, Duration::from_millis(100));
+    // The warm-up (1000 collisions per particle, ≈ 1.5 s of 2 threads here)
+    // is long against the first checkpoint (0.05 s) plus the wait, so that a
+    // quiet, fast machine is still in the warm-up when the signal arrives
+    // (100 collisions per particle were done in 0.2 s on CI and failed).
+    let partial = early_sigint(tail_warmup_args, Duration::from_millis(20));
     assert_eq!(partial["progress"]["in_warmup"], true, "{partial}");
     assert!(partial["error"].as_str().unwrap().contains("warm-up"));
-    assert_eq!(partial["parameters"]["warmup"], 100.0);
+    assert_eq!(partial["parameters"]["warmup"], 1000.0);
 }
 
 /// Ctrl-C on `md` early, before its first synchronisation point on this
