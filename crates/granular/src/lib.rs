@@ -39,3 +39,18 @@ pub use granular_studies::deep::{DeepSpec, DeepTail};
 pub use granular_studies::hcs::{estimate, HcsDrive, HcsResult, HcsRun, HcsStudy, Precision};
 pub use granular_studies::md_run::{MdSpec, MdStudyRun};
 pub use granular_studies::StudyError;
+
+/// The Rust examples of the README and of the user guide (docs/guide), run
+/// as doc tests so that a changed API breaks the build, not the reader
+/// (tests/guide.rs checks that every page with a Rust block is here).
+#[cfg(doctest)]
+pub mod guide {
+    #[doc = include_str!("../../../README.md")]
+    pub struct Readme;
+    #[doc = include_str!("../../../docs/guide/src/tutorials/haff-a.md")]
+    pub struct TutorialHaffA;
+    #[doc = include_str!("../../../docs/guide/src/reference/rust.md")]
+    pub struct ReferenceRust;
+    #[doc = include_str!("../../../docs/guide/src/reference/tail.md")]
+    pub struct ReferenceTail;
+}
