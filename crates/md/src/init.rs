@@ -120,7 +120,11 @@ fn rsa<const D: usize, G: Rng + ?Sized>(
         Container::PeriodicBox { side } => (0.0, side, Some(side)),
         Container::Sphere { radius } => (-radius, 2.0 * radius, None),
     };
-    let nc = ((extent / sigma).floor() as usize).max(1);
+    // cells at least σ wide (the 3^d neighbourhood then holds every
+    // overlap) and at most ≈ 4 per particle: a dilute container must not
+    // allocate a grid of its volume (10⁻⁹ packing gave 10¹¹ cells)
+    let per_side = (4.0 * n.max(1) as f64).powf(1.0 / D as f64).ceil();
+    let nc = ((extent / sigma).floor().min(per_side) as usize).max(1);
     let use_grid = nc >= 3;
     let w = extent / nc as f64;
     let ncell = if use_grid { nc.pow(D as u32) } else { 1 };

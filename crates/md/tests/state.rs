@@ -86,3 +86,24 @@ fn inconsistent_states_are_refused() {
     assert!(e.to_string().contains("overlap"), "{e}");
     assert!(Simulation::from_state_record(good, rest).is_ok());
 }
+
+/// A very dilute container (packing fraction 10⁻⁹ in a box, 10⁻¹² in a
+/// circle) is placed without allocating a grid of its volume: the random
+/// sequential addition's grid was ≈ 10¹¹ cells of side σ (1.9 TB, an abort)
+/// before it was capped at ≈ 4 cells per particle (found by
+/// tests/fuzz_cli.rs: `granular md --container-radius 18446744073709551616`).
+#[test]
+fn dilute_containers_are_placed_without_a_huge_grid() {
+    use rand::SeedableRng;
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    let a = 1.0;
+    let boxed = Container::<2>::box_for_packing(100, a, 1e-9).unwrap();
+    let p = granular_md::init::random_positions(100, a, &boxed, &mut rng).unwrap();
+    assert_eq!(p.len(), 100);
+    let circle = Container::<3>::sphere(1e5).unwrap();
+    let p = granular_md::init::random_positions(50, a, &circle, &mut rng).unwrap();
+    assert_eq!(p.len(), 50);
+    assert!(p
+        .iter()
+        .all(|x| x.iter().map(|c| c * c).sum::<f64>() <= (1e5f64 - a).powi(2)));
+}
