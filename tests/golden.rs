@@ -23,8 +23,10 @@
 //! in `tests/golden/CASE/binary.txt`. Cases whose name begins with
 //! `resume-` continue a checkpoint that the earlier build wrote
 //! (`tests/golden/CASE/input/`). `GRANULAR_GOLDEN=record cargo test
-//! --release --test golden` records the current build's outputs (and, for
-//! the resume cases, new checkpoints) instead of comparing. The input of
+//! --release --test golden` records the outputs (and, for the resume cases
+//! without one, a checkpoint) instead of comparing, of this build or of the one named
+//! by `GRANULAR_GOLDEN_BIN` (after a merge that changes results on purpose:
+//! the build of the merged commit before the move). The input of
 //! `validate-render` (`input/report-in.json`) is the report of a `granular
 //! validate --quick` run with the thermal-wall snapshot thinned to every
 //! tenth particle (to keep it small).
@@ -33,7 +35,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_granular");
+/// The command compared (or recorded): this build's, or `GRANULAR_GOLDEN_BIN`
+/// (the build of an earlier commit, to record its outputs).
+fn bin() -> String {
+    std::env::var("GRANULAR_GOLDEN_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_granular").into())
+}
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// One run: its arguments (run in an empty directory, outputs named
@@ -241,7 +247,7 @@ fn outputs(dir: &Path, inputs: &[PathBuf]) -> (BTreeMap<String, String>, BTreeMa
 }
 
 fn run(dir: &Path, args: &[&str]) -> (i32, String) {
-    let out = Command::new(BIN)
+    let out = Command::new(bin())
         .args(args)
         .current_dir(dir)
         .env("GRANULAR_MPI", "0")
@@ -279,9 +285,12 @@ fn check(name: &str, case: Case) {
     if recording() {
         let _ = std::fs::remove_dir_all(golden.join("expected"));
         let _ = std::fs::remove_file(golden.join("binary.txt"));
+        // the checkpoints of the earlier build are kept (they must still
+        // resume); new ones only where there are none
         if let Some(args) = case.checkpoint_from {
-            let _ = std::fs::remove_dir_all(golden.join("input"));
-            record_checkpoint(name, args);
+            if !golden.join("input").is_dir() {
+                record_checkpoint(name, args);
+            }
         }
     }
     let dir = tempfile::tempdir().unwrap();
