@@ -74,7 +74,7 @@ fn declared_licences_are_present() {
     let apache = std::fs::read_to_string(Path::new(ROOT).join("LICENSE-APACHE")).unwrap();
     assert!(apache.contains("Apache License") && apache.contains("Version 2.0"));
     assert!(apache.len() > 9_000, "the full licence text");
-    let font = Path::new(ROOT).join("crates/cli/assets");
+    let font = Path::new(ROOT).join("crates/plot/assets");
     assert!(font.join("DejaVuSans.ttf").exists());
     let fl = std::fs::read_to_string(font.join("DejaVuSans-LICENSE.txt")).unwrap();
     assert!(fl.contains("Bitstream") && fl.contains("Permission is hereby granted"));

@@ -79,7 +79,12 @@ fn bench_dsmc(a: BenchDsmcArgs) -> anyhow::Result<()> {
     say!(
         "granular bench dsmc: d = {}, {}, r = {}, scaled HCS, {} timed collisions per replica",
         a.dim,
-        crate::common::particles_name(a.dim as usize, a.model == ModelArg::Maxwell),
+        (if a.model == ModelArg::Maxwell {
+            granular_studies::cooling::Model::Maxwell
+        } else {
+            granular_studies::cooling::Model::HardSphere
+        })
+        .particles(a.dim as usize),
         a.restitution,
         a.collisions_total
     );

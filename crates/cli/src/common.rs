@@ -158,16 +158,6 @@ pub fn gas_summary(gas: &GasProperties) -> String {
     }
 }
 
-/// What the particles are called in a summary: "hard disks" (d = 2),
-/// "hard spheres" (d = 3), or the Maxwell model.
-pub fn particles_name(dim: usize, maxwell: bool) -> &'static str {
-    match (maxwell, dim) {
-        (true, _) => "Maxwell model",
-        (false, 2) => "hard disks",
-        (false, _) => "hard spheres",
-    }
-}
-
 /// The deviation of a measured value from an *approximate* theory, as a
 /// relative difference ("+0.35 % from approximate theory"); σ would
 /// mislead, the theory's own error being unknown (docs/CONVENTIONS.md § 12).

@@ -289,7 +289,10 @@ fn write_results(
     outputs.write_csv(&doc, || csv_table(&trace))?;
     outputs.write_npz(|| granular_studies::arrays::cooling_trace(&trace.trace))?;
     if let Some(p) = &outputs.plot {
-        crate::figures::write_figure(p, &figure(&study, &trace, analysis.as_ref().ok()))?;
+        granular_plot::write_figure(
+            p,
+            &granular_plot::cooling::figure(&study, &trace, analysis.as_ref().ok()),
+        )?;
     }
     match analysis {
         Ok(_) => Ok(()),
@@ -312,85 +315,6 @@ fn written(o: &RunOutputs) -> String {
         " to no file (no --json, --csv, --npz or --plot)".into()
     } else {
         format!(" to {}", files.join(", "))
-    }
-}
-
-/// The figure of `cool --plot`: T(t) (log–log) with the fitted law over the
-/// fit window, and the residuals T/T_fit − 1 with their error bars.
-fn figure(
-    s: &CoolingStudy,
-    t: &CoolingTrace,
-    r: Option<&CoolingResult>,
-) -> granular_validation::Figure {
-    use granular_validation::{Figure, Series};
-    let pts: Vec<(f64, f64, f64)> = t
-        .trace
-        .iter()
-        .filter(|p| p.t > 0.0)
-        .map(|p| (p.t, p.temperature, p.temperature_stderr))
-        .collect();
-    let d = s.gas.dim();
-    let name = crate::common::particles_name(d, s.model == Model::Maxwell);
-    let mut series = vec![Series::points_with_errors(
-        format!(
-            "DSMC, {} replicas of N = {} (± 1σ replica scatter)",
-            s.replicas, s.particles
-        ),
-        pts.clone(),
-    )];
-    let mut residuals = Vec::new();
-    let mut label = "T / T_fit − 1".to_string();
-    if let Some(r) = r {
-        let f = &r.fit;
-        let law = |x: f64| match s.model {
-            Model::HardSphere => {
-                granular_kinetics::theory::haff_temperature(x, f.t0.value, f.a.value)
-            }
-            Model::Maxwell => f.t0.value * (-f.cooling_rate.value * x).exp(),
-        };
-        let (t0, t1) = (f.t_min.max(pts.first().map_or(0.0, |p| p.0)), f.t_max);
-        let line: Vec<(f64, f64)> = (0..=100)
-            .map(|k| t0 * (t1 / t0).powf(k as f64 / 100.0))
-            .map(|x| (x, law(x)))
-            .collect();
-        series.push(Series::reference(
-            match s.model {
-                Model::HardSphere => format!(
-                    "Haff's law fitted on t ∈ [{:.3}, {:.3}]: A = {:.5} ± {:.5}, T0 = {:.4}",
-                    f.t_min, f.t_max, f.a.value, f.a.stderr, f.t0.value
-                ),
-                Model::Maxwell => format!(
-                    "T0 exp(−γt) fitted on t ∈ [{:.3}, {:.3}]: γ = {:.5} ± {:.5}",
-                    f.t_min, f.t_max, f.cooling_rate.value, f.cooling_rate.stderr
-                ),
-            },
-            line,
-        ));
-        residuals.push(Series::points_with_errors(
-            "DSMC",
-            pts.iter()
-                .map(|&(x, y, e)| (x, y / law(x) - 1.0, e / law(x)))
-                .collect(),
-        ));
-        label = match s.model {
-            Model::HardSphere => "T / T_Haff − 1".into(),
-            Model::Maxwell => "T / T_fit − 1".into(),
-        };
-    }
-    Figure {
-        file: String::new(),
-        title: format!(
-            "granular cool: d = {d}, r = {}, {name}: T(t){}",
-            s.restitution,
-            if r.is_none() { " (no fit)" } else { "" }
-        ),
-        x_label: "t".into(),
-        y_label: "T".into(),
-        log_x: true,
-        log_y: true,
-        series,
-        residuals,
-        residual_label: label,
     }
 }
 
@@ -544,7 +468,7 @@ fn print_summary(
     say!(
         "granular cool: d = {d}, r = {}, {}, N = {} × {} replicas, {}",
         s.restitution,
-        crate::common::particles_name(d, s.model == Model::Maxwell),
+        s.model.particles(d),
         s.particles,
         s.replicas,
         crate::common::gas_summary(&s.gas)

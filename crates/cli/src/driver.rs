@@ -68,7 +68,7 @@ impl RunOutputs {
     ) -> anyhow::Result<Self> {
         out.check()?;
         if let Some((flag, p)) = plot {
-            crate::plot::check_figure_path(flag, p)?;
+            crate::output::check_figure_path(flag, p)?;
         }
         let checkpoint_every = checkpoint::period(checkpoint.as_deref(), every)?;
         if let Some(p) = &checkpoint {

@@ -31,13 +31,10 @@ pub mod checkpoint;
 pub mod common;
 pub mod cool;
 pub mod driver;
-pub mod figures;
 pub mod md;
 mod md_fit;
 pub mod output;
 pub mod phase;
-mod phase_plot;
-pub mod plot;
 pub mod ranks;
 pub mod resources;
 pub mod survey;
@@ -159,6 +156,10 @@ pub(crate) fn is_usage_error(err: &anyhow::Error) -> bool {
     err.chain().any(|e| {
         e.is::<UsageError>()
             || e.is::<granular_kinetics::ParameterError>()
+            || matches!(
+                e.downcast_ref::<granular_plot::PlotError>(),
+                Some(granular_plot::PlotError::Format(_))
+            )
             || matches!(
                 e.downcast_ref::<SimilarityError>(),
                 Some(SimilarityError::Parameter(_)) | Some(SimilarityError::InvalidInput(_))

@@ -219,7 +219,7 @@ impl MdArgs {
     fn check(&self) -> anyhow::Result<()> {
         self.spec().validate()?;
         if let Some(p) = &self.plot {
-            crate::plot::check_path(p)?;
+            crate::output::check_path(p)?;
         }
         Ok(())
     }
@@ -436,8 +436,9 @@ impl<const D: usize> MdRun<D> {
                     .container
                     .packing_fraction(self.args.particles, self.cfg.radius)
             );
-            let fig = md_fit::figure(&inp, &md_fit::analyse(&inp), &title);
-            crate::figures::write_figure(p, &fig)?;
+            let fit = md_fit::analyse(&inp);
+            let fig = granular_plot::md::figure(inp.trace, fit.as_ref().ok(), inp.enskog_a, &title);
+            granular_plot::write_figure(p, &fig)?;
         }
         print_summary(&doc);
         outputs.write_json(&doc)?;
@@ -472,15 +473,15 @@ impl<const D: usize> MdRun<D> {
             self.sim.time(),
             self.args.particles,
             self.args.restitution,
-            crate::common::particles_name(D, false),
+            granular_studies::cooling::Model::HardSphere.particles(D),
             container_words(&self.cfg),
             span
         );
         let scale =
             format!("collisions of each particle in the last {span:.1} collisions per particle");
-        crate::figures::write_snapshot(
+        granular_plot::snapshot::write_snapshot(
             path,
-            &crate::figures::Snapshot {
+            &granular_plot::snapshot::Snapshot {
                 positions: &self.sim.positions(),
                 weights,
                 container: self.cfg.container,
@@ -488,7 +489,8 @@ impl<const D: usize> MdRun<D> {
                 title: &title,
                 scale_label: &scale,
             },
-        )
+        )?;
+        Ok(())
     }
     /// The collision concentration in the current window and the counts.
     fn concentration(&self) -> ((f64, f64), Option<Vec<u64>>) {
@@ -749,7 +751,7 @@ fn print_summary(doc: &Value) {
     say!(
         "granular md: d = {dim}, N = {} {}, {container}, η = {:.4}, r = {}, t_c = {}",
         p["particles"],
-        crate::common::particles_name(dim, false),
+        granular_studies::cooling::Model::HardSphere.particles(dim),
         f(&p["packing_fraction"]),
         f(&p["restitution"]),
         f(&p["tc"])
@@ -835,7 +837,7 @@ pub fn bench(a: BenchMdArgs) -> anyhow::Result<()> {
     say!(
         "granular bench md: d = {}, {}, η = {eta:.4}, r = {}, periodic box, one core, {} × {} timed collisions",
         a.dim,
-        crate::common::particles_name(a.dim as usize, false),
+        granular_studies::cooling::Model::HardSphere.particles(a.dim as usize),
         a.restitution,
         a.repeat,
         a.collisions

@@ -145,7 +145,7 @@ impl PhaseArgs {
             check_writable("csv", p)?;
         }
         if let Some(p) = &self.plot {
-            crate::plot::check_path(p)?;
+            crate::output::check_path(p)?;
         }
         if let Some(p) = &self.checkpoint {
             check_writable("checkpoint", p)?;
@@ -493,7 +493,7 @@ fn finish(mut sweep: Sweep) -> anyhow::Result<()> {
         if let Some(p) = &out.plot {
             let points = summarise_points(&results);
             let bounds = fit_boundaries(&results, sweep.args.bootstrap, sweep.grid.seed);
-            crate::phase_plot::plot(p, &sweep.grid, &points, &bounds)?;
+            granular_plot::phase::write_phase_diagram(p, &sweep.grid, &points, &bounds)?;
         }
         Ok(())
     });

@@ -9,11 +9,9 @@
 use crate::ranks::Group;
 use crate::{usage, Cli, Command, ResumeArgs};
 use clap::{Args, Parser};
-use granular_studies::cooling::Model;
 use granular_studies::tail_survey::{
     cases, document, markdown, ScatterCheck, SurveyCase, SurveyPreset, SurveyRow,
 };
-use granular_validation::{Figure, Series};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -265,8 +263,8 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         &a.out.join("README.md"),
         markdown(preset, a.seed, &rows, &scatter, &command).as_bytes(),
     )?;
-    for f in figures(&rows) {
-        crate::figures::write_figure(&a.out.join(&f.file), &f)?;
+    for f in granular_plot::survey::figures(&rows) {
+        granular_plot::write_figure(&a.out.join(&f.file), &f)?;
     }
     let conv = rows.iter().filter(|r| r.converged).count();
     let within = rows.iter().filter(|r| r.sigmas.abs() < 3.0).count();
@@ -285,105 +283,4 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// The summary figures: the deviation from the exact theory against r
-/// (hard spheres and the Maxwell model, d = 2 and 3), and the hard-sphere
-/// prefactor exponent κ against its leading-order theory.
-fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
-    let dev = |model: Model, dim: usize, converged: bool| -> Vec<(f64, f64, f64)> {
-        rows.iter()
-            .filter(|r| r.case.model == model && r.case.dim == dim && r.converged == converged)
-            .map(|r| {
-                let e = r.total_err().hypot(r.theory_err);
-                (r.case.restitution, 100.0 * r.relative, 100.0 * e / r.theory)
-            })
-            .collect()
-    };
-    let mut out = Vec::new();
-    for (model, name, file, q) in [
-        (
-            Model::HardSphere,
-            "hard spheres: β∞ against A∞ = dβ1/μ2 (measured μ2)",
-            "survey-hard-spheres.png",
-            "β∞",
-        ),
-        (
-            Model::Maxwell,
-            "Maxwell model: a∞ against the exact exponent",
-            "survey-maxwell.png",
-            "a∞",
-        ),
-    ] {
-        let mut series = Vec::new();
-        for dim in [2, 3] {
-            for conv in [true, false] {
-                let pts = dev(model, dim, conv);
-                if !pts.is_empty() {
-                    series.push(Series::points_with_errors(
-                        format!(
-                            "d = {dim}{}",
-                            if conv {
-                                ", converged"
-                            } else {
-                                ", not converged"
-                            }
-                        ),
-                        pts,
-                    ));
-                }
-            }
-        }
-        if series.is_empty() {
-            continue;
-        }
-        series.push(Series::reference("theory", vec![(0.0, 0.0), (1.0, 0.0)]));
-        out.push(Figure {
-            file: file.into(),
-            title: name.into(),
-            x_label: "restitution r".into(),
-            y_label: format!("{q}/theory − 1 (%), ± total error"),
-            series,
-            ..Figure::default()
-        });
-    }
-    let kap: Vec<&SurveyRow> = rows.iter().filter(|r| r.kappa.is_finite()).collect();
-    if !kap.is_empty() {
-        let mut series = Vec::new();
-        for dim in [2, 3] {
-            let pts: Vec<(f64, f64, f64)> = kap
-                .iter()
-                .filter(|r| r.case.dim == dim)
-                .map(|r| (r.case.restitution, r.kappa, r.kappa_err))
-                .collect();
-            if !pts.is_empty() {
-                series.push(Series::points_with_errors(
-                    format!("measured, d = {dim}"),
-                    pts,
-                ));
-                let th: Vec<(f64, f64)> = (0..=50)
-                    .map(|k| {
-                        let r = 0.05 + 0.9 * k as f64 / 50.0;
-                        (
-                            r,
-                            granular_kinetics::theory::tail_prefactor_exponent_hcs(dim, r),
-                        )
-                    })
-                    .collect();
-                series.push(Series::reference(
-                    format!("leading-order theory, d = {dim}"),
-                    th,
-                ));
-            }
-        }
-        out.push(Figure {
-            file: "survey-prefactor.png".into(),
-            title: "hard spheres: prefactor exponent κ of f̃ ≈ B c^κ e^(−Ac)".into(),
-            x_label: "restitution r".into(),
-            y_label: "κ = −b of β∞ + b/c".into(),
-            series,
-            ..Figure::default()
-        });
-    }
-    out
 }

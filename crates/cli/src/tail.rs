@@ -468,7 +468,7 @@ fn finish(run: HcsRun, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()>
         outputs.write_csv(&doc, || csv_table(&result))?;
         outputs.write_npz(|| granular_studies::arrays::hcs(&result))?;
         if let Some(p) = &outputs.plot {
-            crate::plot::plot_tail(p, &study, &result)?;
+            granular_plot::tail::write_tail(p, &study, &result)?;
         }
         Ok(())
     });
@@ -852,7 +852,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
     say!(
         "granular tail: d = {d}, r = {}, {}, {}, N = {} × {} replicas, {}",
         s.restitution,
-        crate::common::particles_name(d, s.model == Model::Maxwell),
+        s.model.particles(d),
         if white {
             "white-noise drive"
         } else {

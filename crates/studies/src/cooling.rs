@@ -13,15 +13,28 @@ use granular_similarity::{fit_haff, fit_haff_replicas};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
-/// The collision model of a study.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// The collision model of a study (words `hard-sphere`, `maxwell`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Model {
     /// Inelastic hard spheres (Haff's law).
     HardSphere,
     /// Inelastic Maxwell model at the Maxwellian hard-sphere frequency ω0(T0)
     /// (exponential cooling, exact).
     Maxwell,
+}
+
+crate::words!(Model, "model", HardSphere => "hard-sphere", Maxwell => "maxwell");
+
+impl Model {
+    /// What the particles are called in a summary or a figure title: "hard
+    /// disks" (d = 2), "hard spheres" (d = 3), or the Maxwell model.
+    pub fn particles(self, dim: usize) -> &'static str {
+        match (self, dim) {
+            (Model::Maxwell, _) => "Maxwell model",
+            (Model::HardSphere, 2) => "hard disks",
+            (Model::HardSphere, _) => "hard spheres",
+        }
+    }
 }
 
 /// Where a run stops.

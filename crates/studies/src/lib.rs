@@ -33,6 +33,7 @@ pub mod arrays;
 pub mod cooling;
 pub mod deep;
 pub mod ensemble;
+pub mod files;
 pub mod hcs;
 pub mod json;
 pub mod md_haff;
@@ -42,6 +43,7 @@ pub mod parts;
 pub mod phase;
 pub mod tail_survey;
 pub mod thermal_wall;
+pub mod words;
 
 pub use granular_kinetics::{GasProperties, ParameterError};
 pub use granular_md::MdError;

@@ -4,7 +4,7 @@
 //! bootstrap bands, the paper's slopes −2 and −1 and the linear-stability
 //! line of the shear mode.
 
-use crate::plot::Drawing;
+use crate::{write_drawing, Drawing, PlotError};
 use granular_similarity::logistic::PowerLawBoundary;
 use granular_studies::phase::{critical_control, Boundaries, Grid, Phase, PointSummary};
 use plotters::coord::Shift;
@@ -20,13 +20,13 @@ const LINE_GC: RGBColor = RGBColor(0, 140, 60);
 const LINE_CC: RGBColor = RGBColor(130, 40, 170);
 
 /// Draws the figure to `path` (PNG or SVG by extension), atomically.
-pub(crate) fn plot(
+pub fn write_phase_diagram(
     path: &Path,
     grid: &Grid,
     points: &[PointSummary],
     bounds: &[Boundaries],
-) -> anyhow::Result<()> {
-    crate::plot::write_drawing(
+) -> Result<(), PlotError> {
+    write_drawing(
         path,
         &Diagram {
             grid,

@@ -1,129 +1,15 @@
-//! Drawing to files: the embedded font, the image formats, one atomic
-//! writer for every figure (PNG or SVG by extension, mode 0644 like every
-//! other output), and the plot of the scaled distribution (`tail --plot`).
-//!
-//! Text is set in DejaVu Sans, embedded in the binary (`assets/`, with its
-//! licence), so figures look the same on every machine whatever fonts it has.
+//! The figure of `granular tail --plot`: ln φ against the tail form's
+//! variable (√z, z^{3/4} or ln c) with the direct and the deep estimates,
+//! the fitted tail and the theory's slope, and the local slope or exponent
+//! with its windows and the extrapolated asymptote.
 
-use crate::usage;
+use crate::{write_drawing, Drawing, PlotError, PlotResult};
 use granular_similarity::histogram::PhiTable;
 use granular_similarity::tail::TailForm;
-use granular_studies::cooling::Model;
 use granular_studies::hcs::{HcsResult, HcsStudy};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
-use std::sync::OnceLock;
-
-/// The TrueType font of all figure text (DejaVu Sans, Bitstream Vera licence:
-/// `crates/cli/assets/DejaVuSans-LICENSE.txt`).
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-
-/// Registers the embedded font as "sans-serif" (once per process).
-pub(crate) fn register_font() {
-    static DONE: OnceLock<()> = OnceLock::new();
-    DONE.get_or_init(|| {
-        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-            .unwrap_or_else(|_| panic!("the embedded font is a valid TrueType font"));
-    });
-}
-
-/// An image format, from a file name's extension.
-#[derive(Clone, Copy, PartialEq, Eq, Debug)]
-pub enum Format {
-    /// Portable network graphics.
-    Png,
-    /// Scalable vector graphics.
-    Svg,
-}
-
-/// The format of `path` from its extension (case-insensitive), if supported.
-pub fn format_of(path: &Path) -> Option<Format> {
-    match path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .as_deref()
-    {
-        Some("png") => Some(Format::Png),
-        Some("svg") => Some(Format::Svg),
-        _ => None,
-    }
-}
-
-/// Checks a figure path up front: extension .png or .svg, writable
-/// directory. `flag` names the option for the message.
-pub fn check_figure_path(flag: &str, path: &Path) -> anyhow::Result<()> {
-    if format_of(path).is_none() {
-        return Err(usage(format!(
-            "invalid {flag} = {}: the file name must end in .png or .svg",
-            path.display()
-        )));
-    }
-    crate::output::check_writable(flag, path)
-}
-
-/// Checks the `--plot` path up front: extension .png or .svg, writable directory.
-pub fn check_path(path: &Path) -> anyhow::Result<()> {
-    check_figure_path("plot", path)
-}
-
-/// The error type of drawing code.
-pub type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
-
-/// Something drawn on a canvas of a given size, on any backend.
-pub trait Drawing {
-    /// Canvas size in pixels (width, height).
-    fn size(&self) -> (u32, u32);
-    /// Draws onto `root`.
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> PlotResult<()>
-    where
-        DB::ErrorType: 'static;
-}
-
-/// Draws `d` in memory and writes it to `path` (PNG or SVG by extension)
-/// with [`crate::output::write_atomic`]: a complete file or none, mode 0644.
-pub fn write_drawing(path: &Path, d: &impl Drawing) -> anyhow::Result<()> {
-    register_font();
-    let fmt = format_of(path).ok_or_else(|| {
-        usage(format!(
-            "{}: the file name must end in .png or .svg",
-            path.display()
-        ))
-    })?;
-    let (w, h) = d.size();
-    let fail = |e: &dyn std::fmt::Display| anyhow::anyhow!("cannot draw {}: {e}", path.display());
-    let bytes = match fmt {
-        Format::Svg => {
-            let mut buf = String::new();
-            {
-                let root = SVGBackend::with_string(&mut buf, (w, h)).into_drawing_area();
-                d.draw(&root).map_err(|e| fail(&e))?;
-                root.present().map_err(|e| fail(&e))?;
-            }
-            buf.into_bytes()
-        }
-        Format::Png => {
-            let mut rgb = vec![0u8; 3 * w as usize * h as usize];
-            {
-                let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-                d.draw(&root).map_err(|e| fail(&e))?;
-                root.present().map_err(|e| fail(&e))?;
-            }
-            let mut png = Vec::new();
-            image::ImageEncoder::write_image(
-                image::codecs::png::PngEncoder::new(&mut png),
-                &rgb,
-                w,
-                h,
-                image::ColorType::Rgb8,
-            )
-            .map_err(|e| fail(&e))?;
-            png
-        }
-    };
-    crate::output::write_atomic(path, &bytes)
-}
 
 /// The two panels of the scaled distribution (`tail --plot`).
 struct TailPlot<'a> {
@@ -145,7 +31,7 @@ impl Drawing for TailPlot<'_> {
 
 /// Draws the two panels of the scaled distribution to `path` (PNG or SVG,
 /// written atomically).
-pub fn plot_tail(path: &Path, s: &HcsStudy, r: &HcsResult) -> anyhow::Result<()> {
+pub fn write_tail(path: &Path, s: &HcsStudy, r: &HcsResult) -> Result<(), PlotError> {
     write_drawing(
         path,
         &TailPlot {
@@ -217,7 +103,7 @@ where
     let title = format!(
         "d = {d}, r = {}, {}{}: ln φ(z)",
         s.restitution,
-        crate::common::particles_name(d, s.model == Model::Maxwell),
+        s.model.particles(d),
         if s.drive == granular_studies::hcs::HcsDrive::Scaled {
             ", scaled HCS"
         } else {

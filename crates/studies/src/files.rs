@@ -1,0 +1,61 @@
+//! Files written atomically: a temporary file in the same directory is
+//! written, flushed to disk and renamed over the target, so that a crash
+//! never leaves a truncated file and an existing file is replaced only by a
+//! complete one. Every output of the workspace (documents, tables, arrays,
+//! figures, checkpoints) is written this way, readable by all (0644).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// A file that could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {}: {message}", path.display())]
+pub struct WriteError {
+    /// The file.
+    pub path: PathBuf,
+    /// Why.
+    pub message: String,
+}
+
+impl WriteError {
+    fn new(path: &Path, e: impl std::fmt::Display) -> Self {
+        Self {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        }
+    }
+}
+
+/// Writes `bytes` to `path` atomically (see the module docs).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".granular-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(|e| WriteError::new(path, e))?;
+    tmp.write_all(bytes)
+        .and_then(|_| tmp.as_file().sync_all())
+        .map_err(|e| WriteError::new(path, e))?;
+    // the temporary file is created private (0600); outputs are 0644
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = tmp
+            .as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644));
+    }
+    tmp.persist(path)
+        .map_err(|e| WriteError::new(path, e.error))?;
+    Ok(())
+}
+
+/// Writes `value` as pretty JSON with a final newline, atomically.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), WriteError> {
+    let mut s = serde_json::to_string_pretty(value).map_err(|e| WriteError::new(path, e))?;
+    s.push('\n');
+    write_atomic(path, s.as_bytes())
+}
