@@ -20,7 +20,7 @@ use granular_similarity::selfsim::compare_phi;
 use granular_similarity::tail::chi2_vs_maxwellian;
 use granular_similarity::{sonine::sonine, BinSpec};
 use granular_similarity::{PhiTable, ScaledDistribution};
-use granular_studies::md_haff::{haff_regime, MdHaffOptions};
+use granular_studies::md::haff::{haff_regime, MdHaffOptions};
 use serde_json::json;
 
 /// The paper's quoted Haff fit.
@@ -165,7 +165,7 @@ pub fn fig2_group(mode: Mode, n: usize) -> Result<Vec<Case>, ValidationError> {
     let out = observe::run(&mut sim, &plan, &mut [&mut obs]).map_err(|x| e(x.to_string()))?;
 
     // Haff's law on the homogeneous window — the criterion shared with
-    // `granular md` and the phase classifier (granular_studies::md_haff):
+    // `granular md` and the phase classifier (granular_studies::md::haff):
     // after 5 collisions per particle, up to the first sample that no single
     // Haff law fits to 2 %. The 2 % departure also bounds the Fig. 3 windows
     // judged as homogeneous; the 10 % departure is compared with t_c.

@@ -5,13 +5,15 @@
 
 use crate::{Case, Expect, Figure, Mode, Report, Series, ValidationError, Verdict};
 use std::fmt::Write as _;
+#[cfg(feature = "render")]
 use std::path::Path;
 
-/// Writes the report into `dir` (which must exist): its figures and
+/// Writes the report into `dir` (which must exist; feature `render`): its figures and
 /// snapshots (a figure that cannot be drawn is noted, not fatal),
 /// `report.md` with `notes` and the figure notes at the end, and
 /// `report.json`. The paper's combined Fig. 2 is added first
 /// ([`combine_fig2`]).
+#[cfg(feature = "render")]
 pub fn write_report(
     report: &mut Report,
     dir: &Path,

@@ -79,12 +79,7 @@ fn bench_dsmc(a: BenchDsmcArgs) -> anyhow::Result<()> {
     say!(
         "granular bench dsmc: d = {}, {}, r = {}, scaled HCS, {} timed collisions per replica",
         a.dim,
-        (if a.model == ModelArg::Maxwell {
-            granular_studies::cooling::Model::Maxwell
-        } else {
-            granular_studies::cooling::Model::HardSphere
-        })
-        .particles(a.dim as usize),
+        crate::common::particles_name(a.dim as usize, a.model == ModelArg::Maxwell),
         a.restitution,
         a.collisions_total
     );

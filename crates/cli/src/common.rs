@@ -2,75 +2,30 @@
 
 use clap::{Args, ValueEnum};
 use granular_kinetics::GasProperties;
+use granular_studies::words::Word;
 use std::path::PathBuf;
 
-/// Collision model flag.
+/// A clap parser of a library word type ([`Word`]): its words are the
+/// flag's possible values, parsed by the library.
+pub fn word<T: Word + Send + Sync>() -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(T::WORDS.iter().copied())
+        .map(|s| granular_studies::words::parse::<T>(&s).expect("one of the possible values"))
+}
+
+/// The worker threads of a run: the flag (≥ 1), or all available cores
+/// ([`granular_studies::exec::resources::threads`]).
+pub fn threads(flag: Option<usize>) -> anyhow::Result<usize> {
+    Ok(granular_studies::exec::resources::threads(flag)?)
+}
+
+/// Collision model flag (of `granular bench dsmc`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ModelArg {
     /// Inelastic hard spheres.
     HardSphere,
     /// Inelastic Maxwell model.
     Maxwell,
-}
-
-/// Initial state flag.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum InitArg {
-    /// Uniform in [−v0, v0]^d (the paper's start).
-    Uniform,
-    /// Maxwellian at --temperature.
-    Maxwell,
-}
-
-/// Clock flag.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ClockArg {
-    /// Mean waiting time per candidate (default).
-    Mean,
-    /// Exponential waiting times.
-    Poisson,
-}
-
-impl From<ClockArg> for granular_dsmc::Clock {
-    fn from(c: ClockArg) -> Self {
-        match c {
-            ClockArg::Mean => granular_dsmc::Clock::Mean,
-            ClockArg::Poisson => granular_dsmc::Clock::Poisson,
-        }
-    }
-}
-
-/// The gas: dimension, density or packing fraction, diameter, mass.
-#[derive(Debug, Clone, Args)]
-pub struct GasArgs {
-    /// Spatial dimension (2 = disks, 3 = spheres).
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
-    pub dim: u8,
-    /// Packing fraction η; 0 = dilute (χ = 1). With η > 0 the density follows from η and the Enskog χ is used.
-    #[arg(long = "packing-fraction", default_value_t = 0.0)]
-    pub packing_fraction: f64,
-    /// Number density n (ignored when --packing-fraction > 0).
-    #[arg(long, default_value_t = 1.0)]
-    pub density: f64,
-    /// Particle diameter σ.
-    #[arg(long, default_value_t = 1.0)]
-    pub diameter: f64,
-    /// Particle mass m.
-    #[arg(long, default_value_t = 1.0)]
-    pub mass: f64,
-}
-
-impl GasArgs {
-    /// Validated gas properties.
-    pub fn gas(&self) -> anyhow::Result<GasProperties> {
-        Ok(GasProperties::from_inputs(
-            self.dim as usize,
-            self.density,
-            self.packing_fraction,
-            self.diameter,
-            self.mass,
-        )?)
-    }
 }
 
 /// Output flags.
@@ -104,15 +59,6 @@ impl OutputArgs {
             crate::output::check_writable("npz", p)?;
         }
         Ok(())
-    }
-}
-
-/// The number of worker threads: the flag, or all available cores.
-pub fn threads(flag: Option<usize>) -> anyhow::Result<usize> {
-    match flag {
-        Some(0) => Err(crate::usage("invalid threads = 0: must be >= 1")),
-        Some(k) => Ok(k),
-        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
     }
 }
 
@@ -182,4 +128,16 @@ pub fn sigma_dev(measured: granular_similarity::Estimate, exact: f64) -> String 
     } else {
         "–".into()
     }
+}
+
+/// What the particles are called in a summary: "hard disks" (d = 2), "hard
+/// spheres" (d = 3), or the Maxwell model ([`granular_studies::cooling::Model::particles`]).
+pub fn particles_name(dim: usize, maxwell: bool) -> &'static str {
+    use granular_studies::cooling::Model;
+    if maxwell {
+        Model::Maxwell
+    } else {
+        Model::HardSphere
+    }
+    .particles(dim)
 }

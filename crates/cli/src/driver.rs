@@ -1,43 +1,20 @@
-//! The one driver of the long runs (`cool`, `tail`, `md`): steps a run with
-//! a progress bar, writes periodic checkpoints, and on Ctrl-C/SIGTERM acts
-//! at once — partial results, a final checkpoint, exit code 130.
-//!
-//! A command implements [`Job`] for its run (the engine step, the
-//! checkpoint payload, the JSON document) and keeps its outputs in a
-//! [`RunOutputs`]; [`drive`] does the rest, so that the three commands
-//! share every line of run/checkpoint/partial/finish glue.
-//!
-//! Responsiveness: the driver asks for steps of about [`STEP_SECONDS`] of
-//! wall-clock time, measuring how much work a step takes, so an interrupt is
-//! seen within a fraction of a second at any system size. The cut of a run
-//! into steps never changes its result (each job guarantees it). Where a run
-//! cannot be checkpointed exactly in the middle of a step (DSMC between two
-//! sample points) the partial results are written at once and the run is
-//! completed to the next exact point before the checkpoint is written.
-//!
-//! The ranks of an MPI job ([`crate::ranks`]) run the same loop in
-//! lockstep: rank 0 plans each step for all, after each step they agree
-//! on one status (done, failed, interrupted anywhere, checkpoint due by
-//! rank 0's clock), and saving and the partial document are collective
-//! (the job gathers to rank 0, which alone writes, prints and draws the
-//! progress bar).
+//! The command's side of the library's executor
+//! ([`granular_studies::exec`]): where a run writes its outputs
+//! ([`RunOutputs`], stored in its checkpoints so that `granular resume`
+//! writes the same files) and how it talks to the user while it runs
+//! ([`Terminal`]: a progress bar on stderr, SIGINT/SIGTERM, the partial JSON
+//! of an interrupted run).
 
-use crate::checkpoint::{self, Interrupted, Schedule};
 use crate::common::OutputArgs;
 use crate::output::{check_writable, write_atomic, write_json};
-use crate::ranks::{self, Channel, Group, Solo};
-use serde::de::DeserializeOwned;
+use granular_studies::exec::{self, Checkpoints, ExecError, Job, Monitor};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
-
-use granular_studies::pacing::next_work;
-pub use granular_studies::pacing::{first_step, STEP_SECONDS};
 
 /// Where a run writes its outputs and checkpoints; stored in its
 /// checkpoints, so that `granular resume` writes the same files.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct RunOutputs {
     /// The JSON document.
     pub json: Option<PathBuf>,
@@ -46,9 +23,12 @@ pub struct RunOutputs {
     /// The arrays (`--npz`).
     #[serde(default)]
     pub npz: Option<PathBuf>,
-    /// The figure (`tail --plot`, `cool --plot`, `md --snapshot`).
+    /// The figure (`tail --plot`, `cool --plot`, `md --snapshot`, `phase --plot`).
     #[serde(default)]
     pub plot: Option<PathBuf>,
+    /// The second figure (`md --plot`: T(t)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_plot: Option<PathBuf>,
     /// No progress bar.
     pub quiet: bool,
     /// The checkpoint file (None: `granular-<command>.checkpoint` on Ctrl-C only).
@@ -70,7 +50,7 @@ impl RunOutputs {
         if let Some((flag, p)) = plot {
             crate::output::check_figure_path(flag, p)?;
         }
-        let checkpoint_every = checkpoint::period(checkpoint.as_deref(), every)?;
+        let checkpoint_every = exec::period(checkpoint.is_some(), every)?;
         if let Some(p) = &checkpoint {
             check_writable("checkpoint", p)?;
         }
@@ -79,21 +59,78 @@ impl RunOutputs {
             csv: out.csv.clone(),
             npz: out.npz.clone(),
             plot: plot.map(|(_, p)| p.to_path_buf()),
+            trace_plot: None,
             quiet: out.quiet,
             checkpoint,
             checkpoint_every,
         })
     }
 
-    /// The outputs of a run resumed from the checkpoint `path`: later
-    /// checkpoints go to the file it was resumed from (unless the run named
-    /// one), and `quiet` (`granular resume --quiet`) hides the progress bar.
-    pub fn resumed(mut self, path: &Path, quiet: bool) -> Self {
-        if self.checkpoint.is_none() {
-            self.checkpoint = Some(path.to_path_buf());
+    /// The outputs stored in a checkpoint (`null` from Python: none; a
+    /// format-1 `md` or `phase` checkpoint: the command's flags), resumed
+    /// from `path`: later checkpoints go to the file it was resumed from
+    /// (unless the run named one), and `quiet` (`granular resume --quiet`)
+    /// hides the progress bar.
+    pub fn resumed(stored: &Value, path: &Path, quiet: bool) -> anyhow::Result<Self> {
+        let mut o: Self = if stored.is_null() {
+            Self {
+                checkpoint_every: exec::DEFAULT_CHECKPOINT_SECONDS,
+                ..Self::default()
+            }
+        } else if let Some(flags) = stored.get("flags") {
+            Self::of_flags(flags, stored["every"].as_f64())
+        } else {
+            serde_json::from_value(stored.clone()).map_err(|e| {
+                crate::error::usage(format!(
+                    "checkpoint {} refused: its outputs do not decode ({e})",
+                    path.display()
+                ))
+            })?
+        };
+        if o.checkpoint.is_none() {
+            o.checkpoint = Some(path.to_path_buf());
         }
-        self.quiet |= quiet;
-        self
+        o.quiet |= quiet;
+        Ok(o)
+    }
+
+    /// The outputs named by the flags of `granular md` or `granular phase`
+    /// as format-1 checkpoints stored them (`md`: `out.json`, `--snapshot`
+    /// the figure, `--plot` T(t); `phase`: `json`, `csv`, `plot`).
+    fn of_flags(flags: &Value, every: Option<f64>) -> Self {
+        let out = flags.get("out").unwrap_or(flags);
+        let file = |v: &Value| v.as_str().map(PathBuf::from);
+        let md = flags.get("snapshot").is_some();
+        Self {
+            json: file(&out["json"]),
+            csv: file(&out["csv"]),
+            npz: file(&out["npz"]),
+            plot: file(if md {
+                &flags["snapshot"]
+            } else {
+                &flags["plot"]
+            }),
+            trace_plot: if md { file(&flags["plot"]) } else { None },
+            quiet: out["quiet"] == true,
+            checkpoint: file(&flags["checkpoint"]),
+            checkpoint_every: every.unwrap_or(exec::DEFAULT_CHECKPOINT_SECONDS),
+        }
+    }
+
+    /// As the checkpoints store them.
+    pub fn to_value(&self) -> Value {
+        serde_json::to_value(self).expect("serialisable outputs")
+    }
+
+    /// The executor's checkpoints: to the checkpoint file every
+    /// `checkpoint_every` seconds, and on Ctrl-C to it or to
+    /// `granular-<command>.checkpoint`.
+    pub fn checkpoints(&self, command: &str) -> Checkpoints {
+        Checkpoints {
+            path: self.checkpoint.clone(),
+            every: self.checkpoint_every,
+            on_interrupt: Some(format!("granular-{command}.checkpoint").into()),
+        }
     }
 
     /// Writes `doc` to the JSON file, if there is one.
@@ -134,7 +171,7 @@ impl RunOutputs {
 /// being set up (nothing simulated yet): the command, the parameters and
 /// why there are no results.
 pub fn setup_phase(out: &RunOutputs, command: &str, parameters: impl FnOnce() -> Value) {
-    checkpoint::setup_document(out.json.as_deref(), || {
+    crate::interrupt::setup_document(out.json.as_deref(), || {
         serde_json::json!({
             "command": command,
             "version": env!("CARGO_PKG_VERSION"),
@@ -143,15 +180,6 @@ pub fn setup_phase(out: &RunOutputs, command: &str, parameters: impl FnOnce() ->
             "error": "interrupted while the run was being set up: nothing simulated yet",
         })
     });
-}
-
-/// `doc` with the traffic between the ranks of an MPI job as
-/// `timing.mpi` ([`ranks::traffic`]; nothing for one process).
-pub fn with_traffic(mut doc: Value, traffic: Option<Value>) -> Value {
-    if let (Some(t), Some(timing)) = (traffic, doc.get_mut("timing")) {
-        timing["mpi"] = t;
-    }
-    doc
 }
 
 /// The summary line of an MPI job's traffic (nothing for one process).
@@ -165,155 +193,67 @@ pub fn print_traffic(traffic: Option<&Value>) {
     }
 }
 
-/// A long run as the driver sees it.
-pub trait Job {
-    /// The command: progress label, checkpoint header, default checkpoint name.
-    const COMMAND: &'static str;
-    /// What one step is told to do.
-    type Plan: Copy + Serialize + DeserializeOwned;
-    /// The step of about `work` collisions per particle from where the run
-    /// stands (at least the smallest unit the run can take). In an MPI job
-    /// rank 0 plans for every rank, so that they stay in step.
-    fn plan(&self, work: f64) -> Self::Plan;
-    /// Takes the step `plan`; true when the run is complete. The result of
-    /// the run must not depend on how it is cut into steps.
-    fn step(&mut self, plan: Self::Plan) -> anyhow::Result<bool>;
-    /// Collisions per particle of a first step ([`first_step`]); the
-    /// driver then adapts the steps to the measured speed.
-    fn initial_work(&self) -> f64;
-    /// Fraction of the run done (0 to 1).
-    fn fraction_done(&self) -> f64;
-    /// True when an exact checkpoint (one that resumes bit for bit) can be
-    /// written now.
-    fn at_exact_point(&self) -> bool {
-        true
-    }
-    /// Writes the checkpoint of the run to `path` (called only at an exact
-    /// point; collective: every rank calls it, the job's parts are gathered
-    /// to rank 0, which writes).
-    fn save(&self, path: &Path) -> anyhow::Result<()>;
-    /// The JSON document of the results so far (the driver marks it
-    /// `"partial": true` when it writes it for an interrupted run;
-    /// collective, the document of rank 0 is the one written).
-    fn document(&self) -> anyhow::Result<Value>;
-    /// The processes that run the job (this one alone by default).
-    fn group(&self) -> &dyn Group {
-        &Solo
+/// The terminal as the executor's monitor: a progress bar with ETA on
+/// stderr (rank 0, unless quiet or stderr is not a terminal),
+/// SIGINT/SIGTERM, the partial JSON of an interrupted run, notes on stderr.
+pub struct Terminal<'a> {
+    bar: indicatif::ProgressBar,
+    outputs: &'a RunOutputs,
+}
+
+impl<'a> Terminal<'a> {
+    /// The monitor of `command` writing `outputs` (`root`: the rank that
+    /// reports).
+    pub fn new(command: &str, outputs: &'a RunOutputs, root: bool) -> Self {
+        crate::interrupt::install_handler();
+        crate::interrupt::running();
+        Self {
+            bar: crate::common::progress_bar(outputs.quiet || !root, command),
+            outputs,
+        }
     }
 }
 
-/// One step of `job` of about `work` collisions per particle (planned by
-/// rank 0), then the status all ranks agree on; `interrupted` this rank's
-/// interrupt flag, `due` rank 0's checkpoint clock.
-fn step_agreed<J: Job>(
-    job: &mut J,
-    work: f64,
-    interrupted: impl FnOnce() -> bool,
-    due: impl FnOnce() -> bool,
-) -> anyhow::Result<ranks::Agreed> {
-    let g = job.group();
-    let plan = ranks::share(g, g.is_root().then(|| Ok(job.plan(work))), Channel::Control)?;
-    let done = job.step(plan);
-    ranks::agree_step(job.group(), done, interrupted(), due())
+impl Drop for Terminal<'_> {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
 }
 
-/// Steps `job` to completion: progress bar with ETA (unless quiet),
-/// periodic checkpoints at exact points, and on SIGINT/SIGTERM the partial
-/// JSON at once, a final checkpoint (to the checkpoint file, else
-/// `granular-<command>.checkpoint`) and [`Interrupted`] (exit code 130).
-pub fn drive<J: Job>(job: &mut J, out: &RunOutputs) -> anyhow::Result<()> {
-    checkpoint::install_interrupt_handler();
-    checkpoint::running();
-    let pb = crate::common::progress_bar(out.quiet || !job.group().is_root(), J::COMMAND);
-    let mut schedule = Schedule::every(out.checkpoint_every);
-    let mut due = false;
-    let mut work = job.initial_work();
-    loop {
-        let t0 = Instant::now();
-        let st = step_agreed(job, work, checkpoint::interrupted, || {
-            out.checkpoint.is_some() && schedule.due()
-        })?;
-        work = next_work(work, t0.elapsed().as_secs_f64());
-        pb.set_position((job.fraction_done() * 1000.0) as u64);
-        if st.done {
-            break;
-        }
-        if st.interrupted {
-            pb.finish_and_clear();
-            return Err(interrupt(job, out, work));
-        }
-        due |= st.due;
-        if due && job.at_exact_point() {
-            if let Some(p) = &out.checkpoint {
-                job.save(p)?;
+impl Monitor for Terminal<'_> {
+    fn progress(&mut self, fraction: f64) {
+        self.bar.set_position((fraction * 1000.0) as u64);
+    }
+    fn interrupts(&mut self) -> usize {
+        crate::interrupt::interrupts()
+    }
+    fn wants_partial(&self) -> bool {
+        self.outputs.json.is_some()
+    }
+    fn partial(&mut self, doc: &Value) -> Result<Option<String>, ExecError> {
+        self.bar.finish_and_clear();
+        match &self.outputs.json {
+            Some(p) => {
+                crate::error::exec(write_json(p, doc))?;
+                Ok(Some(format!("written to {}", p.display())))
             }
-            due = false;
+            None => Ok(None),
         }
     }
-    pb.finish_and_clear();
-    Ok(())
+    fn note(&mut self, line: &str) {
+        self.bar.finish_and_clear();
+        eprintln!("{line}");
+    }
 }
 
-/// The interrupted run: partial results now, then (after the run reached an
-/// exact point) the checkpoint; returns the error that ends the command.
-fn interrupt<J: Job>(job: &mut J, out: &RunOutputs, mut work: f64) -> anyhow::Error {
+/// Drives `job` to completion with the terminal as its monitor, writing
+/// checkpoints as `outputs` say ([`granular_studies::exec::drive`]).
+pub fn drive<J: Job>(job: &mut J, outputs: &RunOutputs) -> anyhow::Result<()> {
     let root = job.group().is_root();
-    let at = format!("interrupted at {:.0} %", 100.0 * job.fraction_done());
-    let mut partial = None;
-    if let Some(p) = &out.json {
-        let written = job.document().and_then(|mut doc| {
-            if root {
-                doc["partial"] = Value::Bool(true);
-                write_json(p, &doc)?;
-            }
-            Ok(())
-        });
-        if let Err(e) = ranks::agree(job.group(), written) {
-            return e;
-        }
-        if root {
-            eprintln!("{at}: partial results written to {}", p.display());
-        }
-        partial = Some(p);
-    }
-    if !job.at_exact_point() {
-        if root {
-            eprintln!(
-                "completing the current sample interval for an exact checkpoint (Ctrl-C again: exit without it)"
-            );
-        }
-        let seen = checkpoint::interrupts();
-        let mut again = false;
-        while !job.at_exact_point() {
-            if again {
-                return anyhow::Error::new(Interrupted(format!(
-                    "{at}; interrupted again: no final checkpoint written"
-                )));
-            }
-            let t0 = Instant::now();
-            match step_agreed(job, work, || checkpoint::interrupts() > seen, || false) {
-                Ok(st) => {
-                    work = next_work(work, t0.elapsed().as_secs_f64());
-                    again = st.interrupted;
-                }
-                Err(e) => return e,
-            }
-        }
-    }
-    let path = out
-        .checkpoint
-        .clone()
-        .unwrap_or_else(|| format!("granular-{}.checkpoint", J::COMMAND).into());
-    if let Err(e) = job.save(&path) {
-        return e;
-    }
-    let done = format!(
-        "checkpoint written to {} (continue with `granular resume {}`)",
-        path.display(),
-        path.display()
-    );
-    anyhow::Error::new(Interrupted(match partial {
-        Some(_) => done,
-        None => format!("{at}; {done}"),
-    }))
+    let mut terminal = Terminal::new(J::COMMAND, outputs, root);
+    Ok(exec::drive(
+        job,
+        &outputs.checkpoints(J::COMMAND),
+        &mut terminal,
+    )?)
 }

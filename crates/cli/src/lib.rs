@@ -4,15 +4,15 @@
 //! workspace that prints. Each subcommand lives in its own module with a
 //! `clap::Args` struct and a `run` function returning `anyhow::Result<()>`.
 //!
-//! Exit codes: 0 success; 1 any other failure (also a failed validation
-//! case); 2 bad input (usage errors, any library `ParameterError`, or a
-//! [`UsageError`]), refused before a run starts where it can be seen then;
-//! 3 the run completed and its trace was written, but its analysis failed
-//! ([`AnalysisFailed`], e.g. an empty Haff-fit window); 130 interrupted
-//! (SIGINT/SIGTERM) after the partial results and a checkpoint were written.
+//! The commands translate: each maps its flags to a study's spec
+//! (`granular_studies::cooling::CoolSpec`, `hcs::TailSpec`, `md::MdSpec`,
+//! `phase::report::SweepOptions`), has the library's executor
+//! ([`granular_studies::exec`]) run it with the terminal as monitor
+//! ([`driver`]), prints a summary and writes the study's document and its
+//! tables, arrays and figures. Exit codes: [`error`].
 //!
-//! With the feature `mpi`, `cool`, `tail` and `resume` started by an MPI
-//! launcher split their replicas over the ranks ([`ranks`]); every rank
+//! With the feature `mpi`, `cool`, `tail`, `phase` and `resume` started by
+//! an MPI launcher split their work over the ranks ([`ranks`]); every rank
 //! ends with the same exit code, and rank 0 alone prints.
 
 /// `println!` that ignores a closed standard output (`granular tail | head
@@ -27,44 +27,27 @@ macro_rules! say {
 
 pub mod arrays;
 pub mod bench;
-pub mod checkpoint;
 pub mod common;
 pub mod cool;
 pub mod driver;
+pub mod error;
+pub mod interrupt;
 pub mod md;
-mod md_fit;
 pub mod output;
 pub mod phase;
 pub mod ranks;
 pub mod resources;
+pub mod resume;
 pub mod survey;
 pub mod tail;
 pub mod validate;
 
+pub use error::{usage, AnalysisFailed, UsageError};
+
 use clap::{Parser, Subcommand};
+use granular_studies::exec::group::{Channel, Group};
+use granular_studies::exec::ExecError;
 use std::process::ExitCode;
-
-/// An invalid command-line input: reported with exit code 2.
-///
-/// Commands return it (inside `anyhow::Error`) for bad input that clap cannot
-/// see, e.g. inconsistent flag combinations or an unwritable output path.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct UsageError(pub String);
-
-/// A run that completed, with its trace written, whose analysis failed:
-/// reported with exit code [`ANALYSIS_FAILED_EXIT`].
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct AnalysisFailed(pub String);
-
-/// Exit code of a completed run whose analysis failed (outputs written).
-pub const ANALYSIS_FAILED_EXIT: u8 = 3;
-
-/// Returns a [`UsageError`] as an `anyhow::Error`.
-pub fn usage(msg: impl Into<String>) -> anyhow::Error {
-    anyhow::Error::new(UsageError(msg.into()))
-}
 
 /// Top-level command line.
 #[derive(Debug, Parser)]
@@ -93,7 +76,7 @@ pub enum Command {
     #[command(allow_negative_numbers = true)]
     Phase(phase::PhaseArgs),
     /// Continue a checkpointed run (written by --checkpoint or on Ctrl-C).
-    Resume(ResumeArgs),
+    Resume(resume::ResumeArgs),
     /// The tail survey: the asymptote of the high-energy tail over the collision model, d and r (deep `tail` runs), against exact theory, with seed-scatter checks; resumable.
     TailSurvey(survey::SurveyArgs),
     /// Validation suite: DSMC vs EDMD vs kinetic theory, the paper's experiments (report.md, report.json, figures).
@@ -103,74 +86,12 @@ pub enum Command {
     Bench(bench::BenchCommand),
 }
 
-/// Flags of `granular resume`.
-#[derive(Debug, clap::Args)]
-pub struct ResumeArgs {
-    /// The checkpoint file.
-    pub file: std::path::PathBuf,
-    /// Worker threads (default: all cores). Does not change the result.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar (whatever the interrupted run had).
-    #[arg(long)]
-    pub quiet: bool,
-}
-
-/// Continues the run stored in a checkpoint (read by rank 0 alone in an
-/// MPI job, which shares the replicas out over the ranks).
-pub(crate) fn resume(a: ResumeArgs, g: &dyn ranks::Group) -> anyhow::Result<()> {
-    let threads = ranks::agree(g, common::threads(a.threads))?;
-    let read = g.is_root().then(|| checkpoint::read_raw(&a.file));
-    let (command, body) = match read {
-        Some(Ok((c, b))) => (Ok(c), Some(b)),
-        Some(Err(e)) => (Err(e), None),
-        None => (Ok(String::new()), None),
-    };
-    let command: String = ranks::share(g, g.is_root().then_some(command), ranks::Channel::Setup)?;
-    let body = body.as_deref();
-    match command.as_str() {
-        "cool" => cool::resume(&a.file, body, threads, a.quiet, g),
-        "tail" => tail::resume(&a.file, body, threads, a.quiet, g),
-        "phase" => phase::resume(&a.file, body, threads, a.quiet, g),
-        "md" if g.size() == 1 => md::resume(&a.file, body.unwrap_or_default(), a.quiet),
-        "md" => Err(not_distributed("resume of an md run")),
-        other => Err(usage(format!(
-            "checkpoint {} is of command `{other}`, which cannot be resumed by this build",
-            a.file.display()
-        ))),
-    }
-}
-
 /// The refusal of a command that does not split over MPI ranks.
-fn not_distributed(what: &str) -> anyhow::Error {
+pub(crate) fn not_distributed(what: &str) -> anyhow::Error {
     usage(format!(
         "{what} is not distributed over MPI ranks (only cool, tail, phase and their resume are): \
          start it as one process"
     ))
-}
-
-/// True if the error is the user's input (exit code 2).
-pub(crate) fn is_usage_error(err: &anyhow::Error) -> bool {
-    use granular_similarity::SimilarityError;
-    use granular_studies::StudyError;
-    err.chain().any(|e| {
-        e.is::<UsageError>()
-            || e.is::<granular_kinetics::ParameterError>()
-            || matches!(
-                e.downcast_ref::<granular_plot::PlotError>(),
-                Some(granular_plot::PlotError::Format(_))
-            )
-            || matches!(
-                e.downcast_ref::<SimilarityError>(),
-                Some(SimilarityError::Parameter(_)) | Some(SimilarityError::InvalidInput(_))
-            )
-            || matches!(
-                e.downcast_ref::<StudyError>(),
-                Some(StudyError::Parameter(_))
-                    | Some(StudyError::Analysis(SimilarityError::Parameter(_)))
-                    | Some(StudyError::Analysis(SimilarityError::InvalidInput(_)))
-            )
-    })
 }
 
 /// Runs the command line from `std::env::args` and maps errors to exit
@@ -181,7 +102,7 @@ pub fn main_entry() -> ExitCode {
         Ok(g) => g,
         Err(e) => {
             eprintln!("error: {e:#}");
-            return ExitCode::from(ranks::exit_code(&e));
+            return ExitCode::from(error::exit_code(&e));
         }
     };
     let g = g.as_ref();
@@ -210,11 +131,11 @@ pub fn main_entry() -> ExitCode {
 
 /// Refuses a job whose ranks were started with different command lines
 /// (rank 0's is shared; a rank whose own differs says so).
-fn same_arguments(g: &dyn ranks::Group, args: &[String]) -> anyhow::Result<()> {
+fn same_arguments(g: &dyn Group, args: &[String]) -> anyhow::Result<()> {
     if g.size() == 1 {
         return Ok(());
     }
-    let root: Vec<String> = ranks::share(g, Some(Ok(args.to_vec())), ranks::Channel::Setup)?;
+    let root: Vec<String> = ranks::share(g, Some(Ok(args.to_vec())), Channel::Setup)?;
     let mine = if root == args {
         Ok(())
     } else {
@@ -228,20 +149,21 @@ fn same_arguments(g: &dyn ranks::Group, args: &[String]) -> anyhow::Result<()> {
 
 /// Prints `err` (rank 0; another rank only if the error is its own and
 /// not agreed: then it aborts the job) and returns its exit code.
-fn report(g: &dyn ranks::Group, err: anyhow::Error) -> ExitCode {
-    let code = ranks::exit_code(&err);
-    let agreed = g.size() == 1 || ranks::is_agreed(&err);
+fn report(g: &dyn Group, err: anyhow::Error) -> ExitCode {
+    let code = error::exit_code(&err);
+    let exec = err.downcast_ref::<ExecError>();
+    let agreed = g.size() == 1 || exec.is_some_and(ExecError::is_agreed);
     if g.is_root() || !agreed {
         let rank = if g.size() > 1 {
             format!("rank {}: ", g.rank())
         } else {
             String::new()
         };
-        if let Some(i) = err.downcast_ref::<checkpoint::Interrupted>() {
+        if let Some(ExecError::Interrupted(i)) = exec {
             eprintln!("{i}");
         } else if let Some(a) = err.downcast_ref::<AnalysisFailed>() {
             eprintln!("error: {rank}{a}");
-        } else if err.is::<ranks::RankFailure>() {
+        } else if let Some(ExecError::Ranks { .. }) = exec {
             eprintln!("error: {err}");
         } else {
             eprintln!("error: {rank}{err:#}");
@@ -256,7 +178,7 @@ fn report(g: &dyn ranks::Group, err: anyhow::Error) -> ExitCode {
 
 /// Dispatches a parsed command line (`g`: the ranks of an MPI job, or this
 /// process alone).
-pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
+pub fn run(cli: Cli, g: &dyn Group) -> anyhow::Result<()> {
     if matches!(
         cli.command,
         Command::Cool(_)
@@ -268,7 +190,7 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
     ) {
         // from the start: a Ctrl-C while the run is being set up is acted on
         // at its first step (partial results, checkpoint), not lost
-        checkpoint::install_interrupt_handler();
+        interrupt::install_handler();
     }
     let distributed = matches!(
         cli.command,
@@ -288,7 +210,7 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
     }
     match cli.command {
         Command::Cool(a) => cool::run(a, g),
-        Command::Resume(a) => resume(a, g),
+        Command::Resume(a) => resume::run(a, g),
         Command::Tail(a) => tail::run(a, g),
         Command::TailSurvey(a) => survey::run(a, g),
         Command::Md(a) => md::run(a),

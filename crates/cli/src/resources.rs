@@ -1,68 +1,10 @@
-//! Up-front resource checks.
+//! Up-front resource checks ([`granular_studies::exec::resources`]).
 
-/// Refuses a run whose estimated memory exceeds what the machine has
-/// (MemAvailable from /proc/meminfo, where readable), with the estimate and
-/// `remedy`, what the user can lower (e.g. "lower --particles").
+/// Refuses a run whose estimated memory exceeds what the machine has, with
+/// `remedy`, what the user can lower
+/// ([`granular_studies::exec::resources::check_memory`]).
 pub fn check_memory(bytes: f64, remedy: &str) -> anyhow::Result<()> {
-    let Some(avail) = available_memory() else {
-        return Ok(());
-    };
-    if bytes > 0.9 * avail {
-        return Err(crate::usage(format!(
-            "the run needs about {:.2} GiB of memory but only {:.2} GiB are available: {remedy}",
-            bytes / 2f64.powi(30),
-            avail / 2f64.powi(30)
-        )));
-    }
-    Ok(())
-}
-
-fn available_memory() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024.0)
-}
-
-/// [`check_memory`] for a DSMC run of `replicas` × `particles` in `dim`
-/// dimensions: every replica's velocities stay in memory (8·d bytes per
-/// particle), and a checkpoint needs a copy and its text (≈ 3× more).
-pub fn check_dsmc_memory(particles: usize, replicas: usize, dim: usize) -> anyhow::Result<()> {
-    check_dsmc_memory_block(
-        &crate::ranks::Solo,
-        particles,
-        &(0..replicas),
-        replicas,
-        dim,
-    )
-}
-
-/// [`check_dsmc_memory`] for this rank's `block` of the `replicas` of a
-/// run split over the ranks of an MPI job: its replicas' velocities and
-/// their checkpoint (≈ 4× the velocities, as for a whole run), and on
-/// rank 0, which gathers every checkpoint, the others' checkpoint texts
-/// too (≈ 3× their velocities). One process: exactly
-/// [`check_dsmc_memory`].
-pub fn check_dsmc_memory_block(
-    g: &dyn crate::ranks::Group,
-    particles: usize,
-    block: &std::ops::Range<usize>,
-    replicas: usize,
-    dim: usize,
-) -> anyhow::Result<()> {
-    let per_replica = particles as f64 * 8.0 * dim as f64;
-    let mine = 4.0 * per_replica * block.len() as f64;
-    let others = if g.is_root() {
-        3.0 * per_replica * (replicas - block.len()) as f64
-    } else {
-        0.0
-    };
-    check_memory(
-        mine + others,
-        if g.size() > 1 {
-            "lower --particles or --replicas, or start more ranks on other nodes"
-        } else {
-            "lower --particles or --replicas"
-        },
-    )
+    Ok(granular_studies::exec::resources::check_memory(
+        bytes, remedy,
+    )?)
 }

@@ -6,9 +6,10 @@
 //! an interrupted one resumes from its checkpoint); then the table
 //! (`README.md`, `survey.json`) and the summary figures.
 
-use crate::ranks::Group;
-use crate::{usage, Cli, Command, ResumeArgs};
+use crate::error::usage;
+use crate::resume::ResumeArgs;
 use clap::{Args, Parser};
+use granular_studies::exec::group::Group;
 use granular_studies::tail_survey::{
     cases, document, markdown, ScatterCheck, SurveyCase, SurveyPreset, SurveyRow,
 };
@@ -46,6 +47,13 @@ pub struct SurveyArgs {
     /// List the cases of the preset and exit.
     #[arg(long)]
     list: bool,
+}
+
+/// A `granular tail` command line.
+#[derive(Parser)]
+struct TailLine {
+    #[command(flatten)]
+    args: crate::tail::TailArgs,
 }
 
 /// CPU seconds (user + system) used by this process so far.
@@ -119,7 +127,7 @@ fn run_case(
     let start = cpu_seconds();
     if same_args && ck.exists() {
         say!("  {}: resuming from {}", stem.display(), ck.display());
-        crate::resume(
+        crate::resume::run(
             ResumeArgs {
                 file: ck.clone(),
                 threads,
@@ -142,11 +150,10 @@ fn run_case(
             argv.push("--quiet".into());
         }
         say!("  granular {}", argv[1..].join(" "));
-        let cli = Cli::try_parse_from(&argv).map_err(|e| usage(e.to_string()))?;
-        let Command::Tail(a) = cli.command else {
-            unreachable!("a tail command line")
-        };
-        crate::tail::run(a, g)?;
+        // the flags after `granular tail`
+        let flags = std::iter::once("granular").chain(argv[2..].iter().map(String::as_str));
+        let line = TailLine::try_parse_from(flags).map_err(|e| usage(e.to_string()))?;
+        crate::tail::run(line.args, g)?;
     }
     let cpu = cpu_seconds() - start;
     crate::output::write_atomic(&cpu_file, format!("{cpu}\n").as_bytes())?;

@@ -1,83 +1,69 @@
 //! `granular tail`: the scaled HCS (or the white-noise steady state) with the
 //! DSMC engine — a2, a3, A = ζ/√T, ζ/ω, φ(z) deep into the high-energy tail
-//! and its fitted asymptote, compared with kinetic theory. The README's
-//! `granular tail` section documents the flags and the JSON document.
+//! and its fitted asymptote, compared with kinetic theory: the flags of
+//! [`granular_studies::hcs::TailSpec`], the summary and the files of its
+//! document ([`granular_studies::hcs::document`]). The README's `granular
+//! tail` section documents the flags and the JSON document.
 
-use crate::checkpoint;
-use crate::common::{est, num, threads, ClockArg, ModelArg, OutputArgs};
+use crate::common::{threads, word, OutputArgs};
 use crate::driver::{self, RunOutputs};
-use crate::ranks::{self, Channel, Group, GroupPool};
-use clap::{Args, ValueEnum};
-use granular_kinetics::GasProperties;
+use crate::ranks::{self, agree};
+use clap::Args;
 use granular_studies::cooling::Model;
-use granular_studies::deep::{DeepSpec, DeepTail, LevelChoice, PartnerChoice};
-use granular_studies::hcs::{HcsCheckpoint, HcsDrive, HcsPart, HcsResult, HcsRun, HcsStudy};
-use serde_json::{json, Value};
+use granular_studies::deep::DeepTail;
+use granular_studies::exec::checkpoint::{self, RunCheckpoint};
+use granular_studies::exec::group::{self, Channel, Group};
+use granular_studies::hcs::job::HcsFinished;
+use granular_studies::hcs::spec::{LevelsInput, PartnerInput};
+use granular_studies::hcs::{document, DeepOptions, DriveKind, HcsDrive, HcsJob, HcsResult};
+use granular_studies::hcs::{HcsStudy, TailSpec};
+use granular_studies::words::Word;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-/// Drive flag.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum DriveArg {
-    /// None: the scaled homogeneous cooling state.
-    None,
-    /// White-noise thermostat.
-    WhiteNoise,
-}
+/// The library's defaults, shown by `--help`.
+const D: TailSpec = TailSpec::DEFAULT;
 
-/// Flags of `granular tail`.
+/// Flags of `granular tail` (those of [`TailSpec`]).
 #[derive(Debug, Clone, Args)]
 pub struct TailArgs {
     /// Spatial dimension (2 = disks, 3 = spheres).
-    #[arg(allow_negative_numbers = true, long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.dim as u8, value_parser = clap::value_parser!(u8).range(2..=3))]
     dim: u8,
     /// Restitution coefficient r in (0, 1].
-    #[arg(allow_negative_numbers = true, long, default_value_t = 0.5)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.restitution)]
     restitution: f64,
     /// Collision model.
-    #[arg(long, value_enum, default_value_t = ModelArg::HardSphere)]
-    model: ModelArg,
-    /// Drive: none (scaled HCS) or white-noise.
-    #[arg(long, value_enum, default_value_t = DriveArg::None)]
-    drive: DriveArg,
+    #[arg(long, value_parser = word::<Model>(), default_value_t = D.model)]
+    model: Model,
+    /// Drive: none (the scaled HCS; also `scaled`) or white-noise.
+    #[arg(long, value_parser = word::<DriveKind>(), default_value_t = D.drive)]
+    drive: DriveKind,
     /// White-noise strength ξ0² (default: the value giving T ≈ 1 by van Noije–Ernst).
     #[arg(allow_negative_numbers = true, long = "xi0-squared")]
     xi0_squared: Option<f64>,
     /// White-noise kick interval in mean free times, in (0, 1].
-    #[arg(
-        allow_negative_numbers = true,
-        long = "kick-interval",
-        default_value_t = 0.25
-    )]
+    #[arg(allow_negative_numbers = true, long = "kick-interval", default_value_t = D.kick_interval)]
     kick_interval: f64,
     /// Particles per replica (≥ 100).
-    #[arg(allow_negative_numbers = true, long, default_value_t = 20_000)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.particles)]
     particles: usize,
     /// Independent replicas (their blocks are merged; results do not depend on --threads).
-    #[arg(allow_negative_numbers = true, long, default_value_t = 4)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.replicas)]
     replicas: usize,
     /// Sampled collisions per particle per replica, after the warm-up [3000; 1000 with --deep].
     #[arg(allow_negative_numbers = true, long)]
     collisions: Option<f64>,
     /// Warm-up collisions per particle (not sampled).
-    #[arg(allow_negative_numbers = true, long, default_value_t = 50.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.warmup)]
     warmup: f64,
     /// Collisions per particle between snapshots of z.
-    #[arg(
-        allow_negative_numbers = true,
-        long = "snapshot-interval",
-        default_value_t = 1.0
-    )]
+    #[arg(allow_negative_numbers = true, long = "snapshot-interval", default_value_t = D.snapshot_interval)]
     snapshot_interval: f64,
     /// Batch-means blocks per replica.
-    #[arg(allow_negative_numbers = true, long, default_value_t = 16)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.blocks)]
     blocks: usize,
     /// Histogram bin width in √z (uniform in √z; hard spheres to z = 10⁴, the Maxwell model to z = 400, then 40 bins per decade of z).
-    #[arg(
-        allow_negative_numbers = true,
-        long = "bin-width",
-        default_value_t = 0.1
-    )]
+    #[arg(allow_negative_numbers = true, long = "bin-width", default_value_t = D.bin_width)]
     bin_width: f64,
     /// Lower end of the tail-fit window in z (default: automatic).
     #[arg(allow_negative_numbers = true, long = "z-min")]
@@ -86,33 +72,29 @@ pub struct TailArgs {
     #[arg(allow_negative_numbers = true, long = "z-max")]
     z_max: Option<f64>,
     /// Packing fraction η; 0 = dilute (χ = 1). Shape quantities do not depend on it.
-    #[arg(
-        allow_negative_numbers = true,
-        long = "packing-fraction",
-        default_value_t = 0.0
-    )]
+    #[arg(allow_negative_numbers = true, long = "packing-fraction", default_value_t = D.packing_fraction)]
     packing_fraction: f64,
     /// Number density n (ignored when --packing-fraction > 0).
-    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.density)]
     density: f64,
     /// Particle diameter σ.
-    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.diameter)]
     diameter: f64,
     /// Particle mass m.
-    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.mass)]
     mass: f64,
     /// Initial (scaled HCS: held) temperature T0.
-    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.temperature)]
     temperature: f64,
     /// Random seed.
-    #[arg(allow_negative_numbers = true, long, default_value_t = 1)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = D.seed)]
     seed: u64,
     /// Worker threads (default: all cores). Does not change the result.
     #[arg(allow_negative_numbers = true, long)]
     threads: Option<usize>,
-    /// Clock of the engine.
-    #[arg(long, value_enum, default_value_t = ClockArg::Mean)]
-    clock: ClockArg,
+    /// Clock of the engine: mean (mean waiting time per candidate) or poisson (exponential waiting times).
+    #[arg(long, value_parser = word::<granular_dsmc::Clock>(), default_value = D.clock.word())]
+    clock: granular_dsmc::Clock,
     /// Plot ln φ vs √z and ln(φ/φ_M) vs z to FILE.png or FILE.svg.
     #[arg(long, value_name = "FILE")]
     plot: Option<PathBuf>,
@@ -168,8 +150,8 @@ pub struct DeepArgs {
 }
 
 impl DeepArgs {
-    /// The deep spec, or None without --deep (then no deep flag may be given).
-    fn spec(&self) -> anyhow::Result<Option<DeepSpec>> {
+    /// The deep options, or None without --deep (then no deep flag may be given).
+    fn options(&self) -> anyhow::Result<Option<DeepOptions>> {
         if !self.deep {
             let given = [
                 ("depth", self.depth.is_some()),
@@ -181,116 +163,52 @@ impl DeepArgs {
                 ("deep-warmup", self.deep_warmup.is_some()),
             ];
             if let Some((name, _)) = given.iter().find(|g| g.1) {
-                return Err(crate::usage(format!("--{name} needs --deep")));
+                return Err(crate::error::usage(format!("--{name} needs --deep")));
             }
             return Ok(None);
         }
-        let mut d = DeepSpec::default();
-        if let Some(x) = self.depth {
-            d.depth = x;
-        }
-        if let Some(x) = self.tracers {
-            d.tracers = x;
-        }
-        if let Some(x) = self.split {
-            d.split = x;
-        }
-        if let Some(x) = self.deep_pilot {
-            d.pilot = x;
-        }
-        d.warmup = self.deep_warmup;
-        if let Some(l) = &self.levels {
-            d.levels = match l.trim() {
-                "auto" => LevelChoice::Auto,
-                "none" => LevelChoice::None,
-                list => LevelChoice::Given(
-                    list.split(',')
-                        .map(|x| {
-                            x.trim().parse::<f64>().map_err(|_| {
-                                crate::usage(format!(
-                                    "invalid levels = {l}: must be auto, none or increasing numbers z1,z2,… separated by commas"
-                                ))
-                            })
-                        })
-                        .collect::<anyhow::Result<Vec<f64>>>()?,
-                ),
-            };
-        }
-        if let Some(p) = &self.partner_z {
-            d.partner_z = match p.trim() {
-                "auto" => PartnerChoice::Auto,
-                "off" => PartnerChoice::Off,
-                x => PartnerChoice::At(x.parse().map_err(|_| {
-                    crate::usage(format!(
-                        "invalid partner-z = {p}: must be auto, off or a number > 0"
-                    ))
-                })?),
-            };
-        }
-        Ok(Some(d))
+        Ok(Some(DeepOptions {
+            depth: self.depth,
+            tracers: self.tracers,
+            levels: self.levels.clone().map(LevelsInput::Words),
+            split: self.split,
+            partner_z: self.partner_z.clone().map(PartnerInput::Words),
+            pilot: self.deep_pilot,
+            warmup: self.deep_warmup,
+            max_population: None,
+        }))
     }
 }
 
-/// The payload of a `tail` checkpoint.
-type TailCheckpoint = ranks::RunCheckpoint<HcsCheckpoint>;
-
 impl TailArgs {
-    fn study(&self) -> anyhow::Result<HcsStudy> {
-        if self.packing_fraction.is_nan() || self.packing_fraction < 0.0 {
-            return Err(crate::usage(format!(
-                "invalid packing-fraction = {}: must be in [0, close packing)",
-                self.packing_fraction
-            )));
-        }
-        let gas = GasProperties::from_inputs(
-            self.dim as usize,
-            self.density,
-            self.packing_fraction,
-            self.diameter,
-            self.mass,
-        )?;
-        let drive = match self.drive {
-            DriveArg::None => {
-                if self.xi0_squared.is_some() {
-                    return Err(crate::usage(
-                        "--xi0-squared needs --drive white-noise".to_string(),
-                    ));
-                }
-                HcsDrive::Scaled
-            }
-            DriveArg::WhiteNoise => HcsDrive::WhiteNoise {
-                xi0_sq: self.xi0_squared,
-                kick_interval: self.kick_interval,
-            },
-        };
-        let mut study = HcsStudy::new(
-            self.dim as usize,
-            self.restitution,
-            match self.model {
-                ModelArg::HardSphere => Model::HardSphere,
-                ModelArg::Maxwell => Model::Maxwell,
-            },
-            drive,
-        )?;
-        study.gas = gas;
-        study.temperature = self.temperature;
-        study.particles = self.particles;
-        study.replicas = self.replicas;
-        study.threads = threads(self.threads)?;
-        study.deep = self.deep.spec()?;
-        study.collisions =
-            self.collisions
-                .unwrap_or(if study.deep.is_some() { 1000.0 } else { 3000.0 });
-        study.warmup = self.warmup;
-        study.snapshot_interval = self.snapshot_interval;
-        study.blocks_per_replica = self.blocks;
-        study.bins = HcsStudy::tail_bins(self.bin_width, study.model)?;
-        study.z_min = self.z_min;
-        study.z_max = self.z_max;
-        study.clock = self.clock.into();
-        study.seed = self.seed;
-        study.validate()?;
-        Ok(study)
+    /// The spec of the flags.
+    fn spec(&self) -> anyhow::Result<TailSpec> {
+        Ok(TailSpec {
+            dim: self.dim.into(),
+            restitution: self.restitution,
+            model: self.model,
+            drive: self.drive,
+            xi0_squared: self.xi0_squared,
+            kick_interval: self.kick_interval,
+            particles: self.particles,
+            replicas: self.replicas,
+            collisions: self.collisions,
+            warmup: self.warmup,
+            snapshot_interval: self.snapshot_interval,
+            blocks: self.blocks,
+            bin_width: self.bin_width,
+            z_min: self.z_min,
+            z_max: self.z_max,
+            packing_fraction: self.packing_fraction,
+            density: self.density,
+            diameter: self.diameter,
+            mass: self.mass,
+            temperature: self.temperature,
+            seed: self.seed,
+            threads: self.threads,
+            clock: self.clock,
+            deep: self.deep.options()?,
+        })
     }
 }
 
@@ -298,8 +216,8 @@ impl TailArgs {
 pub fn run(args: TailArgs, g: &dyn Group) -> anyhow::Result<()> {
     // rank 0 checks every input and shares the study with the other ranks
     let setup = g.is_root().then(|| -> anyhow::Result<_> {
-        let study = args.study()?;
-        ranks::block_of(g, study.replicas)?;
+        let study = args.spec()?.study()?;
+        group::block_of(g, study.replicas)?;
         let outputs = RunOutputs::from_flags(
             &args.out,
             args.plot.as_deref().map(|p| ("plot", p)),
@@ -311,407 +229,52 @@ pub fn run(args: TailArgs, g: &dyn Group) -> anyhow::Result<()> {
     let (mut study, outputs): (HcsStudy, RunOutputs) = ranks::share(g, setup, Channel::Setup)?;
     study.threads = threads(args.threads)?;
     if g.is_root() {
-        driver::setup_phase(&outputs, "tail", || parameters(&study));
+        driver::setup_phase(&outputs, "tail", || {
+            serde_json::to_value(document::parameters(&study)).expect("parameters")
+        });
     }
-    let block = ranks::block_of(g, study.replicas)?;
-    let run = ranks::agree(
-        g,
-        crate::resources::check_dsmc_memory_block(
-            g,
-            study.particles,
-            &block,
-            study.replicas,
-            study.gas.dim(),
-        )
-        .and_then(|()| Ok(HcsRun::new_block(&study, block)?)),
-    )?;
-    finish(run, outputs, g)
+    let job = HcsJob::start(&study, outputs.to_value(), g)?;
+    finish(job, outputs, g)
 }
 
-/// Continues a `tail` run from a checkpoint payload (read by rank 0) on
-/// `threads` threads per rank (`quiet`: no progress bar); in an MPI job
+/// Continues a `tail` run from its checkpoint (read by rank 0: `payload`)
+/// on `threads` threads per rank (`quiet`: no progress bar); in an MPI job
 /// rank 0 shares the replicas out in blocks over the ranks, whatever their
 /// number when the checkpoint was written.
 pub fn resume(
     path: &Path,
-    body: Option<&[u8]>,
+    payload: Option<&[u8]>,
     threads: usize,
     quiet: bool,
     g: &dyn Group,
 ) -> anyhow::Result<()> {
-    let cp = ranks::scatter_checkpoint(
-        g,
-        path,
-        body,
-        quiet,
-        |run: &HcsCheckpoint| run.study.replicas,
-        HcsCheckpoint::split,
-    )?;
-    let run = ranks::agree(g, HcsRun::resume(cp.run, threads).map_err(Into::into))?;
-    finish(run, cp.outputs, g)
-}
-
-/// A tail run (in an MPI job: this rank's block) with its outputs, driven
-/// by [`driver::drive`].
-struct Job<'g> {
-    run: HcsRun,
-    outputs: RunOutputs,
-    start: Instant,
-    group: &'g dyn Group,
-}
-
-impl driver::Job for Job<'_> {
-    const COMMAND: &'static str = "tail";
-    type Plan = f64;
-    fn plan(&self, work: f64) -> f64 {
-        work
-    }
-    fn step(&mut self, work: f64) -> anyhow::Result<bool> {
-        let mut pool = GroupPool {
-            group: self.group,
-            replicas: self.run.study().replicas,
-        };
-        Ok(self.run.advance_pooled(work, &mut pool)?)
-    }
-    fn initial_work(&self) -> f64 {
-        let s = self.run.study();
-        driver::first_step(s.particles * self.run.replicas().len())
-    }
-    fn fraction_done(&self) -> f64 {
-        self.run.fraction_done()
-    }
-    fn at_exact_point(&self) -> bool {
-        self.run.can_checkpoint()
-    }
-    fn save(&self, path: &Path) -> anyhow::Result<()> {
-        let g = self.group;
-        let local = ranks::agree(g, self.run.checkpoint().map_err(Into::into))?;
-        let run = ranks::gather_join(g, local, HcsCheckpoint::join, Channel::Checkpoints)?;
-        let written = run.map_or(Ok(()), |run| {
-            let payload = TailCheckpoint {
-                outputs: self.outputs.clone(),
-                run,
-            };
-            checkpoint::write(path, "tail", &payload)
-        });
-        ranks::agree(g, written)
-    }
-    fn document(&self) -> anyhow::Result<Value> {
-        let wall = self.start.elapsed().as_secs_f64();
-        let whole =
-            ranks::gather_join(self.group, self.run.part(), HcsPart::join, Channel::Results)?;
-        let traffic = ranks::traffic(self.group);
-        Ok(whole.map_or(Value::Null, |part| {
-            let doc = match part.into_result() {
-                Ok(r) => document(self.run.study(), &r, wall),
-                Err(e) => early_document(&self.run, &e.to_string(), wall),
-            };
-            driver::with_traffic(doc, traffic)
-        }))
-    }
-    fn group(&self) -> &dyn Group {
-        self.group
-    }
-}
-
-/// The document of a run interrupted before its results can be analysed
-/// (in the warm-up: no snapshots yet): the parameters, how far it got, and why
-/// there is nothing else.
-fn early_document(run: &HcsRun, why: &str, wall: f64) -> Value {
-    json!({
-        "command": "tail",
-        "version": env!("CARGO_PKG_VERSION"),
-        "parameters": parameters(run.study()),
-        "partial": true,
-        "progress": {
-            "fraction_done": run.fraction_done(),
-            "in_warmup": run.in_warmup(),
-        },
-        "samples": Value::Null,
-        "error": if run.in_warmup() {
-            "interrupted in the warm-up: no snapshots of z yet".to_string()
-        } else {
-            why.to_string()
-        },
-        "timing": { "wall_seconds": wall },
-    })
+    let read = payload.map(|b| checkpoint::decode::<RunCheckpoint<_>>(path, b));
+    let job = HcsJob::resume(read, threads, g)?;
+    let outputs = RunOutputs::resumed(job.outputs(), path, quiet)?;
+    finish(job, outputs, g)
 }
 
 /// Runs to the end (checkpointing, interruptible), then rank 0 writes the
 /// outputs.
-fn finish(run: HcsRun, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
-    let mut job = Job {
-        run,
-        outputs,
-        start: Instant::now(),
-        group: g,
-    };
-    let outputs = job.outputs.clone();
+fn finish(mut job: HcsJob<&dyn Group>, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
     driver::drive(&mut job, &outputs)?;
-    let Job {
-        run,
-        outputs,
-        start,
-        ..
-    } = job;
-    let study = run.study().clone();
-    let whole = ranks::gather_join(g, run.part(), HcsPart::join, Channel::Results)?;
-    drop(run);
-    let traffic = ranks::traffic(g);
-    let written = whole.map_or(Ok(()), |part| {
-        let result = part.into_result()?;
-        let wall = start.elapsed().as_secs_f64();
-        print_summary(&study, &result, wall);
-        driver::print_traffic(traffic.as_ref());
-        let doc = driver::with_traffic(document(&study, &result, wall), traffic);
-        outputs.write_json(&doc)?;
-        outputs.write_csv(&doc, || csv_table(&result))?;
-        outputs.write_npz(|| granular_studies::arrays::hcs(&result))?;
-        if let Some(p) = &outputs.plot {
-            granular_plot::tail::write_tail(p, &study, &result)?;
-        }
-        Ok(())
-    });
-    ranks::agree(g, written)
+    let done = job.finish()?;
+    let written = done.map_or(Ok(()), |f| write_results(f, &outputs));
+    agree(g, written)
 }
 
-fn model_name(m: Model) -> &'static str {
-    match m {
-        Model::HardSphere => "hard-sphere",
-        Model::Maxwell => "maxwell",
+/// The outputs of a completed run (rank 0): summary, JSON, CSV, npz, figure.
+fn write_results(f: HcsFinished, outputs: &RunOutputs) -> anyhow::Result<()> {
+    print_summary(&f.study, &f.result, f.wall);
+    driver::print_traffic(f.traffic.as_ref());
+    let doc = f.document();
+    outputs.write_json(&doc)?;
+    outputs.write_csv(&doc, || Ok(document::csv(&f.result)?))?;
+    outputs.write_npz(|| granular_studies::arrays::hcs(&f.result))?;
+    if let Some(p) = &outputs.plot {
+        granular_plot::tail::write_tail(p, &f.study, &f.result)?;
     }
-}
-
-/// The `parameters` block: every input, seed included (enough to rerun).
-fn parameters(s: &HcsStudy) -> Value {
-    let (drive, kick) = match s.drive {
-        HcsDrive::Scaled => ("none", None),
-        HcsDrive::WhiteNoise { kick_interval, .. } => ("white-noise", Some(kick_interval)),
-    };
-    json!({
-        "dim": s.gas.dim(),
-        "restitution": s.restitution,
-        "model": model_name(s.model),
-        "drive": drive,
-        "xi0_squared": num(s.xi0_sq()),
-        "kick_interval": kick,
-        "particles": s.particles,
-        "replicas": s.replicas,
-        "collisions": s.collisions,
-        "warmup": s.warmup,
-        "snapshot_interval": s.snapshot_interval,
-        "blocks_per_replica": s.blocks_per_replica,
-        "z_min": s.z_min,
-        "z_max": s.z_max,
-        "packing_fraction": s.gas.packing_fraction(),
-        "density": s.gas.density(),
-        "diameter": s.gas.diameter(),
-        "mass": s.gas.mass(),
-        "chi": s.gas.chi(),
-        "temperature": s.temperature,
-        "bins": {
-            "sqrt_z_width": s.bins.sqrt_z_width(),
-            "z_log": s.bins.z_log(),
-            "bins_per_decade": s.bins.bins_per_decade(),
-        },
-        "clock": match s.clock { granular_dsmc::Clock::Mean => "mean", granular_dsmc::Clock::Poisson => "poisson" },
-        "deep": s.deep.as_ref().map(|d| json!({
-            "depth": d.depth,
-            "tracers": d.tracers,
-            "levels": match &d.levels {
-                LevelChoice::Auto => json!("auto"),
-                LevelChoice::None => json!("none"),
-                LevelChoice::Given(z) => json!(z),
-            },
-            "split": d.split,
-            "partner_z": match d.partner_z {
-                PartnerChoice::Auto => json!("auto"),
-                PartnerChoice::Off => json!("off"),
-                PartnerChoice::At(z) => json!(z),
-            },
-            "pilot": d.pilot,
-            "warmup": d.warmup,
-            "max_population": d.max_population,
-        })),
-        "seed": s.seed,
-    })
-}
-
-/// The JSON document (public interface, documented in the README).
-pub fn document(s: &HcsStudy, r: &HcsResult, wall: f64) -> Value {
-    let nan = granular_similarity::Estimate::new(f64::NAN, f64::NAN);
-    let tail = match &r.tail {
-        Some(t) => json!({
-            "kind": t.kind,
-            "z_min": num(t.fit.z_min),
-            "z_max": num(t.fit.z_max),
-            "points": t.fit.points,
-            "chi2_per_dof": num(t.fit.chi2_per_dof),
-            "intercept": est(t.fit.intercept),
-            "slope": est(t.slope),
-            "exponent": est(t.exponent),
-            "slope_3_2": est(t.slope_3_2),
-            "asymptote": asymptote_json(r),
-        }),
-        None => json!({
-            "kind": Value::Null,
-            "z_min": Value::Null,
-            "z_max": Value::Null,
-            "slope": est(nan),
-            "exponent": est(nan),
-            "error": r.tail_error,
-            "asymptote": asymptote_json(r),
-        }),
-    };
-    let t = &r.theory;
-    json!({
-        "command": "tail",
-        "version": env!("CARGO_PKG_VERSION"),
-        "parameters": parameters(s),
-        "partial": false,
-        "samples": {
-            "collisions": r.samples.collisions,
-            "collisions_per_particle": r.samples.collisions_per_particle,
-            "snapshots": r.samples.snapshots,
-            "z_values": r.samples.samples,
-            "blocks": r.samples.blocks,
-            "candidates": r.samples.candidates,
-        },
-        "a2": est(r.a2),
-        "a3": est(r.a3),
-        "a2_moments": est(r.a2_moments),
-        "sonine_method": match r.sonine.method {
-            granular_similarity::sonine::SonineMethod::Moments => json!({"kind": "moments"}),
-            granular_similarity::sonine::SonineMethod::HillTail { z_cut } => json!({"kind": "hill-tail", "z_cut": num(z_cut)}),
-        },
-        "haff_a": est(r.haff_a),
-        "haff_a_reduced": est(r.haff_a_reduced),
-        "zeta_over_omega": est(r.zeta_over_omega),
-        "omega_over_sqrt_t": est(r.cooling.omega_over_sqrt_t),
-        "temperature": est(r.temperature),
-        "zeta_t": est(r.zeta_t),
-        "injection": est(r.injection),
-        "tail": tail,
-        "depth": match r.depth {
-            Some((z, phi)) => json!({"max_rel_error": 0.1, "z": z, "phi": phi}),
-            None => json!({"max_rel_error": 0.1, "z": Value::Null, "phi": Value::Null}),
-        },
-        "local_slope": r.local_slopes.iter().map(|l| json!({
-            "z": l.z, "slope": num(l.slope.value), "stderr": num(l.slope.stderr),
-        })).collect::<Vec<_>>(),
-        "phi": r.phi.rows.iter().filter(|p| p.count > 0).map(|p| json!({
-            "z": p.z,
-            "phi": p.phi,
-            "stderr": p.stderr,
-            "z_lo": p.z_lo,
-            "z_hi": p.z_hi,
-            "count": p.count,
-            "reduced": num(p.reduced),
-            "maxwell": num(p.maxwell),
-            "ratio_to_maxwell": num(p.ratio_to_maxwell),
-            "ratio_stderr": num(p.ratio_stderr),
-        })).collect::<Vec<_>>(),
-        "deep": r.deep.as_ref().map(deep_json),
-        "theory": {
-            "a2_vne": num(t.a2_vne),
-            "a2_alt": num(t.a2_alt),
-            "a2": num(t.a2),
-            "a3": num(t.a3),
-            "haff_a": num(t.haff_a),
-            "haff_a_vne": num(t.haff_a_vne),
-            "zeta_over_omega": num(t.zeta_over_omega),
-            "tail_slope": num(t.tail_slope),
-            "tail_slope_first_order": num(t.tail_slope_first_order),
-            "tail_exponent": num(t.tail_exponent),
-            "temperature": num(t.temperature),
-            "mu2_measured": est(t.mu2_measured),
-        },
-        "timing": {
-            "wall_seconds": wall,
-            "collisions_per_second": r.samples.collisions as f64 / wall,
-            "z_values_per_second": r.samples.samples as f64 / wall,
-            "histogram_cpu_seconds": r.sampling_seconds,
-            "histogram_samples_per_cpu_second": r.samples.samples as f64 / r.sampling_seconds,
-            // deep runs: the tracer work of the same wall-clock time (the
-            // bulk's collisions above are only part of it)
-            "tracer_candidates_per_second": r
-                .deep
-                .as_ref()
-                .map(|d| num(d.tracers.counters.candidates as f64 / wall)),
-        },
-    })
-}
-
-/// The tail quantity with its total error (`tail.asymptote` in the JSON).
-fn asymptote_json(r: &HcsResult) -> Value {
-    granular_studies::json::tail_asymptote(r)
-}
-
-/// The `deep` block of the JSON document.
-fn deep_json(d: &DeepTail) -> Value {
-    let c = &d.tracers.counters;
-    json!({
-        "phi": d.phi.rows.iter().filter(|p| p.count > 0).map(|p| json!({
-            "z": p.z, "phi": p.phi, "stderr": p.stderr,
-            "z_lo": p.z_lo, "z_hi": p.z_hi, "count": p.count,
-            "reduced": num(p.reduced),
-        })).collect::<Vec<_>>(),
-        "min_resolved_phi": d.depth.map(|x| x.1),
-        "z_at_min_resolved_phi": d.depth.map(|x| x.0),
-        "z_max_resolved": num(d.z_max_resolved),
-        "tracers": {
-            "roots": d.tracers.roots,
-            "replicas": d.tracers.replicas,
-            "mean_population": num(d.tracers.mean_population),
-            "max_population": d.tracers.max_population,
-            "cap": d.tracers.cap,
-            "counters": c,
-        },
-        "levels": { "z": d.levels.z(), "targets": d.levels.targets() },
-        "partner_z": d.partner_z,
-        "warmup": d.warmup,
-        "stationary": d.stationarity.stationary,
-        "stationarity": {
-            "test": d.stationarity.test.map(|t| json!({"chi2": num(t.chi2), "dof": t.dof, "p_value": num(t.p_value)})),
-            "z_from": num(d.stationarity.z_from),
-        },
-        "overlap": d.overlap.map(|t| json!({"chi2": num(t.chi2), "dof": t.dof, "p_value": num(t.p_value)})),
-        "max_replica_share": num(d.max_replica_share),
-        "short_blocks": d.short_blocks,
-    })
-}
-
-fn csv_table(r: &HcsResult) -> anyhow::Result<String> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record([
-        "z_lo",
-        "z_hi",
-        "z",
-        "count",
-        "phi",
-        "stderr",
-        "reduced",
-        "reduced_stderr",
-        "maxwell",
-        "ratio_to_maxwell",
-        "ratio_stderr",
-    ])?;
-    for p in r.phi.rows.iter().filter(|p| p.count > 0) {
-        w.serialize((
-            p.z_lo,
-            p.z_hi,
-            p.z,
-            p.count,
-            p.phi,
-            p.stderr,
-            p.reduced,
-            p.reduced_stderr,
-            p.maxwell,
-            p.ratio_to_maxwell,
-            p.ratio_stderr,
-        ))?;
-    }
-    Ok(String::from_utf8(w.into_inner()?)?)
+    Ok(())
 }
 
 fn pm(e: granular_similarity::Estimate) -> String {
@@ -805,7 +368,8 @@ fn print_asymptote(r: &HcsResult) {
         }
         return;
     };
-    let doc = asymptote_json(r);
+    let doc =
+        serde_json::to_value(granular_studies::hcs::document::asymptote(r)).expect("a document");
     let name = match a.form {
         granular_similarity::tail::TailForm::PowerLaw => "a",
         granular_similarity::tail::TailForm::Stretched => "β'",

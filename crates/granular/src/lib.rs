@@ -37,5 +37,5 @@ pub use granular_studies::cooling::{
 };
 pub use granular_studies::deep::{DeepSpec, DeepTail};
 pub use granular_studies::hcs::{estimate, HcsDrive, HcsResult, HcsRun, HcsStudy, Precision};
-pub use granular_studies::md_run::{MdSpec, MdStudyRun};
+pub use granular_studies::md::{MdRun, MdSpec};
 pub use granular_studies::StudyError;

@@ -12,39 +12,33 @@
 //! file or none, mode 0644 like every other output). Text is set in DejaVu
 //! Sans, embedded in the library (`assets/`, with its licence), so figures
 //! look the same, byte for byte, on every machine whatever fonts it has.
+//!
+//! Without the default feature `draw` the crate holds the figures as data
+//! only (the types and the figures of [`cooling`], [`md`], [`survey`]), and
+//! depends on no plotting library.
 
 #![warn(missing_docs)]
 
+#[cfg(feature = "draw")]
 mod chart;
 pub mod cooling;
 pub mod figure;
 pub mod md;
+#[cfg(feature = "draw")]
 pub mod phase;
+#[cfg(feature = "draw")]
 pub mod snapshot;
 pub mod survey;
+#[cfg(feature = "draw")]
 pub mod tail;
 
+#[cfg(feature = "draw")]
 pub use chart::write_figure;
 pub use figure::{Figure, Series, SnapshotData};
-
-use granular_studies::files::{write_atomic, WriteError};
-use plotters::coord::Shift;
-use plotters::prelude::*;
-use std::path::Path;
-use std::sync::OnceLock;
-
-/// The TrueType font of all figure text (DejaVu Sans, Bitstream Vera licence:
-/// `crates/plot/assets/DejaVuSans-LICENSE.txt`).
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-
-/// Registers the embedded font as "sans-serif" (once per process).
-fn register_font() {
-    static DONE: OnceLock<()> = OnceLock::new();
-    DONE.get_or_init(|| {
-        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-            .unwrap_or_else(|_| panic!("the embedded font is a valid TrueType font"));
-    });
-}
+#[cfg(feature = "draw")]
+mod draw;
+#[cfg(feature = "draw")]
+pub use draw::{write_drawing, Drawing, PlotResult};
 
 /// Why a figure was not written.
 #[derive(Debug, thiserror::Error)]
@@ -62,7 +56,7 @@ pub enum PlotError {
     },
     /// The file could not be written.
     #[error(transparent)]
-    Write(#[from] WriteError),
+    Write(#[from] granular_studies::files::WriteError),
 }
 
 /// An image format, from a file name's extension.
@@ -75,7 +69,7 @@ pub enum Format {
 }
 
 /// The format of `path` from its extension (case-insensitive), if supported.
-pub fn format_of(path: &Path) -> Option<Format> {
+pub fn format_of(path: &std::path::Path) -> Option<Format> {
     match path
         .extension()
         .and_then(|e| e.to_str())
@@ -86,59 +80,4 @@ pub fn format_of(path: &Path) -> Option<Format> {
         Some("svg") => Some(Format::Svg),
         _ => None,
     }
-}
-
-/// The error type of drawing code.
-pub type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
-
-/// Something drawn on a canvas of a given size, on any backend.
-pub trait Drawing {
-    /// Canvas size in pixels (width, height).
-    fn size(&self) -> (u32, u32);
-    /// Draws onto `root`.
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> PlotResult<()>
-    where
-        DB::ErrorType: 'static;
-}
-
-/// Draws `d` in memory and writes it to `path` (PNG or SVG by extension)
-/// with [`write_atomic`]: a complete file or none, mode 0644.
-pub fn write_drawing(path: &Path, d: &impl Drawing) -> Result<(), PlotError> {
-    register_font();
-    let fmt = format_of(path).ok_or_else(|| PlotError::Format(path.display().to_string()))?;
-    let (w, h) = d.size();
-    let fail = |e: &dyn std::fmt::Display| PlotError::Draw {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    };
-    let bytes = match fmt {
-        Format::Svg => {
-            let mut buf = String::new();
-            {
-                let root = SVGBackend::with_string(&mut buf, (w, h)).into_drawing_area();
-                d.draw(&root).map_err(|e| fail(&e))?;
-                root.present().map_err(|e| fail(&e))?;
-            }
-            buf.into_bytes()
-        }
-        Format::Png => {
-            let mut rgb = vec![0u8; 3 * w as usize * h as usize];
-            {
-                let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-                d.draw(&root).map_err(|e| fail(&e))?;
-                root.present().map_err(|e| fail(&e))?;
-            }
-            let mut png = Vec::new();
-            image::ImageEncoder::write_image(
-                image::codecs::png::PngEncoder::new(&mut png),
-                &rgb,
-                w,
-                h,
-                image::ColorType::Rgb8,
-            )
-            .map_err(|e| fail(&e))?;
-            png
-        }
-    };
-    Ok(write_atomic(path, &bytes)?)
 }

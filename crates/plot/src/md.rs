@@ -3,7 +3,7 @@
 
 use crate::{Figure, Series};
 use granular_md::observe::TemperatureTrace;
-use granular_studies::md_haff::MdHaff;
+use granular_studies::md::haff::MdHaff;
 
 /// The T(t) figure: the trace, the Haff fit on the homogeneous window (and
 /// its extrapolation), Enskog theory through the fitted T0, and the

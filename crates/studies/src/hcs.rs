@@ -42,6 +42,13 @@
 //! # Ok::<(), granular_studies::StudyError>(())
 //! ```
 
+pub mod document;
+pub mod job;
+pub mod spec;
+
+pub use job::HcsJob;
+pub use spec::{DeepOptions, DriveKind, TailSpec};
+
 use crate::cooling::nan_estimate;
 pub use crate::cooling::Model;
 use crate::deep::{self, DeepAcc, LevelChoice, PartnerChoice};

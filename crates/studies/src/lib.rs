@@ -9,9 +9,8 @@
 //! - [`cooling`]: a free-cooling run, its T(t) trace and the Haff fit of A.
 //! - [`hcs`]: the scaled HCS / white-noise steady state: A = ζ/√T, ζ/ω, a2, a3, φ(z) and its tail.
 //! - [`deep`]: the deep tail of φ(z) by rare-event sampling (weighted tracers split on energy levels).
-//! - [`md_haff`]: Haff's law in an event-driven MD cooling run, on the homogeneous window only.
 //! - [`parts`]: runs split into blocks of replicas (the ranks of an MPI job), merged in replica order.
-//! - [`md_run`]: an event-driven MD cooling run as `granular md` runs it (inputs, plan, synchronisation).
+//! - [`md`]: an event-driven MD cooling run as `granular md` runs it (inputs, run, Haff's law on the homogeneous window, document).
 //! - [`pacing`]: steps of about 0.2 s of wall-clock time for interruptible long runs.
 //! - [`arrays`]: the results as named columns (ndarray), for the command's `--npz` files and the Python package.
 //! - [`phase`]: the granular phase diagram (gas, clusters, collapse) measured with the MD.
@@ -33,11 +32,11 @@ pub mod arrays;
 pub mod cooling;
 pub mod deep;
 pub mod ensemble;
+pub mod exec;
 pub mod files;
 pub mod hcs;
 pub mod json;
-pub mod md_haff;
-pub mod md_run;
+pub mod md;
 pub mod pacing;
 pub mod parts;
 pub mod phase;
@@ -66,6 +65,23 @@ pub enum StudyError {
     /// violation; parameter errors are [`StudyError::Parameter`]).
     #[error(transparent)]
     Md(MdError),
+}
+
+impl StudyError {
+    /// True if the error is the caller's input (the command's exit code 2,
+    /// Python's `ValueError`): an invalid parameter, an analysis refused
+    /// its inputs, an impossible MD placement.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            StudyError::Parameter(_) => true,
+            StudyError::Analysis(a) => matches!(
+                a,
+                SimilarityError::Parameter(_) | SimilarityError::InvalidInput(_)
+            ),
+            StudyError::Md(m) => matches!(m, MdError::Placement { .. }),
+            StudyError::Part(_) => false,
+        }
+    }
 }
 
 impl From<MdError> for StudyError {

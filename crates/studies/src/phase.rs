@@ -29,7 +29,7 @@
 //! - **gas** otherwise.
 //!
 //! The homogeneity order parameter |T/T_Haff − 1| (the homogeneous-window
-//! criterion of [`crate::md_haff`], shared with `granular md`) and the Haff
+//! criterion of [`crate::md::haff`], shared with `granular md`) and the Haff
 //! departure are reported with every window but not classified on (see
 //! [`DEFAULT_THRESHOLDS`]).
 //!
@@ -37,8 +37,9 @@
 //! measurements documented at each field.
 
 pub mod report;
+pub mod sweep;
 
-use crate::md_haff::{haff_regime, MdHaffOptions};
+use crate::md::haff::{haff_regime, MdHaffOptions};
 use crate::StudyError;
 use granular_kinetics::{ConstantRestitution, ParameterError};
 use granular_md::observe::{self, ObservationKind};

@@ -3,7 +3,7 @@
 //! are point-to-point messages in chunks of at most 1 GiB (MPI counts are
 //! C ints: a block's checkpoint may exceed 2 GiB).
 
-use super::{Channel, Group};
+use granular_studies::exec::group::{Channel, Group};
 use mpi::collective::SystemOperation;
 use mpi::environment::Universe;
 use mpi::topology::SimpleCommunicator;

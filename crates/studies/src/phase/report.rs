@@ -17,9 +17,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
-/// A preset grid.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+/// A preset grid (words `quick`, `full`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Preset {
     /// The CI grid (default): r in [0.5, 0.98], X in [1.5, 12], 4 × 4
     /// points, 2 replicas, windows 25 and 100 collisions per particle.
@@ -30,19 +29,21 @@ pub enum Preset {
     Full,
 }
 
+crate::words!(Preset, "preset", Quick => "quick", Full => "full");
+
 impl Preset {
     /// Its name ("quick" or "full"), as in the document.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Preset::Quick => "quick",
-            Preset::Full => "full",
-        }
+        crate::words::Word::word(self)
     }
 }
 
 /// The options of a sweep: a preset and what is changed from it (None:
-/// the preset's value).
+/// the preset's value); the one home of their defaults
+/// ([`SweepOptions::DEFAULT`]) and, through [`SweepOptions::grid`], of
+/// their validation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct SweepOptions {
     /// The preset.
     pub preset: Preset,
@@ -74,24 +75,29 @@ pub struct SweepOptions {
 }
 
 impl Default for SweepOptions {
-    /// The quick preset as `granular phase` runs it without flags.
     fn default() -> Self {
-        Self {
-            preset: Preset::Quick,
-            dim: None,
-            restitution_range: None,
-            control_range: None,
-            points: None,
-            replicas: None,
-            windows: None,
-            collisions: None,
-            packing_fraction: None,
-            tc: 0.0,
-            bootstrap: 200,
-            elastic_controls: true,
-            seed: 1,
-        }
+        Self::DEFAULT
     }
+}
+
+impl SweepOptions {
+    /// The quick preset as `granular phase` runs it without flags: 200
+    /// bootstrap resamples, TC off, the elastic control column, seed 1.
+    pub const DEFAULT: SweepOptions = SweepOptions {
+        preset: Preset::Quick,
+        dim: None,
+        restitution_range: None,
+        control_range: None,
+        points: None,
+        replicas: None,
+        windows: None,
+        collisions: None,
+        packing_fraction: None,
+        tc: 0.0,
+        bootstrap: 200,
+        elastic_controls: true,
+        seed: 1,
+    };
 }
 
 /// `k` points from `lo` to `hi`, evenly spaced in the logarithm (one

@@ -1,34 +1,19 @@
-//! An event-driven MD cooling run as `granular md` runs it: the inputs
-//! ([`MdSpec`], validated with messages that name the parameter), the
-//! engine configuration, the observation plan and the synchronisation
-//! points, so that the command and the Python package give the same bits
-//! for the same inputs.
-//!
-//! The protocol: samples of T(t) log-spaced over three decades up to
-//! `t_end` (or equally spaced in collisions), observation checkpoints every
-//! `snapshot_window / 8` collisions per particle, and every
-//! [`SYNC_COLLISIONS_PER_PARTICLE`] the engine is synchronised
-//! ([`granular_md::Simulation::state`]) at the next observation point,
-//! checkpointed or not (synchronising changes the rounding of later event
-//! times, so it is part of what determines the result).
+//! The inputs of an event-driven MD cooling run: [`MdSpec`] (the flags of
+//! `granular md` and the keyword arguments of Python's `md`, with their
+//! defaults, validated with messages that name the parameter), the engine
+//! configuration and the observation plan: samples of T(t) log-spaced over
+//! three decades up to `t_end` (or equally spaced in collisions), and
+//! observation points every `snapshot_window / 8` collisions per particle.
 
 use crate::StudyError;
 use granular_kinetics::error::check;
 use granular_kinetics::{ConstantRestitution, ParameterError};
-use granular_md::observe::{self, Observer, RunPlan, Runner};
-use granular_md::{Container, InitialVelocities, MdConfig, MdError, MdState, Simulation, Wall};
+use granular_md::observe::{self, RunPlan};
+use granular_md::{Container, InitialVelocities, MdConfig, Wall};
 use serde::{Deserialize, Serialize};
 
-/// Pair collisions per particle between synchronisation points (the
-/// possible exact checkpoints of `granular md`). One costs about one
-/// prediction per particle and renumbers the particles in cell order; side
-/// by side at N = 5000 and 20000 the difference from an unsynchronised run
-/// was within the timing noise (−19 % … +23 %, no systematic sign).
-pub const SYNC_COLLISIONS_PER_PARTICLE: f64 = 50.0;
-
-/// The container of an MD run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// The container of an MD run (words `box`, `circle`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MdContainer {
     /// Periodic square/cube (the homogeneous cooling state).
     Box,
@@ -36,9 +21,10 @@ pub enum MdContainer {
     Circle,
 }
 
-/// The wall of the circle/sphere.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+crate::words!(MdContainer, "container", Box => "box", Circle => "circle");
+
+/// The wall of the circle/sphere (words `elastic`, `thermal`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MdWall {
     /// Specular reflection.
     Elastic,
@@ -46,9 +32,10 @@ pub enum MdWall {
     Thermal,
 }
 
-/// The initial velocities.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+crate::words!(MdWall, "wall", Elastic => "elastic", Thermal => "thermal");
+
+/// The initial velocities (words `uniform`, `maxwell`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MdInit {
     /// Uniform in [−1, 1]^d (the paper; T0 = 1/3).
     Uniform,
@@ -56,11 +43,17 @@ pub enum MdInit {
     Maxwell,
 }
 
-/// Every input of an MD cooling run (the flags of `granular md`, same
-/// defaults: the paper's 5000 disks of radius a = 1 in a circle at
-/// η = 50/169, r = 0.999, elastic wall, uniform start, t_end = 10⁴).
-/// Units: m = 1, radius a (σ = 2a), k_B = 1 (docs/CONVENTIONS.md § 1).
+crate::words!(MdInit, "init", Uniform => "uniform", Maxwell => "maxwell");
+
+/// Every input of an MD cooling run, named as the flags of `granular md`
+/// (with `_` for `-`) and the keyword arguments of Python's `md`; the one
+/// home of their defaults ([`MdSpec::DEFAULT`]: the paper's 5000 disks of
+/// radius a = 1 in a circle at η = 50/169, r = 0.999, elastic wall, uniform
+/// start, t_end = 10⁴) and of their validation ([`MdSpec::validate`],
+/// [`MdSpec::config`]). Units: m = 1, radius a (σ = 2a), k_B = 1
+/// (docs/CONVENTIONS.md § 1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct MdSpec {
     /// Spatial dimension (2 or 3).
     pub dim: usize,
@@ -111,31 +104,36 @@ pub struct MdSpec {
 
 impl Default for MdSpec {
     fn default() -> Self {
-        Self {
-            dim: 2,
-            container: MdContainer::Circle,
-            wall: MdWall::Elastic,
-            wall_temperature: 1.0,
-            particles: 5000,
-            packing_fraction: None,
-            container_radius: None,
-            radius: 1.0,
-            restitution: 0.999,
-            tc: 1e-5,
-            init: MdInit::Uniform,
-            temperature: 1.0 / 3.0,
-            t_end: None,
-            collisions: None,
-            samples: None,
-            fit_transient: 5.0,
-            departure_threshold: 0.02,
-            snapshot_window: 100.0,
-            top_fraction: 0.05,
-            profile_bins: 20,
-            collapse_threshold: 1e6,
-            seed: 1,
-        }
+        Self::DEFAULT
     }
+}
+
+impl MdSpec {
+    /// The defaults (see [`MdSpec`]).
+    pub const DEFAULT: MdSpec = MdSpec {
+        dim: 2,
+        container: MdContainer::Circle,
+        wall: MdWall::Elastic,
+        wall_temperature: 1.0,
+        particles: 5000,
+        packing_fraction: None,
+        container_radius: None,
+        radius: 1.0,
+        restitution: 0.999,
+        tc: 1e-5,
+        init: MdInit::Uniform,
+        temperature: 1.0 / 3.0,
+        t_end: None,
+        collisions: None,
+        samples: None,
+        fit_transient: 5.0,
+        departure_threshold: 0.02,
+        snapshot_window: 100.0,
+        top_fraction: 0.05,
+        profile_bins: 20,
+        collapse_threshold: 1e6,
+        seed: 1,
+    };
 }
 
 fn positive(name: &'static str, x: f64) -> Result<f64, ParameterError> {
@@ -288,111 +286,5 @@ impl MdSpec {
             max_collisions,
             checkpoint_every: Some(self.snapshot_window / 8.0),
         }
-    }
-}
-
-/// What [`advance`] did.
-#[derive(Debug)]
-pub enum Advance<const D: usize> {
-    /// Stopped between two observation points (no observer called).
-    Partway,
-    /// Reached an observation point; `synced`: the state exported at a
-    /// synchronisation point.
-    Point {
-        /// True when the run is complete.
-        done: bool,
-        /// The canonical state if the run synchronised here.
-        synced: Option<Box<MdState<D>>>,
-    },
-}
-
-/// Advances a run by about `budget` pair collisions: part of the way to the
-/// next observation point, or to it (notifying the observers), synchronising
-/// the engine there if [`SYNC_COLLISIONS_PER_PARTICLE`] have passed since
-/// `synced_collisions` (then updated). How a run is cut into calls never
-/// changes its result.
-pub fn advance<const D: usize>(
-    runner: &mut Runner,
-    synced_collisions: &mut u64,
-    sim: &mut Simulation<D, ConstantRestitution>,
-    observers: &mut [&mut dyn Observer<D>],
-    budget: u64,
-) -> Result<Advance<D>, MdError> {
-    if !runner.advance_partway(sim, budget.max(1))? {
-        return Ok(Advance::Partway);
-    }
-    let done = runner.step(sim, observers, 1)?;
-    let n = sim.len() as f64;
-    let sync = ((SYNC_COLLISIONS_PER_PARTICLE * n / 2.0) as u64).max(1);
-    let synced = if !done && sim.counters().collisions >= synced_collisions.saturating_add(sync) {
-        *synced_collisions = sim.counters().collisions;
-        Some(Box::new(sim.state()))
-    } else {
-        None
-    };
-    Ok(Advance::Point { done, synced })
-}
-
-/// An MD cooling run of dimension `D` in progress, with the T(t) trace and
-/// the sliding collision window (what the Python package records; the
-/// command adds its own observers).
-pub struct MdStudyRun<const D: usize> {
-    spec: MdSpec,
-    /// The engine.
-    pub sim: Simulation<D, ConstantRestitution>,
-    runner: Runner,
-    synced_collisions: u64,
-    /// T(t) at the samples.
-    pub trace: observe::TemperatureTrace,
-    /// Per-particle collision counts over the last `snapshot_window`.
-    pub window: observe::CollisionWindow,
-}
-
-impl<const D: usize> MdStudyRun<D> {
-    /// Starts a run (nothing simulated yet).
-    pub fn new(spec: &MdSpec) -> Result<Self, StudyError> {
-        let cfg = spec.config::<D>()?;
-        let sim = Simulation::new(cfg, spec.restitution_model()?)?;
-        Ok(Self {
-            runner: Runner::new(spec.plan(), spec.particles),
-            synced_collisions: 0,
-            trace: observe::TemperatureTrace::default(),
-            window: observe::CollisionWindow::new(spec.snapshot_window)
-                .with_min_spacing(spec.snapshot_window / 16.0),
-            spec: spec.clone(),
-            sim,
-        })
-    }
-
-    /// The inputs.
-    pub fn spec(&self) -> &MdSpec {
-        &self.spec
-    }
-
-    /// Advances by about `work` collisions per particle ([`advance`]);
-    /// true when the run is complete.
-    pub fn advance(&mut self, work: f64) -> Result<bool, StudyError> {
-        let n = self.spec.particles as f64;
-        let budget = ((crate::ensemble::step_work(work) * n / 2.0) as u64).max(1);
-        match advance(
-            &mut self.runner,
-            &mut self.synced_collisions,
-            &mut self.sim,
-            &mut [&mut self.trace, &mut self.window],
-            budget,
-        )? {
-            Advance::Partway => Ok(false),
-            Advance::Point { done, .. } => Ok(done),
-        }
-    }
-
-    /// Fraction of the plan done.
-    pub fn fraction_done(&self) -> f64 {
-        self.runner.fraction_done(&self.sim)
-    }
-
-    /// How the run ended (so far): samples, cap, collapse.
-    pub fn outcome(&self) -> observe::RunOutcome {
-        self.runner.outcome()
     }
 }

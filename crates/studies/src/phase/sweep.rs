@@ -1,0 +1,453 @@
+//! A sweep in progress as the executor ([`crate::exec`]) drives it: each
+//! step runs the next batch of this process's runs in parallel (largest
+//! first), so an interrupt acts after the batch in progress, and any point
+//! between batches is exact (the checkpoint holds the finished runs; the
+//! rest are rerun from their seeds, bit-identically).
+//!
+//! In an MPI job the runs are assigned to the ranks by cost
+//! ([`crate::parts::balanced`]), and rank 0 gathers the finished ones for
+//! checkpoints and documents: every run is a function of its own seed and
+//! the document lists them in job order, so it is the single-process one
+//! whatever the number of ranks.
+
+use super::report::{self, Preset, SweepOptions};
+use super::{Grid, RunResult, RunSpec};
+use crate::exec::checkpoint::{self, FormatVersion};
+use crate::exec::group::{self, Channel, Group};
+use crate::exec::{with_traffic, ExecError, Job};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::path::Path;
+use std::time::Instant;
+
+/// The payload of a `phase` checkpoint: the options, the front end's data,
+/// the grid and every finished run (an MPI job gathers the finished runs
+/// of every rank into it, so it resumes with any number of ranks).
+#[derive(Serialize, Deserialize)]
+pub struct SweepCheckpoint {
+    /// The options (their preset and bootstrap make the document).
+    pub options: SweepOptions,
+    /// The front end's data (the command's outputs; `null` from Python).
+    #[serde(default)]
+    pub outputs: Value,
+    /// The grid.
+    pub grid: Grid,
+    /// The finished runs by job index.
+    pub done: Vec<(usize, RunResult)>,
+    /// Wall-clock seconds of the earlier segments.
+    pub wall_seconds: f64,
+}
+
+/// The payload of a format-1 `phase` checkpoint: the command's flags.
+#[derive(Deserialize)]
+struct LegacyCheckpoint {
+    args: Value,
+    grid: Grid,
+    every: f64,
+    done: Vec<(usize, RunResult)>,
+    wall_seconds: f64,
+}
+
+impl SweepCheckpoint {
+    /// Decodes the payload of a `phase` checkpoint read from `path`. A
+    /// format-1 payload held the command's flags: its options are read
+    /// from them, and its outputs are the flags with the checkpoint period
+    /// (`{"flags": …, "every": …}`), for the command to find its files in.
+    pub fn decode(path: &Path, format: FormatVersion, body: &[u8]) -> Result<Self, ExecError> {
+        match format {
+            FormatVersion::V2 => checkpoint::decode(path, body),
+            FormatVersion::V1 => {
+                let old: LegacyCheckpoint = checkpoint::decode(path, body)?;
+                let a = &old.args;
+                let pair = |k: &str| -> Option<[f64; 2]> {
+                    let v = a[k].as_array()?;
+                    Some([v.first()?.as_f64()?, v.get(1)?.as_f64()?])
+                };
+                let points = a["points"].as_array().and_then(|v| match v.as_slice() {
+                    [k] => Some([k.as_u64()? as usize; 2]),
+                    [r, x] => Some([r.as_u64()? as usize, x.as_u64()? as usize]),
+                    _ => None,
+                });
+                let options = SweepOptions {
+                    preset: if a["full"] == true {
+                        Preset::Full
+                    } else {
+                        Preset::Quick
+                    },
+                    dim: a["dim"].as_u64().map(|d| d as usize),
+                    restitution_range: pair("restitution_range"),
+                    control_range: pair("control_range"),
+                    points,
+                    replicas: a["replicas"].as_u64().map(|k| k as usize),
+                    windows: a["windows"]
+                        .as_array()
+                        .map(|w| w.iter().filter_map(Value::as_f64).collect()),
+                    collisions: a["collisions"].as_f64(),
+                    packing_fraction: a["packing_fraction"].as_f64(),
+                    tc: a["tc"].as_f64().unwrap_or(SweepOptions::DEFAULT.tc),
+                    bootstrap: a["bootstrap"]
+                        .as_u64()
+                        .map_or(SweepOptions::DEFAULT.bootstrap, |b| b as usize),
+                    elastic_controls: a["no_controls"] != true,
+                    seed: a["seed"].as_u64().unwrap_or(old.grid.seed),
+                };
+                Ok(Self {
+                    options,
+                    outputs: serde_json::json!({ "flags": old.args, "every": old.every }),
+                    grid: old.grid,
+                    done: old.done,
+                    wall_seconds: old.wall_seconds,
+                })
+            }
+        }
+    }
+}
+
+/// What every rank of a resumed job learns from rank 0's checkpoint: all
+/// but the finished runs themselves (which stay on rank 0), and which runs
+/// those are.
+#[derive(Serialize, Deserialize)]
+struct ResumeSetup {
+    options: SweepOptions,
+    outputs: Value,
+    grid: Grid,
+    done: Vec<usize>,
+    wall_seconds: f64,
+}
+
+/// A run's cost in whole units (for the all-reduce of the progress).
+fn cost_units(spec: &RunSpec) -> u64 {
+    Grid::cost(spec).round().max(1.0) as u64
+}
+
+/// A sweep in progress (see the module docs).
+pub struct SweepJob<G: Group> {
+    options: SweepOptions,
+    outputs: Value,
+    grid: Grid,
+    jobs: Vec<RunSpec>,
+    /// This rank's jobs (all of them for one process) by decreasing cost.
+    mine: Vec<usize>,
+    /// The finished runs this rank holds (rank 0: also those of the
+    /// checkpoint it resumed from).
+    results: Vec<Option<RunResult>>,
+    /// The cost of the runs finished by all ranks.
+    done_cost: f64,
+    pool: rayon::ThreadPool,
+    batch: usize,
+    wall_before: f64,
+    start: Instant,
+    group: G,
+}
+
+/// A completed sweep (rank 0).
+pub struct SweepFinished {
+    /// The options.
+    pub options: SweepOptions,
+    /// The grid.
+    pub grid: Grid,
+    /// Every run, in job order.
+    pub results: Vec<RunResult>,
+    /// Wall-clock seconds (all segments).
+    pub wall: f64,
+    /// The traffic between the ranks (None for one process).
+    pub traffic: Option<Value>,
+}
+
+impl SweepFinished {
+    /// The JSON document ([`report::document`], with the traffic of an MPI
+    /// job).
+    pub fn document(&self) -> Value {
+        let doc = report::document(
+            self.options.preset,
+            &self.grid,
+            self.options.bootstrap,
+            &self.results,
+            self.wall,
+        );
+        with_traffic(doc, self.traffic.clone())
+    }
+}
+
+impl<G: Group> SweepJob<G> {
+    /// Starts the sweep of `options` (its grid made by rank 0 and shared)
+    /// on `threads` threads per rank; `outputs`: the front end's data.
+    pub fn start(
+        options: SweepOptions,
+        grid: Grid,
+        outputs: Value,
+        threads: usize,
+        group: G,
+    ) -> Result<Self, ExecError> {
+        Self::new(options, outputs, grid, &[], Vec::new(), 0.0, threads, group)
+    }
+
+    /// Resumes a sweep from its checkpoint read by rank 0 (`read`, None on
+    /// the other ranks) with `threads` threads per rank and any number of
+    /// ranks: the runs left are assigned anew.
+    pub fn resume(
+        read: Option<Result<SweepCheckpoint, ExecError>>,
+        threads: usize,
+        group: G,
+    ) -> Result<Self, ExecError> {
+        let mut held = Vec::new();
+        let setup = read.map(|r| -> Result<ResumeSetup, ExecError> {
+            let cp = r?;
+            cp.grid.validate()?;
+            let done = cp.done.iter().map(|(i, _)| *i).collect();
+            held = cp.done;
+            Ok(ResumeSetup {
+                options: cp.options,
+                outputs: cp.outputs,
+                grid: cp.grid,
+                done,
+                wall_seconds: cp.wall_seconds,
+            })
+        });
+        // (on the checkpoint channel: what a resume shares of its checkpoint)
+        let s: ResumeSetup = group::share(&group, setup, Channel::Checkpoints)?;
+        Self::new(
+            s.options,
+            s.outputs,
+            s.grid,
+            &s.done,
+            held,
+            s.wall_seconds,
+            threads,
+            group,
+        )
+    }
+
+    /// The sweep of `grid` with the runs `done` finished (their indices;
+    /// `held`: the finished runs this rank holds, rank 0's checkpoint).
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        options: SweepOptions,
+        outputs: Value,
+        grid: Grid,
+        done: &[usize],
+        held: Vec<(usize, RunResult)>,
+        wall_before: f64,
+        nthreads: usize,
+        group: G,
+    ) -> Result<Self, ExecError> {
+        let local = Self::assemble(grid, done, held, nthreads, &group);
+        let (jobs, mine, results, done_cost, pool, grid) = group::agree(&group, local)?;
+        Ok(Self {
+            options,
+            outputs,
+            grid,
+            jobs,
+            mine,
+            results,
+            done_cost,
+            pool,
+            batch: 2 * nthreads,
+            wall_before,
+            start: Instant::now(),
+            group,
+        })
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn assemble(
+        grid: Grid,
+        done: &[usize],
+        held: Vec<(usize, RunResult)>,
+        nthreads: usize,
+        group: &G,
+    ) -> Result<
+        (
+            Vec<RunSpec>,
+            Vec<usize>,
+            Vec<Option<RunResult>>,
+            f64,
+            rayon::ThreadPool,
+            Grid,
+        ),
+        ExecError,
+    > {
+        let refused = || {
+            ExecError::Refused("checkpoint refused: its finished runs do not match its grid".into())
+        };
+        let jobs = grid.jobs();
+        let mut finished = vec![false; jobs.len()];
+        for &i in done {
+            if i >= jobs.len() {
+                return Err(refused());
+            }
+            finished[i] = true;
+        }
+        let mut results: Vec<Option<RunResult>> = vec![None; jobs.len()];
+        for (i, r) in held {
+            if i >= jobs.len() || r.spec != jobs[i] || !finished[i] {
+                return Err(refused());
+            }
+            results[i] = Some(r);
+        }
+        // the runs left, by decreasing cost, assigned to the ranks by cost
+        let left: Vec<usize> = report::by_decreasing_cost(&jobs)
+            .into_iter()
+            .filter(|&i| !finished[i])
+            .collect();
+        let costs: Vec<f64> = left.iter().map(|&i| cost_units(&jobs[i]) as f64).collect();
+        let part = crate::parts::balanced(&costs, group.size());
+        let mine: Vec<usize> = left
+            .iter()
+            .zip(&part)
+            .filter(|(_, &p)| p == group.rank())
+            .map(|(&i, _)| i)
+            .collect();
+        let done_cost = (0..jobs.len())
+            .filter(|&i| finished[i])
+            .map(|i| cost_units(&jobs[i]) as f64)
+            .sum();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(nthreads)
+            .build()
+            .map_err(|e| ExecError::Failed(format!("thread pool: {e}")))?;
+        Ok((jobs, mine, results, done_cost, pool, grid))
+    }
+
+    /// The options.
+    pub fn options(&self) -> &SweepOptions {
+        &self.options
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The front end's data.
+    pub fn outputs(&self) -> &Value {
+        &self.outputs
+    }
+
+    fn wall_seconds(&self) -> f64 {
+        self.wall_before + self.start.elapsed().as_secs_f64()
+    }
+
+    fn total_cost(&self) -> f64 {
+        self.jobs.iter().map(|j| cost_units(j) as f64).sum()
+    }
+
+    /// The finished runs of all ranks, in job order, on rank 0 (None on
+    /// the others; collective).
+    fn gathered(&self, ch: Channel) -> Result<Option<Vec<(usize, RunResult)>>, ExecError> {
+        let held: Vec<(usize, RunResult)> = self
+            .results
+            .iter()
+            .enumerate()
+            .filter_map(|(i, r)| r.clone().map(|r| (i, r)))
+            .collect();
+        group::gather_join(
+            &self.group,
+            held,
+            |parts| {
+                let mut all: Vec<(usize, RunResult)> = parts.into_iter().flatten().collect();
+                all.sort_by_key(|(i, _)| *i);
+                Ok(all)
+            },
+            ch,
+        )
+    }
+
+    /// The document of the finished `results` (in job order).
+    fn document_of(&self, results: &[RunResult]) -> Value {
+        report::document(
+            self.options.preset,
+            &self.grid,
+            self.options.bootstrap,
+            results,
+            self.wall_seconds(),
+        )
+    }
+
+    /// The completed sweep on rank 0 (None on the other ranks; collective).
+    pub fn finish(self) -> Result<Option<SweepFinished>, ExecError> {
+        let done = self.gathered(Channel::Results)?;
+        let traffic = group::traffic(&self.group);
+        let wall = self.wall_seconds();
+        Ok(done.map(|done| SweepFinished {
+            options: self.options.clone(),
+            grid: self.grid.clone(),
+            results: done.into_iter().map(|(_, r)| r).collect(),
+            wall,
+            traffic,
+        }))
+    }
+}
+
+impl<G: Group> Job for SweepJob<G> {
+    const COMMAND: &'static str = "phase";
+    type Plan = f64;
+    fn plan(&self, work: f64) -> f64 {
+        work
+    }
+    fn step(&mut self, _work: f64) -> Result<bool, ExecError> {
+        let next: Vec<usize> = self
+            .mine
+            .iter()
+            .copied()
+            .filter(|&i| self.results[i].is_none())
+            .take(self.batch)
+            .collect();
+        let jobs = &self.jobs;
+        let out = self.pool.install(|| report::run_batch(jobs, &next));
+        let mut failed = None;
+        let mut finished = 0;
+        for (i, r) in out {
+            match r {
+                Ok(r) => {
+                    finished += cost_units(&jobs[i]);
+                    self.results[i] = Some(r);
+                }
+                Err(e) => failed = failed.or(Some(e)),
+            }
+        }
+        // every rank takes part, failed or not (the ranks then agree on
+        // the failure): the runs left anywhere, and the progress
+        let left = self
+            .mine
+            .iter()
+            .filter(|&&i| self.results[i].is_none())
+            .count() as u64;
+        let all = self.group.sum_u64(&[left, finished], Channel::Control);
+        self.done_cost += all[1] as f64;
+        match failed {
+            Some(e) => Err(e.into()),
+            None => Ok(all[0] == 0),
+        }
+    }
+    fn initial_work(&self) -> f64 {
+        1.0
+    }
+    fn fraction_done(&self) -> f64 {
+        self.done_cost / self.total_cost().max(1.0)
+    }
+    fn save(&self, path: &Path) -> Result<(), ExecError> {
+        let written = self.gathered(Channel::Checkpoints)?.map_or(Ok(()), |done| {
+            let payload = SweepCheckpoint {
+                options: self.options.clone(),
+                outputs: self.outputs.clone(),
+                grid: self.grid.clone(),
+                done,
+                wall_seconds: self.wall_seconds(),
+            };
+            checkpoint::write(path, "phase", &payload)
+        });
+        group::agree(&self.group, written)
+    }
+    fn document(&self) -> Result<Value, ExecError> {
+        let done = self.gathered(Channel::Results)?;
+        let traffic = group::traffic(&self.group);
+        Ok(done.map_or(Value::Null, |done| {
+            let results: Vec<RunResult> = done.into_iter().map(|(_, r)| r).collect();
+            with_traffic(self.document_of(&results), traffic)
+        }))
+    }
+    fn group(&self) -> &dyn Group {
+        &self.group
+    }
+}
