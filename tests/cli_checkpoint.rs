@@ -383,7 +383,7 @@ fn damaged_checkpoints_are_refused() {
         (Vec::new(), "not a granular checkpoint"),
         (
             String::from_utf8_lossy(&good)
-                .replacen("\"format_version\":1", "\"format_version\":99", 1)
+                .replacen("\"format_version\":2", "\"format_version\":99", 1)
                 .into_bytes(),
             "format version",
         ),
@@ -413,11 +413,12 @@ fn refused(path: &Path, word: &str) {
 }
 
 /// Writes a checkpoint of `command` with `payload` and a valid header and
-/// checksum (what a damaged-but-checksummed file, or another build, gives).
+/// checksum (what a damaged-but-checksummed file, or another build, gives),
+/// in the current format (2).
 fn forge(path: &Path, command: &str, payload: &[u8]) {
     let header = serde_json::json!({
         "format": "granular-checkpoint",
-        "format_version": 1,
+        "format_version": 2,
         "version": env!("CARGO_PKG_VERSION"),
         "command": command,
         "payload_bytes": payload.len(),

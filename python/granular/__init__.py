@@ -20,16 +20,26 @@ Conventions (the repository's docs/CONVENTIONS.md):
 * units: m = sigma = 1 and n = 1 by default (DSMC), particle radius a = 1
   (sigma = 2) in ``md``.
 
-Every estimate is an :class:`Estimate` (value and one standard error);
-numbers that do not exist for a model are NaN. Bad input raises
-``ValueError`` with the message the command prints (parameters are named
-as the command spells them, e.g. ``snapshot-interval``). Runs release the
-GIL and check for Ctrl-C about every 0.2 s (``KeyboardInterrupt``).
+Each function runs the library's study of the command of the same
+purpose, with the same inputs (the keyword arguments are the command's
+flags with ``_`` for ``-``; what is not given takes the library's default,
+the same as the command's: :func:`defaults`), and returns its JSON
+document (the README documents it; ``granular tail --json`` and so on) as
+a :class:`Record`, its tables as numpy arrays (those of the command's
+``--npz``). Every estimate is an :class:`Estimate` (value and one standard
+error; NaN where none exists); other numbers that do not exist for a model
+are None (JSON null). Bad input raises ``ValueError`` with the message the
+command prints (parameters are named as the command spells them, e.g.
+``snapshot-interval``). Runs release the GIL and check for Ctrl-C about
+every 0.2 s (``KeyboardInterrupt``); with ``checkpoint=FILE`` they write a
+checkpoint every ``checkpoint_every`` seconds (default 300) and when
+interrupted, which :func:`resume` (or ``granular resume FILE``) continues
+bit for bit, and the command's checkpoints resume here too.
 
 Functions: :func:`estimate` (scaled HCS / white noise, ``granular tail``),
 :func:`cool` (free cooling and the Haff fit, ``granular cool``), :func:`md`
 (event-driven MD, ``granular md``), :func:`phase` (the phase diagram,
-``granular phase``).
+``granular phase``), :func:`resume`, :func:`defaults`.
 """
 
 from __future__ import annotations
@@ -51,6 +61,8 @@ __all__ = [
     "cool",
     "md",
     "phase",
+    "resume",
+    "defaults",
     "__version__",
 ]
 
@@ -124,52 +136,55 @@ class Record:
         return f"{type(self).__name__}({', '.join(self._d)})"
 
 
+def _nan(x: Any) -> Any:
+    return float("nan") if x is None else x
+
+
 def _wrap(v: Any) -> Any:
     if isinstance(v, dict):
         if set(v) == {"value", "stderr"}:
-            return Estimate(v["value"], v["stderr"])
+            return Estimate(_nan(v["value"]), _nan(v["stderr"]))
         return Record(v)
     return v
 
 
 class HcsResult(Record):
-    """Result of :func:`estimate`.
+    """Result of :func:`estimate`: the document of ``granular tail --json``.
 
-    Fields: ``a2``, ``a3``, ``a2_moments``, ``haff_a`` (A = zeta/sqrt(T)),
-    ``haff_a_reduced`` (A/(n chi sigma^(d-1))), ``zeta_over_omega``,
-    ``omega_over_sqrt_t``, ``temperature``, ``zeta_t``, ``injection``
-    (:class:`Estimate` each); ``phi`` (arrays ``z_lo``, ``z_hi``, ``z``,
-    ``count``, ``phi``, ``stderr``, ``reduced``, ``reduced_stderr``,
-    ``maxwell``, ``ratio_to_maxwell``, ``ratio_stderr``: one entry per
-    non-empty bin, increasing z; float64, ``count`` uint64);
-    ``local_slope`` (``z``, ``slope``, ``stderr``: -d ln f~/d sqrt(z));
-    ``tail`` (the fit: ``kind``, ``z_min``, ``z_max``, ``slope``,
-    ``exponent``, ...; None if the data support none, then ``tail_error``);
+    Fields: ``parameters`` (every input), ``samples``, ``a2``, ``a3``,
+    ``a2_moments``, ``haff_a`` (A = zeta/sqrt(T)), ``haff_a_reduced``
+    (A/(n chi sigma^(d-1))), ``zeta_over_omega``, ``omega_over_sqrt_t``,
+    ``temperature``, ``zeta_t``, ``injection`` (:class:`Estimate` each),
+    ``sonine_method``; ``tail`` (the fit: ``kind``, ``z_min``, ``z_max``,
+    ``slope``, ``exponent``, ..., or ``error``; and ``asymptote``: beta,
+    beta' or a extrapolated beyond the turning point of the local slope, of
+    the deep phi if there is one: ``value``, ``stat_err``, ``sys_err``,
+    ``total_err``, ``converged``, ``summary``, ``checks``,
+    ``extrapolation``, ..., ``theory``, ``windows``; or ``error``);
     ``depth`` (``z``, ``phi`` of the smallest phi resolved to 10 %);
-    ``asymptote`` (beta, beta' or a extrapolated in 1/c beyond the turning
-    point of the local slope, of the deep phi if there is one: ``value``,
-    ``stat_err``, ``sys_err``, ``total_err``, ``converged``, ``summary``
-    (one line: what was extrapolated from where), ``checks``,
-    ``extrapolation``, ``second_order``, ``reduced_range``,
-    ``prefactor_exponent`` (hard spheres: kappa measured and theory),
-    ``theory`` (value, stderr, sigmas), ``windows``; the command's
-    ``tail.asymptote``);
-    ``deep`` (None, or the deep-tail sampler's ``phi`` arrays, ``depth``,
-    ``levels``, ``stationary``, ``stationarity``, ``overlap``,
-    ``tracers``, ``short_blocks``: True if the deep blocks are shorter than
-    four relaxation times, errors then possibly underestimated); ``theory``; ``samples``; ``parameters`` (every input).
+    ``phi`` (arrays ``z_lo``, ``z_hi``, ``z``, ``count``, ``phi``,
+    ``stderr``, ``reduced``, ``reduced_stderr``, ``maxwell``,
+    ``ratio_to_maxwell``, ``ratio_stderr``: one entry per non-empty bin,
+    increasing z; float64, ``count`` uint64); ``local_slope`` (``z``,
+    ``slope``, ``stderr``: -d ln f~/d sqrt(z)); ``deep`` (None, or the
+    deep-tail sampler's ``phi`` arrays, ``levels`` (``z`` as an array),
+    ``stationary``, ``stationarity``, ``overlap``, ``tracers``,
+    ``short_blocks``: True if the deep blocks are shorter than four
+    relaxation times, errors then possibly underestimated); ``theory``;
+    ``timing``.
     """
 
 
 class CoolResult(Record):
-    """Result of :func:`cool`.
+    """Result of :func:`cool`: the document of ``granular cool --json``.
 
-    Fields: ``trace`` (arrays ``t``, ``collisions_per_particle``,
-    ``temperature``, ``temperature_stderr``, ``a2``, ``a2_stderr``: the
-    replica average at the sample points, float64); ``fit`` (``haff_a``,
-    ``t0_temperature``, ``cooling_rate`` as :class:`Estimate`, ``t_min``,
-    ``t_max``, ``error_kind``, ``a2_window``, ``a3_window``; None if the fit failed, then
-    ``fit_error``); ``theory``; ``samples``; ``parameters``.
+    Fields: ``parameters``; ``fit`` (``haff_a``, ``t0_temperature``,
+    ``cooling_rate`` as :class:`Estimate`, ``t_min``, ``t_max``,
+    ``error_kind``, ``a2_window``, ``a3_window``; None if the fit failed,
+    then ``fit_error``); ``theory``; ``samples``; ``trace`` (arrays ``t``,
+    ``collisions_per_particle``, ``temperature``, ``temperature_stderr``,
+    ``a2``, ``a2_stderr``: the replica average at the sample points,
+    float64); ``timing``.
     """
 
 
@@ -193,21 +208,26 @@ class PhaseResult(Record):
 
 
 class MdResult(Record):
-    """Result of :func:`md`.
+    """Result of :func:`md`: the document of ``granular md --json``.
 
-    Fields: ``trace`` (arrays ``t``, ``temperature``,
+    Fields: ``parameters``; ``collisions``, ``events``, ``time``,
+    ``collisions_per_particle``, ``temperature``, ``counters``; ``fit``
+    (the Haff fit on the homogeneous window: ``haff_a``, ``haff_a_total``,
+    ``regime``, ``departure_time``, ..., ``theory``; or ``error`` for a
+    thermal wall or a short run); ``collision_concentration`` (``share``
+    of the ``top_fraction``, ``window_collisions_per_particle``);
+    ``collapse``; ``radial_profile``; ``pressure``; ``capped``;
+    ``timing``; ``trace`` (arrays ``t``, ``temperature``,
     ``collisions_per_particle``, float64, and ``collisions``, ``events``,
     uint64); ``state`` (``positions`` and ``velocities`` of shape (N, d),
     ``particle_collisions`` (N,), ``window_collisions`` (N,): collisions of
     each particle in the last ``snapshot_window`` collisions per particle,
-    the snapshot's gray scale); ``time``, ``temperature``, ``collisions``,
-    ``events``, ``collisions_per_particle``, ``packing_fraction``,
-    ``collision_concentration``; ``fit`` (the Haff fit on the homogeneous
-    window: ``haff_a``, ``haff_a_total``, ``regime``, ``departure_time``,
-    ...; None with ``fit_error`` for a thermal wall or a short run);
-    ``collapse`` (message or None); ``parameters``. Units: m = 1, particle
-    radius a (sigma = 2a).
+    the snapshot's gray scale). Units: m = 1, particle radius a
+    (sigma = 2a).
     """
+
+
+_RESULTS = {"tail": HcsResult, "cool": CoolResult, "md": MdResult, "phase": PhaseResult}
 
 
 def _progress(progress: Progress) -> Optional[Callable[[float], Any]]:
@@ -228,6 +248,11 @@ def _progress(progress: Progress) -> Optional[Callable[[float], Any]]:
     raise ValueError("invalid progress: must be None, True, False or a callable(fraction)")
 
 
+def _given(**kwargs: Any) -> Dict[str, Any]:
+    """The arguments given (None: the library's default)."""
+    return {k: v for k, v in kwargs.items() if v is not None}
+
+
 def _deep(deep: Union[None, bool, Dict[str, Any]]) -> Optional[Dict[str, Any]]:
     if deep is None or deep is False:
         return None
@@ -238,44 +263,54 @@ def _deep(deep: Union[None, bool, Dict[str, Any]]) -> Optional[Dict[str, Any]]:
     raise ValueError("invalid deep: must be None, True, False or a dict of options")
 
 
+def defaults(study: str) -> Dict[str, Any]:
+    """The defaults of the inputs of ``study`` ("estimate", "cool", "md" or
+    "phase"): the library's, the same as the command's (``granular tail
+    --help`` and so on). A value None there is chosen by the study (e.g.
+    ``collisions`` 3000, 1000 with the deep sampler; ``threads`` all cores)."""
+    return _granular.defaults(study)
+
+
 def estimate(
-    dim: int = 3,
-    restitution: float = 0.5,
-    model: str = "hard-sphere",
-    drive: str = "scaled",
-    precision: str = "standard",
-    seed: int = 1,
+    dim: Optional[int] = None,
+    restitution: Optional[float] = None,
+    model: Optional[str] = None,
+    drive: Optional[str] = None,
+    precision: Optional[str] = None,
+    seed: Optional[int] = None,
     threads: Optional[int] = None,
     *,
     particles: Optional[int] = None,
     replicas: Optional[int] = None,
     collisions: Optional[float] = None,
-    warmup: float = 50.0,
-    snapshot_interval: float = 1.0,
-    blocks: int = 16,
-    bin_width: float = 0.1,
+    warmup: Optional[float] = None,
+    snapshot_interval: Optional[float] = None,
+    blocks: Optional[int] = None,
+    bin_width: Optional[float] = None,
     z_min: Optional[float] = None,
     z_max: Optional[float] = None,
-    packing_fraction: float = 0.0,
-    density: float = 1.0,
-    diameter: float = 1.0,
-    mass: float = 1.0,
-    temperature: float = 1.0,
-    clock: str = "mean",
+    packing_fraction: Optional[float] = None,
+    density: Optional[float] = None,
+    diameter: Optional[float] = None,
+    mass: Optional[float] = None,
+    temperature: Optional[float] = None,
+    clock: Optional[str] = None,
     xi0_squared: Optional[float] = None,
-    kick_interval: float = 0.25,
+    kick_interval: Optional[float] = None,
     deep: Union[None, bool, Dict[str, Any]] = None,
+    checkpoint: Optional[str] = None,
+    checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> HcsResult:
-    """The scaled homogeneous cooling state (``drive="scaled"``) or the
-    white-noise steady state (``drive="white-noise"``) by exact DSMC: a2,
-    a3, A = zeta/sqrt(T), zeta/omega, phi(z) with batch-means errors, the
-    tail fit and its asymptote (``granular tail``; the same defaults,
-    argument names with ``_`` for the flags' ``-``).
+    """The scaled homogeneous cooling state (``drive="scaled"``, the
+    default) or the white-noise steady state (``drive="white-noise"``) by
+    exact DSMC: a2, a3, A = zeta/sqrt(T), zeta/omega, phi(z) with
+    batch-means errors, the tail fit and its asymptote (``granular tail``;
+    the same defaults, :func:`defaults`).
 
     ``precision`` sets particles x replicas x sampled collisions per
     particle: ``"quick"`` 1e4 x 4 x 400, ``"standard"`` 2e4 x 4 x 3000 (the
-    command's default), ``"deep"`` 5e4 x 8 x 4000; ``particles``,
+    command's sizes), ``"deep"`` 5e4 x 8 x 4000; ``particles``,
     ``replicas``, ``collisions`` override it. ``deep=True`` (or a dict of
     ``depth``, ``tracers``, ``levels`` ("auto", "none" or a list of z),
     ``split``, ``partner_z`` ("auto", "off" or z), ``pilot``, ``warmup``,
@@ -283,159 +318,134 @@ def estimate(
     on energy levels) down to phi ~ ``depth`` (default 1e-15). ``threads``
     (default: all cores) does not change the result. ``progress``: True
     for a bar on stderr, or a callable receiving the fraction done.
+    ``checkpoint``: a file for checkpoints (see the module docs).
     """
+    spec = _given(
+        dim=dim, restitution=restitution, model=model, drive=drive, seed=seed,
+        threads=threads, particles=particles, replicas=replicas, collisions=collisions,
+        warmup=warmup, snapshot_interval=snapshot_interval, blocks=blocks,
+        bin_width=bin_width, z_min=z_min, z_max=z_max, packing_fraction=packing_fraction,
+        density=density, diameter=diameter, mass=mass, temperature=temperature, clock=clock,
+        xi0_squared=xi0_squared, kick_interval=kick_interval, deep=_deep(deep),
+    )
     return HcsResult(
         _granular.estimate(
-            dim=dim,
-            restitution=restitution,
-            model=model,
-            drive=drive,
+            spec,
             precision=precision,
-            particles=particles,
-            replicas=replicas,
-            collisions=collisions,
-            warmup=warmup,
-            snapshot_interval=snapshot_interval,
-            blocks=blocks,
-            bin_width=bin_width,
-            z_min=z_min,
-            z_max=z_max,
-            packing_fraction=packing_fraction,
-            density=density,
-            diameter=diameter,
-            mass=mass,
-            temperature=temperature,
-            seed=seed,
-            threads=threads,
-            clock=clock,
-            xi0_squared=xi0_squared,
-            kick_interval=kick_interval,
-            deep=_deep(deep),
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
             progress=_progress(progress),
         )
     )
 
 
 def cool(
-    dim: int = 2,
-    restitution: float = 0.9,
-    model: str = "hard-sphere",
+    dim: Optional[int] = None,
+    restitution: Optional[float] = None,
+    model: Optional[str] = None,
     *,
-    particles: int = 100_000,
-    replicas: int = 4,
-    init: str = "maxwell",
-    v0: float = 1.0,
-    temperature: float = 1.0,
+    particles: Optional[int] = None,
+    replicas: Optional[int] = None,
+    init: Optional[str] = None,
+    v0: Optional[float] = None,
+    temperature: Optional[float] = None,
     t_end: Optional[float] = None,
     collisions: Optional[float] = None,
-    samples: int = 100,
+    samples: Optional[int] = None,
     fit_start: Optional[float] = None,
     fit_end: Optional[float] = None,
-    packing_fraction: float = 0.0,
-    density: float = 1.0,
-    diameter: float = 1.0,
-    mass: float = 1.0,
-    seed: int = 1,
+    packing_fraction: Optional[float] = None,
+    density: Optional[float] = None,
+    diameter: Optional[float] = None,
+    mass: Optional[float] = None,
+    seed: Optional[int] = None,
     threads: Optional[int] = None,
-    clock: str = "mean",
+    clock: Optional[str] = None,
+    checkpoint: Optional[str] = None,
+    checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> CoolResult:
     """A free-cooling DSMC run, T(t) and a2(t) averaged over replicas, and
     Haff's law fitted to T^(-1/2) = T0^(-1/2) + (A/2) t (``granular cool``;
-    the same defaults). Stops at ``t_end`` (samples equally spaced in time)
-    or after ``collisions`` collisions per particle (default 50). Errors:
-    the scatter of the replicas' fits over sqrt(K).
+    the same defaults, :func:`defaults`). Stops at ``t_end`` (samples
+    equally spaced in time) or after ``collisions`` collisions per particle
+    (default 50). Errors: the scatter of the replicas' fits over sqrt(K).
     """
+    spec = _given(
+        dim=dim, restitution=restitution, model=model, particles=particles,
+        replicas=replicas, init=init, v0=v0, temperature=temperature, t_end=t_end,
+        collisions=collisions, samples=samples, fit_start=fit_start, fit_end=fit_end,
+        packing_fraction=packing_fraction, density=density, diameter=diameter, mass=mass,
+        seed=seed, threads=threads, clock=clock,
+    )
     return CoolResult(
         _granular.cool(
-            dim=dim,
-            restitution=restitution,
-            model=model,
-            particles=particles,
-            replicas=replicas,
-            init=init,
-            v0=v0,
-            temperature=temperature,
-            t_end=t_end,
-            collisions=collisions,
-            samples=samples,
-            fit_start=fit_start,
-            fit_end=fit_end,
-            packing_fraction=packing_fraction,
-            density=density,
-            diameter=diameter,
-            mass=mass,
-            seed=seed,
-            threads=threads,
-            clock=clock,
+            spec,
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
             progress=_progress(progress),
         )
     )
 
 
 def md(
-    dim: int = 2,
+    dim: Optional[int] = None,
     *,
-    container: str = "circle",
-    wall: str = "elastic",
-    wall_temperature: float = 1.0,
-    particles: int = 5000,
+    container: Optional[str] = None,
+    wall: Optional[str] = None,
+    wall_temperature: Optional[float] = None,
+    particles: Optional[int] = None,
     packing_fraction: Optional[float] = None,
     container_radius: Optional[float] = None,
-    radius: float = 1.0,
-    restitution: float = 0.999,
-    tc: float = 1e-5,
-    init: str = "uniform",
-    temperature: float = 1.0 / 3.0,
+    radius: Optional[float] = None,
+    restitution: Optional[float] = None,
+    tc: Optional[float] = None,
+    init: Optional[str] = None,
+    temperature: Optional[float] = None,
     t_end: Optional[float] = None,
     collisions: Optional[float] = None,
     samples: Optional[int] = None,
-    fit_transient: float = 5.0,
-    departure_threshold: float = 0.02,
-    snapshot_window: float = 100.0,
-    top_fraction: float = 0.05,
-    collapse_threshold: float = 1e6,
-    seed: int = 1,
+    fit_transient: Optional[float] = None,
+    departure_threshold: Optional[float] = None,
+    snapshot_window: Optional[float] = None,
+    top_fraction: Optional[float] = None,
+    profile_bins: Optional[int] = None,
+    collapse_threshold: Optional[float] = None,
+    seed: Optional[int] = None,
+    checkpoint: Optional[str] = None,
+    checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> MdResult:
     """Event-driven MD of inelastic hard disks (d = 2) or spheres (d = 3):
     the paper's circle with an elastic or thermal wall, or the periodic box
-    (``granular md``; the same defaults: 5000 disks of radius 1 at
-    eta = 50/169, r = 0.999, t_end = 1e4). Samples of T(t) are log-spaced
-    over three decades up to ``t_end``, or equally spaced in collisions
-    with ``collisions`` alone. Returns the trace, the final state and the
-    Haff fit on the homogeneous window.
+    (``granular md``; the same defaults, :func:`defaults`: 5000 disks of
+    radius 1 at eta = 50/169, r = 0.999, t_end = 1e4). Samples of T(t) are
+    log-spaced over three decades up to ``t_end``, or equally spaced in
+    collisions with ``collisions`` alone. Returns the document with the
+    trace and the final state as arrays.
     """
+    spec = _given(
+        dim=dim, container=container, wall=wall, wall_temperature=wall_temperature,
+        particles=particles, packing_fraction=packing_fraction,
+        container_radius=container_radius, radius=radius, restitution=restitution, tc=tc,
+        init=init, temperature=temperature, t_end=t_end, collisions=collisions,
+        samples=samples, fit_transient=fit_transient,
+        departure_threshold=departure_threshold, snapshot_window=snapshot_window,
+        top_fraction=top_fraction, profile_bins=profile_bins,
+        collapse_threshold=collapse_threshold, seed=seed,
+    )
     return MdResult(
         _granular.md(
-            dim=dim,
-            container=container,
-            wall=wall,
-            wall_temperature=wall_temperature,
-            particles=particles,
-            packing_fraction=packing_fraction,
-            container_radius=container_radius,
-            radius=radius,
-            restitution=restitution,
-            tc=tc,
-            init=init,
-            temperature=temperature,
-            t_end=t_end,
-            collisions=collisions,
-            samples=samples,
-            fit_transient=fit_transient,
-            departure_threshold=departure_threshold,
-            snapshot_window=snapshot_window,
-            top_fraction=top_fraction,
-            collapse_threshold=collapse_threshold,
-            seed=seed,
+            spec,
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
             progress=_progress(progress),
         )
     )
 
 
 def phase(
-    preset: str = "quick",
+    preset: Optional[str] = None,
     *,
     dim: Optional[int] = None,
     restitution_range: Optional[Tuple[float, float]] = None,
@@ -445,11 +455,13 @@ def phase(
     windows: Optional[Sequence[float]] = None,
     collisions: Optional[float] = None,
     packing_fraction: Optional[float] = None,
-    tc: float = 0.0,
-    bootstrap: int = 200,
-    elastic_controls: bool = True,
-    seed: int = 1,
+    tc: Optional[float] = None,
+    bootstrap: Optional[int] = None,
+    elastic_controls: Optional[bool] = None,
+    seed: Optional[int] = None,
     threads: Optional[int] = None,
+    checkpoint: Optional[str] = None,
+    checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> PhaseResult:
     """The granular phase diagram (``granular phase``): cooling MD runs in
@@ -458,32 +470,48 @@ def phase(
     per point, classified as gas, cluster or collapse at the end of every
     observation window (``windows``, in collisions per particle), with the
     boundaries 1 - r = C X^p fitted by logistic regression (``bootstrap``
-    resamples). ``preset`` "quick" (4 x 4 points, 2 replicas, windows 25
-    and 100) or "full" (8 x 8, 3 replicas, windows 50, 200, 800) sets what
-    is not given; ``points`` is K (K x K) or (KR, KX); ``collisions`` C
-    alone gives the windows C/16, C/4, C. The result is the command's
-    document (``granular phase --json``), the same numbers bit for bit, and
-    a ``table`` of the points as arrays. Ctrl-C is seen between batches of
-    two runs per thread.
+    resamples). ``preset`` "quick" (the default: 4 x 4 points, 2 replicas,
+    windows 25 and 100) or "full" (8 x 8, 3 replicas, windows 50, 200, 800)
+    sets what is not given; ``points`` is K (K x K) or (KR, KX);
+    ``collisions`` C alone gives the windows C/16, C/4, C. The result is
+    the command's document (``granular phase --json``), the same numbers bit
+    for bit, and a ``table`` of the points as arrays. Ctrl-C is seen
+    between batches of two runs per thread.
     """
     if isinstance(points, int) and not isinstance(points, bool):
         points = (points, points)
+    spec = _given(
+        preset=preset, dim=dim, restitution_range=restitution_range,
+        control_range=control_range, points=points, replicas=replicas,
+        windows=None if windows is None else [float(w) for w in windows],
+        collisions=collisions, packing_fraction=packing_fraction, tc=tc,
+        bootstrap=bootstrap, elastic_controls=elastic_controls, seed=seed,
+    )
     return PhaseResult(
         _granular.phase(
-            preset=preset,
-            dim=dim,
-            restitution_range=None if restitution_range is None else tuple(restitution_range),
-            control_range=None if control_range is None else tuple(control_range),
-            points=None if points is None else tuple(points),
-            replicas=replicas,
-            windows=None if windows is None else [float(w) for w in windows],
-            collisions=collisions,
-            packing_fraction=packing_fraction,
-            tc=tc,
-            bootstrap=bootstrap,
-            elastic_controls=elastic_controls,
-            seed=seed,
+            spec,
             threads=threads,
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
             progress=_progress(progress),
         )
     )
+
+
+def resume(
+    path: str,
+    *,
+    threads: Optional[int] = None,
+    checkpoint_every: Optional[float] = None,
+    progress: Progress = None,
+) -> Record:
+    """Continues the run of the checkpoint ``path`` (written with
+    ``checkpoint=`` or by the command's ``--checkpoint``), writing later
+    checkpoints to the same file; returns the result of the study that
+    wrote it (:class:`HcsResult`, :class:`CoolResult`, :class:`MdResult` or
+    :class:`PhaseResult`), bit for bit that of the uninterrupted run."""
+    command, result = _granular.resume(
+        str(path), threads=threads, checkpoint_every=checkpoint_every,
+        progress=_progress(progress),
+    )
+    return _RESULTS[command](result)

@@ -59,12 +59,14 @@ class LocalSlopeArrays(Record):
 
 class DeepTail(Record):
     phi: PhiArrays
-    depth: Record
+    min_resolved_phi: Optional[float]
+    z_at_min_resolved_phi: Optional[float]
     z_max_resolved: float
-    levels: F64
+    tracers: Record
+    levels: Record
+    """``z`` (float64 array) and ``targets``."""
     partner_z: Optional[float]
     warmup: float
-    tracers: Record
     stationary: bool
     stationarity: Record
     overlap: Optional[Record]
@@ -92,12 +94,25 @@ class Asymptote(Record):
     theory: Optional[Record]
     windows: List[Record]
 
+class Tail(Record):
+    kind: Optional[str]
+    z_min: Optional[float]
+    z_max: Optional[float]
+    slope: Estimate
+    exponent: Estimate
+    asymptote: Asymptote
+    """The asymptote, or a record with its ``error``."""
+
 class HcsResult(Record):
+    command: str
+    version: str
     parameters: Record
+    partial: bool
     samples: Record
     a2: Estimate
     a3: Estimate
     a2_moments: Estimate
+    sonine_method: Record
     haff_a: Estimate
     haff_a_reduced: Estimate
     zeta_over_omega: Estimate
@@ -105,18 +120,13 @@ class HcsResult(Record):
     temperature: Estimate
     zeta_t: Estimate
     injection: Estimate
-    sonine_method: Record
-    xi0_squared: float
-    phi: PhiArrays
-    local_slope: LocalSlopeArrays
-    tail: Optional[Record]
-    tail_error: Optional[str]
+    tail: Tail
     depth: Record
-    asymptote: Optional[Asymptote]
-    asymptote_error: Optional[str]
+    local_slope: LocalSlopeArrays
+    phi: PhiArrays
     deep: Optional[DeepTail]
     theory: Record
-    sampling_seconds: float
+    timing: Record
 
 class CoolTrace(Record):
     t: F64
@@ -127,12 +137,16 @@ class CoolTrace(Record):
     a2_stderr: F64
 
 class CoolResult(Record):
+    command: str
+    version: str
     parameters: Record
-    trace: CoolTrace
-    samples: Record
     fit: Optional[Record]
     fit_error: Optional[str]
-    theory: Optional[Record]
+    theory: Record
+    partial: bool
+    samples: Record
+    trace: CoolTrace
+    timing: Record
 
 class MdTrace(Record):
     t: F64
@@ -174,103 +188,116 @@ class PhaseResult(Record):
     table: PhaseTable
 
 class MdResult(Record):
+    command: str
+    version: str
     parameters: Record
-    dim: int
-    time: float
-    temperature: float
     collisions: int
     events: int
+    time: float
     collisions_per_particle: float
-    packing_fraction: float
+    temperature: float
+    counters: Record
     trace: MdTrace
-    state: MdState
-    window_collisions_per_particle: float
-    collision_concentration: float
+    fit: Record
+    """The Haff fit on the homogeneous window, or a record with its ``error``."""
+    collision_concentration: Record
+    collapse: Record
+    radial_profile: List[Record]
+    pressure: Optional[Record]
     capped: bool
-    collapse: Optional[str]
-    fit: Optional[Record]
-    fit_error: Optional[str]
+    partial: bool
+    bytes_per_particle: float
+    timing: Record
+    state: MdState
 
+def defaults(study: str) -> Dict[str, Any]: ...
 def estimate(
-    dim: int = 3,
-    restitution: float = 0.5,
-    model: str = "hard-sphere",
-    drive: str = "scaled",
-    precision: str = "standard",
-    seed: int = 1,
+    dim: Optional[int] = None,
+    restitution: Optional[float] = None,
+    model: Optional[str] = None,
+    drive: Optional[str] = None,
+    precision: Optional[str] = None,
+    seed: Optional[int] = None,
     threads: Optional[int] = None,
     *,
     particles: Optional[int] = None,
     replicas: Optional[int] = None,
     collisions: Optional[float] = None,
-    warmup: float = 50.0,
-    snapshot_interval: float = 1.0,
-    blocks: int = 16,
-    bin_width: float = 0.1,
+    warmup: Optional[float] = None,
+    snapshot_interval: Optional[float] = None,
+    blocks: Optional[int] = None,
+    bin_width: Optional[float] = None,
     z_min: Optional[float] = None,
     z_max: Optional[float] = None,
-    packing_fraction: float = 0.0,
-    density: float = 1.0,
-    diameter: float = 1.0,
-    mass: float = 1.0,
-    temperature: float = 1.0,
-    clock: str = "mean",
+    packing_fraction: Optional[float] = None,
+    density: Optional[float] = None,
+    diameter: Optional[float] = None,
+    mass: Optional[float] = None,
+    temperature: Optional[float] = None,
+    clock: Optional[str] = None,
     xi0_squared: Optional[float] = None,
-    kick_interval: float = 0.25,
+    kick_interval: Optional[float] = None,
     deep: Union[None, bool, Dict[str, Any]] = None,
+    checkpoint: Optional[str] = None,
+    checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> HcsResult: ...
 def cool(
-    dim: int = 2,
-    restitution: float = 0.9,
-    model: str = "hard-sphere",
+    dim: Optional[int] = None,
+    restitution: Optional[float] = None,
+    model: Optional[str] = None,
     *,
-    particles: int = 100_000,
-    replicas: int = 4,
-    init: str = "maxwell",
-    v0: float = 1.0,
-    temperature: float = 1.0,
-    t_end: Optional[float] = None,
-    collisions: Optional[float] = None,
-    samples: int = 100,
-    fit_start: Optional[float] = None,
-    fit_end: Optional[float] = None,
-    packing_fraction: float = 0.0,
-    density: float = 1.0,
-    diameter: float = 1.0,
-    mass: float = 1.0,
-    seed: int = 1,
-    threads: Optional[int] = None,
-    clock: str = "mean",
-    progress: Progress = None,
-) -> CoolResult: ...
-def md(
-    dim: int = 2,
-    *,
-    container: str = "circle",
-    wall: str = "elastic",
-    wall_temperature: float = 1.0,
-    particles: int = 5000,
-    packing_fraction: Optional[float] = None,
-    container_radius: Optional[float] = None,
-    radius: float = 1.0,
-    restitution: float = 0.999,
-    tc: float = 1e-5,
-    init: str = "uniform",
-    temperature: float = ...,
+    particles: Optional[int] = None,
+    replicas: Optional[int] = None,
+    init: Optional[str] = None,
+    v0: Optional[float] = None,
+    temperature: Optional[float] = None,
     t_end: Optional[float] = None,
     collisions: Optional[float] = None,
     samples: Optional[int] = None,
-    fit_transient: float = 5.0,
-    departure_threshold: float = 0.02,
-    snapshot_window: float = 100.0,
-    top_fraction: float = 0.05,
-    collapse_threshold: float = 1e6,
-    seed: int = 1,
+    fit_start: Optional[float] = None,
+    fit_end: Optional[float] = None,
+    packing_fraction: Optional[float] = None,
+    density: Optional[float] = None,
+    diameter: Optional[float] = None,
+    mass: Optional[float] = None,
+    seed: Optional[int] = None,
+    threads: Optional[int] = None,
+    clock: Optional[str] = None,
+    checkpoint: Optional[str] = None,
+    checkpoint_every: Optional[float] = None,
+    progress: Progress = None,
+) -> CoolResult: ...
+def md(
+    dim: Optional[int] = None,
+    *,
+    container: Optional[str] = None,
+    wall: Optional[str] = None,
+    wall_temperature: Optional[float] = None,
+    particles: Optional[int] = None,
+    packing_fraction: Optional[float] = None,
+    container_radius: Optional[float] = None,
+    radius: Optional[float] = None,
+    restitution: Optional[float] = None,
+    tc: Optional[float] = None,
+    init: Optional[str] = None,
+    temperature: Optional[float] = None,
+    t_end: Optional[float] = None,
+    collisions: Optional[float] = None,
+    samples: Optional[int] = None,
+    fit_transient: Optional[float] = None,
+    departure_threshold: Optional[float] = None,
+    snapshot_window: Optional[float] = None,
+    top_fraction: Optional[float] = None,
+    profile_bins: Optional[int] = None,
+    collapse_threshold: Optional[float] = None,
+    seed: Optional[int] = None,
+    checkpoint: Optional[str] = None,
+    checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> MdResult: ...
 def phase(
-    preset: str = "quick",
+    preset: Optional[str] = None,
     *,
     dim: Optional[int] = None,
     restitution_range: Optional[Tuple[float, float]] = None,
@@ -280,10 +307,19 @@ def phase(
     windows: Optional[Sequence[float]] = None,
     collisions: Optional[float] = None,
     packing_fraction: Optional[float] = None,
-    tc: float = 0.0,
-    bootstrap: int = 200,
-    elastic_controls: bool = True,
-    seed: int = 1,
+    tc: Optional[float] = None,
+    bootstrap: Optional[int] = None,
+    elastic_controls: Optional[bool] = None,
+    seed: Optional[int] = None,
     threads: Optional[int] = None,
+    checkpoint: Optional[str] = None,
+    checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> PhaseResult: ...
+def resume(
+    path: str,
+    *,
+    threads: Optional[int] = None,
+    checkpoint_every: Optional[float] = None,
+    progress: Progress = None,
+) -> Record: ...

@@ -10,9 +10,9 @@ import granular
 
 
 def same(x, y):
-    """Bit-equal floats; JSON null is a NaN of the library."""
+    """Bit-equal floats; JSON null is None (a NaN in an Estimate)."""
     if y is None:
-        return isinstance(x, float) and math.isnan(x)
+        return x is None or (isinstance(x, float) and math.isnan(x))
     return x == y and type(y)(x) == y
 
 
@@ -58,6 +58,12 @@ def test_estimate_equals_tail_json(run_cli):
             assert same_est(getattr(r.theory, k), v), k
         else:
             assert same(getattr(r.theory, k), v), k
+    # the whole document, its tables as arrays (above), timing aside
+    d = r.to_dict()
+    for k in ["phi", "local_slope", "timing"]:
+        d.pop(k)
+        doc.pop(k)
+    assert d == doc
 
 
 def test_estimate_does_not_depend_on_threads():
@@ -88,6 +94,11 @@ def test_cool_equals_cli_json(run_cli):
     for name in ["t", "collisions_per_particle", "temperature", "temperature_stderr", "a2"]:
         col = getattr(r.trace, name)
         assert all(same(float(x), p[name]) for x, p in zip(col, tr)), name
+    d = r.to_dict()
+    for k in ["trace", "timing"]:
+        d.pop(k)
+        doc.pop(k)
+    assert d == doc
 
 
 def test_md_equals_cli_json(run_cli, tmp_path):
@@ -108,6 +119,11 @@ def test_md_equals_cli_json(run_cli, tmp_path):
     for k in ["positions", "velocities", "particle_collisions", "window_collisions"]:
         assert np.array_equal(saved[k], getattr(r.state, k)), k
     assert np.array_equal(saved["temperature"], r.trace.temperature)
+    d = r.to_dict()
+    for k in ["trace", "state", "timing"]:
+        d.pop(k, None)
+        doc.pop(k, None)
+    assert d == doc
 
 
 def test_phase_equals_cli_json(run_cli):

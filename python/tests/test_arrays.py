@@ -62,11 +62,11 @@ def test_deep_option_returns_deep_arrays():
     assert d is not None
     n = len(d.phi.z)
     assert n > 0 and d.phi.phi.shape == (n,) and d.phi.count.dtype == np.uint64
-    assert d.levels.ndim == 1 and d.levels.size >= 1
+    assert d.levels.z.ndim == 1 and d.levels.z.size >= 1
     assert isinstance(d.stationary, bool)
     assert isinstance(d.short_blocks, bool)
-    a = r.asymptote
-    if a is not None:
+    a = r.tail.asymptote
+    if "error" not in a:
         assert {"value", "stat_err", "sys_err", "converged"} <= set(a.keys())
     assert granular.estimate(**SMALL).deep is None
 

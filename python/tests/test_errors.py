@@ -53,7 +53,7 @@ def test_value_error_with_the_command_message(call, flags, granular_bin):
 def test_unknown_choices_and_options():
     with pytest.raises(ValueError, match="model"):
         granular.estimate(model="sticky")
-    with pytest.raises(ValueError, match="unknown deep option"):
+    with pytest.raises(ValueError, match="deepness"):
         granular.estimate(deep=dict(deepness=3))
     with pytest.raises(ValueError, match="seed"):
         granular.estimate(seed=-1)

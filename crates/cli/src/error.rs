@@ -81,3 +81,11 @@ pub fn to_exec(err: anyhow::Error) -> ExecError {
 pub fn exec<T>(r: anyhow::Result<T>) -> Result<T, ExecError> {
     r.map_err(to_exec)
 }
+
+/// The refusal of a command that does not split over MPI ranks.
+pub fn not_distributed(what: &str) -> anyhow::Error {
+    usage(format!(
+        "{what} is not distributed over MPI ranks (only cool, tail, phase and their resume are): \
+         start it as one process"
+    ))
+}

@@ -86,14 +86,6 @@ pub enum Command {
     Bench(bench::BenchCommand),
 }
 
-/// The refusal of a command that does not split over MPI ranks.
-pub(crate) fn not_distributed(what: &str) -> anyhow::Error {
-    usage(format!(
-        "{what} is not distributed over MPI ranks (only cool, tail, phase and their resume are): \
-         start it as one process"
-    ))
-}
-
 /// Runs the command line from `std::env::args` and maps errors to exit
 /// codes; in an MPI job (feature `mpi`) every rank runs it, rank 0 alone
 /// prints, and all end with the same code.
@@ -206,7 +198,7 @@ pub fn run(cli: Cli, g: &dyn Group) -> anyhow::Result<()> {
             Command::Validate(_) => "granular validate",
             _ => "granular bench",
         };
-        return ranks::agree(g, Err(not_distributed(what)));
+        return ranks::agree(g, Err(error::not_distributed(what)));
     }
     match cli.command {
         Command::Cool(a) => cool::run(a, g),

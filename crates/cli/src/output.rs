@@ -1,7 +1,7 @@
 //! Output files: atomic writes (the library's) and up-front checks of
 //! output paths.
 
-use crate::usage;
+use crate::error::usage;
 use std::path::Path;
 
 /// Writes `bytes` to `path` atomically ([`granular_studies::files::write_atomic`]).

@@ -45,7 +45,7 @@ pub fn run(a: ResumeArgs, g: &dyn Group) -> anyhow::Result<()> {
             let r = read.expect("read by this process");
             md::resume(&a.file, r.format, &r.payload, a.quiet)
         }
-        "md" => Err(crate::not_distributed("resume of an md run")),
+        "md" => Err(crate::error::not_distributed("resume of an md run")),
         other => Err(usage(format!(
             "checkpoint {} is of command `{other}`, which cannot be resumed by this build",
             a.file.display()

@@ -11,7 +11,7 @@ use crate::resume::ResumeArgs;
 use clap::{Args, Parser};
 use granular_studies::exec::group::Group;
 use granular_studies::tail_survey::{
-    cases, document, markdown, ScatterCheck, SurveyCase, SurveyPreset, SurveyRow,
+    cases, document, markdown, ScatterCheck, SurveyPreset, SurveyRow, SurveySpec,
 };
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 pub struct SurveyArgs {
     /// quick (2 small cases, seconds), standard (18 cases at the `tail --deep` defaults) or deep
     /// (hard spheres to φ ≈ 1e-50, the Maxwell model to 1e-30).
-    #[arg(long, default_value = "standard")]
+    #[arg(long, default_value = SurveySpec::DEFAULT.preset.name())]
     preset: String,
     /// Output folder (README.md, survey.json, the summary figures, cases/).
     #[arg(long, default_value = "granular-tail-survey")]
@@ -30,10 +30,10 @@ pub struct SurveyArgs {
     #[arg(long, value_delimiter = ',')]
     cases: Vec<String>,
     /// Seed of the first run (each case uses it; the seed-scatter runs the next ones).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = SurveySpec::DEFAULT.seed)]
     seed: u64,
     /// Extra independent seeds of the --scatter-cases, to check their error bars by seed scatter.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = SurveySpec::DEFAULT.scatter_seeds)]
     scatter_seeds: u64,
     /// The cases checked by seed scatter (comma-separated names).
     #[arg(long, value_delimiter = ',')]
@@ -67,25 +67,6 @@ fn cpu_seconds() -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + 1e-6 * v.tv_usec as f64;
     t(u.ru_utime) + t(u.ru_stime)
-}
-
-/// The cases named in `names` (all with an empty list); an unknown name is
-/// a usage error listing the known ones.
-fn select(all: &[SurveyCase], names: &[String], flag: &str) -> anyhow::Result<Vec<SurveyCase>> {
-    if names.is_empty() {
-        return Ok(all.to_vec());
-    }
-    names
-        .iter()
-        .map(|n| {
-            all.iter().find(|c| &c.name() == n).copied().ok_or_else(|| {
-                usage(format!(
-                    "invalid {flag} = {n}: the cases are {}",
-                    all.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
-                ))
-            })
-        })
-        .collect()
 }
 
 /// Runs (or resumes, or keeps) one `granular tail` run writing `stem.json`,
@@ -183,13 +164,15 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    let chosen = select(&all, &a.cases, "cases")?;
-    let scatter_cases = select(&all, &a.scatter_cases, "scatter-cases")?;
-    if a.scatter_seeds == 1 {
-        return Err(usage(
-            "invalid scatter-seeds = 1: a scatter needs 0 (none) or at least 2 seeds",
-        ));
+    let plan = SurveySpec {
+        preset,
+        seed: a.seed,
+        cases: a.cases.clone(),
+        scatter_seeds: a.scatter_seeds,
+        scatter_cases: a.scatter_cases.clone(),
     }
+    .plan()?;
+    let chosen = &plan.cases;
     let dir = a.out.join("cases");
     std::fs::create_dir_all(&dir)
         .map_err(|e| usage(format!("cannot create {}: {e}", dir.display())))?;
@@ -218,14 +201,13 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         }
     }
     let mut scatter = Vec::new();
-    if a.scatter_seeds >= 2 {
+    if !plan.scatter.is_empty() {
         let sdir = a.out.join("scatter");
         std::fs::create_dir_all(&sdir)
             .map_err(|e| usage(format!("cannot create {}: {e}", sdir.display())))?;
-        for c in &scatter_cases {
+        for (c, seeds) in &plan.scatter {
             let mut runs = Vec::new();
-            for s in 1..=a.scatter_seeds {
-                let seed = a.seed + s;
+            for &seed in seeds {
                 say!("tail survey, seed scatter of {}: seed {seed}", c.name());
                 let (doc, cpu) = run_case(
                     c.tail_flags(preset, seed),

@@ -2,7 +2,7 @@
 //! prints its table and has it write report.md, report.json and the
 //! figures ([`granular_validation::render`]).
 
-use crate::usage;
+use crate::error::usage;
 use clap::Args;
 use granular_validation::render::{table_lines, write_report};
 use granular_validation::{case_names, groups, run_suite, Mode, Report, Verdict};

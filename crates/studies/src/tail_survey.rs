@@ -10,6 +10,10 @@
 //! document live here; `granular tail-survey` runs the cases, checkpoints,
 //! and writes the files.
 
+pub mod spec;
+
+pub use spec::{SurveyPlan, SurveySpec};
+
 use crate::cooling::Model;
 use crate::json::num;
 use serde::{Deserialize, Serialize};

@@ -311,3 +311,20 @@ impl Default for TailSpec {
         Self::DEFAULT
     }
 }
+
+impl FromStr for super::Precision {
+    type Err = ParameterError;
+    /// `quick`, `standard` or `deep` (the sizes of [`super::Precision::sizes`]).
+    fn from_str(s: &str) -> Result<Self, ParameterError> {
+        match s.trim() {
+            "quick" => Ok(super::Precision::Quick),
+            "standard" => Ok(super::Precision::Standard),
+            "deep" => Ok(super::Precision::Deep),
+            _ => Err(ParameterError::out_of_range(
+                "precision",
+                s,
+                "quick, standard or deep (or give particles, replicas, collisions)",
+            )),
+        }
+    }
+}
