@@ -1,26 +1,19 @@
-//! A cooling run as the executor ([`crate::exec`]) drives it: in an MPI job
-//! this rank's block of replicas, whose steps, checkpoints and documents
-//! are collective.
+//! A cooling run as the executor ([`crate::exec`]) drives it: a
+//! [`ReplicaRun`] (in an MPI job this rank's block of replicas, whose
+//! checkpoints and documents are collective).
 
 use super::document::document;
 use super::{CoolingCheckpoint, CoolingPart, CoolingResult, CoolingRun, CoolingStep};
 use super::{CoolingStudy, CoolingTrace};
-use crate::exec::checkpoint::{self, RunCheckpoint};
-use crate::exec::group::{self, agree, gather_join, Channel, Group};
-use crate::exec::resources::check_dsmc_memory_block;
-use crate::exec::{with_traffic, ExecError, Job};
+use crate::exec::group::Group;
+use crate::exec::replicas::{ReplicaJob, ReplicaRun};
+use crate::exec::{with_traffic, ExecError};
+use crate::StudyError;
 use serde_json::Value;
-use std::path::Path;
-use std::time::Instant;
+use std::ops::Range;
 
-/// A cooling run (in an MPI job: this rank's block) with the front end's
-/// data that its checkpoints carry.
-pub struct CoolJob<G: Group> {
-    run: CoolingRun,
-    outputs: Value,
-    start: Instant,
-    group: G,
-}
+/// A cooling run driven by the executor.
+pub type CoolJob<G> = ReplicaJob<CoolingRun, G>;
 
 /// A completed cooling run (rank 0).
 #[derive(Debug, Clone)]
@@ -53,150 +46,87 @@ impl CoolFinished {
     }
 }
 
-impl<G: Group> CoolJob<G> {
-    /// Starts this rank's block of a new run of `study` (the memory check
-    /// and the set-up agreed by all ranks); `outputs`: the front end's data.
-    pub fn start(study: &CoolingStudy, outputs: Value, group: G) -> Result<Self, ExecError> {
-        let block = group::block_of(&group, study.replicas)?;
-        let run = agree(
-            &group,
-            check_dsmc_memory_block(
-                &group,
-                study.particles,
-                &block,
-                study.replicas,
-                study.gas.dim(),
-            )
-            .and_then(|()| Ok(CoolingRun::new_block(study, block)?)),
-        )?;
-        Ok(Self {
-            run,
-            outputs,
-            start: Instant::now(),
-            group,
-        })
-    }
-
-    /// Resumes this rank's share of a checkpoint read by rank 0 (`read`,
-    /// None on the other ranks) on `threads` threads per rank, whatever the
-    /// number of ranks when it was written.
-    pub fn resume(
-        read: Option<Result<RunCheckpoint<CoolingCheckpoint>, ExecError>>,
-        threads: usize,
-        group: G,
-    ) -> Result<Self, ExecError> {
-        let cp = group::scatter_checkpoint(
-            &group,
-            read,
-            |run: &CoolingCheckpoint| run.study.replicas,
-            CoolingCheckpoint::split,
-        )?;
-        let run = agree(
-            &group,
-            CoolingRun::resume(cp.run, threads).map_err(Into::into),
-        )?;
-        Ok(Self {
-            run,
-            outputs: cp.outputs,
-            start: Instant::now(),
-            group,
-        })
-    }
-
-    /// The study.
-    pub fn study(&self) -> &CoolingStudy {
-        self.run.study()
-    }
-
-    /// The front end's data.
-    pub fn outputs(&self) -> &Value {
-        &self.outputs
-    }
-
-    /// The completed run on rank 0 (None on the other ranks; collective).
-    pub fn finish(self) -> Result<Option<CoolFinished>, ExecError> {
-        let study = *self.run.study();
-        let whole = gather_join(
-            &self.group,
-            self.run.part(),
-            CoolingPart::join,
-            Channel::Results,
-        )?;
-        let traffic = group::traffic(&self.group);
-        Ok(whole.map(|part| {
-            let trace = part.trace();
-            CoolFinished {
-                study,
-                trace,
-                analysis: part.into_result().map_err(|e| e.to_string()),
-                wall: self.start.elapsed().as_secs_f64(),
-                traffic,
-            }
-        }))
-    }
-}
-
-impl<G: Group> Job for CoolJob<G> {
+impl ReplicaRun for CoolingRun {
     const COMMAND: &'static str = "cool";
+    type Study = CoolingStudy;
+    type Checkpoint = CoolingCheckpoint;
+    type Part = CoolingPart;
     type Plan = CoolingStep;
+    type Finished = CoolFinished;
+
+    fn sizes(s: &CoolingStudy) -> (usize, usize, usize) {
+        (s.replicas, s.particles, s.gas.dim())
+    }
+    fn start(study: &CoolingStudy, block: Range<usize>) -> Result<Self, StudyError> {
+        CoolingRun::new_block(study, block)
+    }
+    fn resume(cp: CoolingCheckpoint, threads: usize) -> Result<Self, StudyError> {
+        CoolingRun::resume(cp, threads)
+    }
+    fn checkpoint_replicas(cp: &CoolingCheckpoint) -> usize {
+        cp.study.replicas
+    }
+    fn split(
+        cp: CoolingCheckpoint,
+        blocks: &[Range<usize>],
+    ) -> Result<Vec<CoolingCheckpoint>, StudyError> {
+        cp.split(blocks)
+    }
+    fn join(cps: Vec<CoolingCheckpoint>) -> Result<CoolingCheckpoint, StudyError> {
+        CoolingCheckpoint::join(cps)
+    }
+    fn join_parts(parts: Vec<CoolingPart>) -> Result<CoolingPart, StudyError> {
+        CoolingPart::join(parts)
+    }
+    fn study(&self) -> &CoolingStudy {
+        CoolingRun::study(self)
+    }
+    fn block(&self) -> Range<usize> {
+        self.replicas()
+    }
     fn plan(&self, work: f64) -> CoolingStep {
-        self.run.plan(work)
+        CoolingRun::plan(self, work)
     }
-    fn step(&mut self, plan: CoolingStep) -> Result<bool, ExecError> {
-        Ok(self.run.advance_planned(plan)?)
-    }
-    fn initial_work(&self) -> f64 {
-        crate::pacing::first_step(self.run.study().particles * self.run.replicas().len())
+    fn step(&mut self, plan: CoolingStep, _: &dyn Group) -> Result<bool, StudyError> {
+        self.advance_planned(plan)
     }
     fn fraction_done(&self) -> f64 {
-        self.run.fraction_done()
+        CoolingRun::fraction_done(self)
     }
     fn at_exact_point(&self) -> bool {
-        self.run.at_sample_point()
+        self.at_sample_point()
     }
-    fn save(&self, path: &Path) -> Result<(), ExecError> {
-        let g = &self.group;
-        let run = self
-            .run
-            .checkpoint()
-            .ok_or_else(|| ExecError::Failed("no checkpoint between two sample points".into()));
-        let run = gather_join(
-            g,
-            agree(g, run)?,
-            CoolingCheckpoint::join,
-            Channel::Checkpoints,
-        )?;
-        let written = run.map_or(Ok(()), |run| {
-            let payload = RunCheckpoint {
-                outputs: self.outputs.clone(),
-                run,
-            };
-            checkpoint::write(path, "cool", &payload)
-        });
-        agree(g, written)
+    fn checkpoint(&self) -> Result<CoolingCheckpoint, ExecError> {
+        CoolingRun::checkpoint(self)
+            .ok_or_else(|| ExecError::Failed("no checkpoint between two sample points".into()))
     }
-    fn document(&self) -> Result<Value, ExecError> {
-        let wall = self.start.elapsed().as_secs_f64();
-        let whole = gather_join(
-            &self.group,
-            self.run.part(),
-            CoolingPart::join,
-            Channel::Results,
-        )?;
-        let traffic = group::traffic(&self.group);
-        Ok(whole.map_or(Value::Null, |part| {
-            let analysis = part.result().map_err(|e| e.to_string());
-            let trace = part.trace();
-            let doc = document(
-                self.run.study(),
-                &trace,
-                analysis.as_ref().map_err(String::as_str),
-                wall,
-            );
-            with_traffic(serde_json::to_value(doc).expect("a document"), traffic)
-        }))
+    fn part(&self) -> CoolingPart {
+        CoolingRun::part(self)
     }
-    fn group(&self) -> &dyn Group {
-        &self.group
+    fn document(&self, part: CoolingPart, wall: f64) -> Value {
+        let analysis = part.result().map_err(|e| e.to_string());
+        let trace = part.trace();
+        let doc = document(
+            self.study(),
+            &trace,
+            analysis.as_ref().map_err(String::as_str),
+            wall,
+        );
+        serde_json::to_value(doc).expect("a document")
+    }
+    fn finished(
+        study: CoolingStudy,
+        part: CoolingPart,
+        wall: f64,
+        traffic: Option<Value>,
+    ) -> Result<CoolFinished, StudyError> {
+        let trace = part.trace();
+        Ok(CoolFinished {
+            study,
+            trace,
+            analysis: part.into_result().map_err(|e| e.to_string()),
+            wall,
+            traffic,
+        })
     }
 }

@@ -4,8 +4,9 @@
 //! — partial results, a final checkpoint, [`ExecError::Interrupted`].
 //!
 //! A study implements [`Job`] for its run (the step, the checkpoint, the
-//! document; `cooling::CoolJob`, `hcs::HcsJob`, `md::MdJob`,
-//! `phase::sweep::SweepJob`); a front end implements [`Monitor`] (a progress bar
+//! document): the replica runs through one generic job
+//! ([`replicas::ReplicaJob`]: `cooling::CoolJob`, `hcs::HcsJob`), and
+//! `md::MdJob`, `phase::sweep::SweepJob`; a front end implements [`Monitor`] (a progress bar
 //! or a callback, SIGINT or `KeyboardInterrupt`, where partial results
 //! go) and calls [`drive`]. The pattern is argmin's `Executor` with its
 //! observers: the engines compute, the job holds the run, the monitor
@@ -30,6 +31,7 @@
 
 pub mod checkpoint;
 pub mod group;
+pub mod replicas;
 pub mod resources;
 
 use crate::files::WriteError;
