@@ -264,11 +264,12 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
     );
     for c in &scatter {
         say!(
-            "  seed scatter of {}: {} seeds, scatter/stat error = {:.2} ± {:.2}",
+            "  seed scatter of {}: {} seeds, scatter/stat error = {:.2} ± {:.2}, rms pull against the theory {:.2}",
             c.name,
             c.values.len(),
             c.ratio,
-            c.ratio_err
+            c.ratio_err,
+            c.pull_rms
         );
     }
     Ok(())
