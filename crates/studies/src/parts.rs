@@ -100,6 +100,21 @@ pub(crate) fn inconsistent(what: impl std::fmt::Display) -> StudyError {
     )))
 }
 
+/// The first of the `parts` of a run to be joined, if there is one and all
+/// are of the same run (`same(part, first)`); else an inconsistency naming
+/// what differs (`what`).
+pub(crate) fn first_of_same_run<'a, T>(
+    parts: &'a [T],
+    same: impl Fn(&T, &T) -> bool,
+    what: &str,
+) -> Result<&'a T, StudyError> {
+    let first = parts.first().ok_or_else(|| inconsistent("no parts"))?;
+    if parts.iter().any(|p| !same(p, first)) {
+        return Err(inconsistent(what));
+    }
+    Ok(first)
+}
+
 /// Joins the items of blocks of replicas, given in block order, into the
 /// items of replicas 0..`replicas`: the blocks must be contiguous and cover
 /// exactly 0..`replicas`.

@@ -54,16 +54,12 @@ impl CoolingCheckpoint {
     /// Joins the snapshots of the blocks of a run, taken at the same point
     /// and given in block order, into the snapshot of the whole run.
     pub fn join(parts: Vec<CoolingCheckpoint>) -> Result<Self, StudyError> {
-        let first = parts
-            .first()
-            .ok_or_else(|| parts::inconsistent("no parts"))?;
+        let first = parts::first_of_same_run(
+            &parts,
+            |p, first| same_study(&p.study, &first.study) && p.next == first.next,
+            "different studies or sample points",
+        )?;
         let (study, next) = (first.study, first.next);
-        if parts
-            .iter()
-            .any(|p| !same_study(&p.study, &study) || p.next != next)
-        {
-            return Err(parts::inconsistent("different studies or sample points"));
-        }
         let mut traces = Vec::new();
         let mut states = Vec::new();
         for p in parts {
@@ -136,16 +132,12 @@ pub struct CoolingPart {
 impl CoolingPart {
     /// Joins the parts of a run (same point, block order) into the whole.
     pub fn join(parts: Vec<CoolingPart>) -> Result<Self, StudyError> {
-        let first = parts
-            .first()
-            .ok_or_else(|| parts::inconsistent("no parts"))?;
+        let first = parts::first_of_same_run(
+            &parts,
+            |p, first| same_study(&p.study, &first.study) && p.next == first.next,
+            "different studies or sample points",
+        )?;
         let (study, next) = (first.study, first.next);
-        if parts
-            .iter()
-            .any(|p| !same_study(&p.study, &study) || p.next != next)
-        {
-            return Err(parts::inconsistent("different studies or sample points"));
-        }
         let traces = parts::join_blocks(
             parts.into_iter().map(|p| (p.replicas, p.traces)),
             study.replicas,

@@ -141,15 +141,21 @@ impl<R: ReplicaRun, G: Group> ReplicaJob<R, G> {
         &self.outputs
     }
 
-    /// The completed run on rank 0 (None on the other ranks; collective).
-    pub fn finish(self) -> Result<Option<R::Finished>, ExecError> {
-        let study = self.run.study().clone();
-        let whole = gather_join(
+    /// The whole run's part: this rank's joined with the others' on rank 0
+    /// (None on the other ranks; collective).
+    fn whole_part(&self) -> Result<Option<R::Part>, ExecError> {
+        gather_join(
             &self.group,
             self.run.part(),
             R::join_parts,
             Channel::Results,
-        )?;
+        )
+    }
+
+    /// The completed run on rank 0 (None on the other ranks; collective).
+    pub fn finish(self) -> Result<Option<R::Finished>, ExecError> {
+        let study = self.run.study().clone();
+        let whole = self.whole_part()?;
         drop(self.run);
         let traffic = group::traffic(&self.group);
         let wall = self.start.elapsed().as_secs_f64();
@@ -195,12 +201,7 @@ impl<R: ReplicaRun, G: Group> Job for ReplicaJob<R, G> {
     }
     fn document(&self) -> Result<Value, ExecError> {
         let wall = self.start.elapsed().as_secs_f64();
-        let whole = gather_join(
-            &self.group,
-            self.run.part(),
-            R::join_parts,
-            Channel::Results,
-        )?;
+        let whole = self.whole_part()?;
         let traffic = group::traffic(&self.group);
         Ok(whole.map_or(Value::Null, |part| {
             super::with_traffic(self.run.document(part, wall), traffic)

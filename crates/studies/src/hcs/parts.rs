@@ -74,12 +74,11 @@ impl HcsCheckpoint {
     /// Joins the snapshots of the blocks of a run, taken between the same
     /// two steps and given in block order, into the snapshot of the whole run.
     pub fn join(parts: Vec<HcsCheckpoint>) -> Result<Self, StudyError> {
-        let first = parts
-            .first()
-            .ok_or_else(|| parts::inconsistent("no parts"))?;
-        if parts.iter().any(|p| !same_run(p.shared(), first.shared())) {
-            return Err(parts::inconsistent("different studies or phases"));
-        }
+        let first = parts::first_of_same_run(
+            &parts,
+            |p, first| same_run(p.shared(), first.shared()),
+            "different studies or phases",
+        )?;
         let (study, phase, between, sampling_start, deep) = (
             first.study.clone(),
             first.phase,
@@ -168,12 +167,11 @@ impl HcsPart {
     /// Joins the parts of a run (taken between the same two steps, in
     /// block order) into the whole run's.
     pub fn join(parts: Vec<HcsPart>) -> Result<Self, StudyError> {
-        let first = parts
-            .first()
-            .ok_or_else(|| parts::inconsistent("no parts"))?;
-        if parts.iter().any(|p| !same_run(p.shared(), first.shared())) {
-            return Err(parts::inconsistent("different studies or phases"));
-        }
+        let first = parts::first_of_same_run(
+            &parts,
+            |p, first| same_run(p.shared(), first.shared()),
+            "different studies or phases",
+        )?;
         let whole = Self {
             study: first.study.clone(),
             phase: first.phase,
