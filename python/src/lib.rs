@@ -3,12 +3,14 @@
 //! and `.pyi` stubs are the Python documentation).
 //!
 //! It wraps the library, not the command: [`granular_studies::hcs`] for
-//! `estimate`, [`granular_studies::cooling`] for `cool` and
-//! [`granular_studies::md_run`] for `md`, with the inputs validated by the
-//! library (bad input: `ValueError` with the message the command prints).
-//! Runs advance in steps of about 0.2 s with the GIL released; between
-//! steps the interpreter's signal handlers run (Ctrl-C: `KeyboardInterrupt`)
-//! and the optional progress callback is called. Arrays are those of
+//! `estimate`, [`granular_studies::cooling`] for `cool`,
+//! [`granular_studies::md`] for `md` and [`granular_studies::phase`] for
+//! `phase`, with the inputs validated by the library's specs (bad input:
+//! `ValueError` with the message the command prints), run by the library's
+//! executor ([`granular_studies::exec`]) with Python as its monitor: steps
+//! of about 0.2 s with the GIL released; between steps the interpreter's
+//! signal handlers run (Ctrl-C: `KeyboardInterrupt`), the optional
+//! progress callback is called and checkpoints are written. Arrays are those of
 //! [`granular_studies::arrays`] (the `--npz` files of the command), as numpy
 //! arrays; the numbers are the library's f64 values, bit for bit.
 //!

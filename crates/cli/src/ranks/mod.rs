@@ -1,5 +1,5 @@
 //! The processes of a run: this one alone, or the ranks of an MPI job
-//! (feature `mpi`: [`mpi::MpiGroup`], the transport of the library's
+//! (feature `mpi`: `mpi::MpiGroup`, the transport of the library's
 //! [`Group`]). How a distributed run proceeds, what travels and how
 //! failures reach every rank is [`granular_studies::exec::group`]'s.
 
