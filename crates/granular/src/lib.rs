@@ -37,7 +37,7 @@ pub use granular_studies::cooling::{
 };
 pub use granular_studies::deep::{DeepSpec, DeepTail};
 pub use granular_studies::hcs::{estimate, HcsDrive, HcsResult, HcsRun, HcsStudy, Precision};
-pub use granular_studies::md_run::{MdSpec, MdStudyRun};
+pub use granular_studies::md::{MdRun, MdSpec};
 pub use granular_studies::StudyError;
 
 /// The Rust examples of the README and of the user guide (docs/guide), run
