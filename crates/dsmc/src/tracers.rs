@@ -304,8 +304,11 @@ pub struct TracerState {
     /// taken anywhere resumes bit for bit; absent: the current total.
     #[serde(default)]
     pub reservoir_total: Option<f64>,
+    /// Candidates since the light tracers were last merged.
+    #[serde(default)]
+    pub since_merge: u64,
     /// The random words drawn ahead for the next candidate's tracer and
-    /// bulk partner (see [`Tracers`]); absent: drawn when needed.
+    /// bulk partner (see [`Ahead`]); absent: drawn when needed.
     #[serde(default)]
     pub ahead: Ahead,
 }
@@ -324,6 +327,14 @@ pub struct Ahead {
     /// The word of the next bulk partner pick.
     pub bulk: Option<u64>,
 }
+
+/// Candidates per tracer between merges of the light tracers (see
+/// [`Tracers::merge_due`]). Measured (d = 3, r = 0.5, the default deep run):
+/// merging only at the control points leaves 3.3× the population (tracers
+/// that fell into shallower bands, light there, colliding until the next
+/// control) for the same errors; every 4, 1 and ¼ candidates per tracer
+/// cost 0.85, 0.67 and 0.80 of the CPU time at equal errors.
+const MERGE_EVERY: f64 = 1.0;
 
 /// Emitted tracers lighter than this fraction of their band's target play
 /// Russian roulette (see [`Tracers::collide`]).
@@ -352,6 +363,15 @@ struct Reservoir {
     grid: Vec<u32>,
     /// Cell width h of the grid.
     grid_h: f64,
+    /// Tracers at least this fast (thermal units) have a removal
+    /// probability p < 2^−55 per candidate, so that 1 − p rounds to exactly
+    /// 1: the implicit capture is skipped for them (bit for bit the same).
+    /// Hard spheres: p ≤ (4/3)S1(x)/x, S1(x) = Σ_{c_k>x} w_k c_k/W (d = 3:
+    /// x²Σw_k/c_k ≤ S1; d = 2: ₂F₁ ≤ 1.07); `x_negligible_maxwell` for the
+    /// Maxwell model, p ≤ Σ_{c_k>x} w_k/W.
+    x_negligible: f64,
+    /// The same for the Maxwell model.
+    x_negligible_maxwell: f64,
 }
 
 /// A reservoir member's speed and the suffix sums from it on (see
@@ -409,13 +429,6 @@ impl Reservoir {
                 term *= inv2;
             }
         }
-        let entries = members
-            .iter()
-            .map(|m| m.0)
-            .chain([f64::INFINITY])
-            .zip(above)
-            .map(|(c, above)| Entry { c, above })
-            .collect();
         // an index grid of about four cells per member over [0, c_max]
         let c_max = members.last().map_or(1.0, |m| m.0).max(1e-300);
         let cells = (4 * members.len()).clamp(16, 1 << 22);
@@ -423,8 +436,34 @@ impl Reservoir {
         let grid = (0..=cells)
             .map(|k| members.partition_point(|m| m.0 <= k as f64 * grid_h) as u32)
             .collect();
+        // the smallest member speed from which the removal probability
+        // bounds stay below 2^−55 (they fall with x)
+        let eps = 2f64.powi(-55);
+        let negligible = |tiny: &dyn Fn(usize) -> bool| -> f64 {
+            let mut i = members.len();
+            while i > 1 && tiny(i - 1) {
+                i -= 1;
+            }
+            // tiny(i) holds: for x ≥ c_{i−1} the sums are those from i on
+            if tiny(i) {
+                members[i - 1].0
+            } else {
+                f64::INFINITY
+            }
+        };
+        let x_negligible = negligible(&|i| (4.0 / 3.0) * above[i][1] < eps * members[i - 1].0);
+        let x_negligible_maxwell = negligible(&|i| above[i][0] < eps);
+        let entries = members
+            .iter()
+            .map(|m| m.0)
+            .chain([f64::INFINITY])
+            .zip(above)
+            .map(|(c, above)| Entry { c, above })
+            .collect();
         Self {
             total: total_weight,
+            x_negligible,
+            x_negligible_maxwell,
             by_w: WeightedAliasIndex::new(w).ok(),
             by_wc: WeightedAliasIndex::new(wc).ok(),
             members,
@@ -511,6 +550,11 @@ pub struct Tracers<const D: usize> {
     vth2_bound: f64,
     reservoir: Reservoir,
     counters: TracerCounters,
+    /// Candidates since the light tracers were last merged.
+    since_merge: u64,
+    /// Reused buffers of [`Self::merge_light`] (not state).
+    scratch_groups: Vec<Vec<u32>>,
+    scratch_dead: Vec<bool>,
     ahead: Ahead,
 }
 
@@ -568,6 +612,9 @@ impl<const D: usize> Tracers<D> {
             vth2_bound: vth2,
             reservoir: Reservoir::default(),
             counters: TracerCounters::default(),
+            since_merge: 0,
+            scratch_groups: Vec::new(),
+            scratch_dead: Vec::new(),
             ahead: Ahead::default(),
         };
         t.counters.max_population = m as u64;
@@ -620,6 +667,9 @@ impl<const D: usize> Tracers<D> {
             s_t: s.speed_bound,
             vth2_bound: s.vth2_bound,
             counters: s.counters,
+            since_merge: s.since_merge,
+            scratch_groups: Vec::new(),
+            scratch_dead: Vec::new(),
             ahead: s.ahead,
         })
     }
@@ -635,6 +685,7 @@ impl<const D: usize> Tracers<D> {
             reservoir: self.reservoir.members.clone(),
             counters: self.counters,
             reservoir_total: Some(self.reservoir.total),
+            since_merge: self.since_merge,
             ahead: self.ahead,
         }
     }
@@ -808,13 +859,12 @@ impl<const D: usize> Tracers<D> {
         let z = self.tr[t].speed * self.tr[t].speed / vth2;
         let band = self.band_of(t, z);
         let target = self.cfg.levels.target[band];
-        let q = self.tr[t].weight / target;
-        // (round(q) < 2 exactly when q < 1.5: the rounding only when needed)
-        if q < 1.5 {
+        let ratio = self.tr[t].weight / target;
+        // round(ratio) ≥ 2
+        if ratio < 1.5 {
             return false;
         }
-        let k = q.round();
-        let k = k.min(1e9) as usize;
+        let k = ratio.round().min(1e9) as usize;
         if self.tr.len() + k - 1 > self.cfg.max_tracers {
             self.counters.capped += 1;
             return false;
@@ -852,6 +902,24 @@ impl<const D: usize> Tracers<D> {
         }
     }
 
+    /// Counts a candidate and merges the light tracers of every band when
+    /// the population has had [`MERGE_EVERY`] candidates per tracer since the
+    /// last merge (between the control points as well: tracers that fell
+    /// into shallower bands carry little weight there but cost as much per
+    /// collision as any other). Returns true if it merged.
+    #[inline]
+    fn merge_due<G: Rng + ?Sized>(&mut self, vth2: f64, rng: &mut G) -> bool {
+        self.since_merge += 1;
+        if self.cfg.levels.z.is_empty()
+            || (self.since_merge as f64) < MERGE_EVERY * self.tr.len() as f64
+        {
+            return false;
+        }
+        self.since_merge = 0;
+        self.merge_light(vth2, rng);
+        true
+    }
+
     /// Implicit capture at a candidate of tracer `t`: its weight is
     /// multiplied by 1 − p, p the probability that the candidate is a
     /// removal by a reservoir partner faster than `far` times the tracer's
@@ -865,23 +933,35 @@ impl<const D: usize> Tracers<D> {
     /// |u| + |v|²/(3|u|) (`far` = 1); for hard disks it is |u|·₂F₁(−½, −½;
     /// 1; |v|²/|u|²), summed as a series for partners more than twice as
     /// fast (`far` = 2), while partners up to twice as fast still remove at
-    /// random. Returns `far` (∞ without a reservoir: nothing captured).
-    fn capture(&mut self, t: usize, vth2: f64, b1: f64, maxwell: bool) -> f64 {
+    /// random. `bound` is the per-tracer candidate rate B (units of λ'; the
+    /// Maxwell model: unused). Returns `far` (∞ without a reservoir:
+    /// nothing captured).
+    fn capture(&mut self, t: usize, vth2: f64, bound: f64, maxwell: bool) -> f64 {
         if !self.res_active() {
             return f64::INFINITY;
         }
+        let far = if maxwell || D == 3 { 1.0 } else { 2.0 };
         let vth = vth2.sqrt();
         let x = self.tr[t].speed / vth;
+        let negligible = if maxwell {
+            self.reservoir.x_negligible_maxwell
+        } else {
+            self.reservoir.x_negligible
+        };
+        if x >= negligible {
+            // p < 2^−54: 1 − p is exactly 1 (see Reservoir::x_negligible)
+            return far;
+        }
         let hint = self.tr[t].res;
-        let (p, far, i) = if maxwell {
+        let (p, i) = if maxwell {
             let ([s0, _, _], i) = self.reservoir.faster_than(x, hint);
-            (s0 / (1.0 + self.reservoir.frac_w), 1.0, i)
+            (s0 / (1.0 + self.reservoir.frac_w), i)
         } else if D == 3 {
             let ([_, s1, sm1], i) = self.reservoir.faster_than(x, hint);
-            (vth * (s1 + x * x * sm1 / 3.0) / self.hs_bound(b1), 1.0, i)
+            (vth * (s1 + x * x * sm1 / 3.0) / bound, i)
         } else {
             let (m, i) = self.reservoir.disk_mean_far(x, hint);
-            (vth * m / self.hs_bound(b1), 2.0, i)
+            (vth * m / bound, i)
         };
         let tr = &mut self.tr[t];
         tr.res = i;
@@ -902,8 +982,11 @@ impl<const D: usize> Tracers<D> {
         rng: &mut G,
     ) -> bool {
         self.counters.candidates += 1;
+        if self.merge_due(vth2, rng) {
+            return true;
+        }
         let t = self.pick(rng);
-        let far = self.capture(t, vth2, b1, false);
+        let far = self.capture(t, vth2, self.hs_bound(b1), false);
         let s2 = far * far * self.tr[t].speed * self.tr[t].speed;
         let outcome = loop {
             let o = self.hs_partner(t, bulk, b1, vth2, rng);
@@ -917,6 +1000,9 @@ impl<const D: usize> Tracers<D> {
                 let p = hard_sphere_impulse(&sub(&self.tr[t].v, &partner), rng);
                 self.collide(t, partner, fast, &p, vth2, restitution, rng)
             }
+            // the band is checked at every candidate: the bath's cooling
+            // moves z up between collisions, and late splits cost
+            // (measured: 3× larger deep errors per CPU second without)
             None => self.check_split(t, vth2),
         }
     }
@@ -970,8 +1056,11 @@ impl<const D: usize> Tracers<D> {
         rng: &mut G,
     ) -> bool {
         self.counters.candidates += 1;
+        if self.merge_due(vth2, rng) {
+            return true;
+        }
         let t = self.pick(rng);
-        let far = self.capture(t, vth2, 0.0, true);
+        let far = self.capture(t, vth2, 1.0, true);
         let s2 = far * far * self.tr[t].speed * self.tr[t].speed;
         let per_tracer = self.maxwell_rate() / self.tr.len() as f64;
         let partner = loop {
@@ -1030,8 +1119,7 @@ impl<const D: usize> Tracers<D> {
         let slower = reservoir && self.tr[t].speed * self.tr[t].speed < norm2(&partner);
         let emits = active
             && !slower
-            && self.tr[t].speed * self.tr[t].speed
-                >= self.cfg.partner_z.unwrap_or(f64::INFINITY) * vth2;
+            && self.tr[t].speed * self.tr[t].speed >= self.cfg.partner_z.unwrap_or(f64::INFINITY) * vth2;
         let mut changed = false;
         if emits {
             // v2' = v2 + ((1+r)/2) p, with the tracer's weight w; lighter
@@ -1139,64 +1227,95 @@ impl<const D: usize> Tracers<D> {
         self.rebuild_reservoir(vth2);
     }
 
+    /// Merges the light tracers (w < W_b/2) of every band b, in index order:
+    /// groups whose summed weight reaches W_b keep one member, chosen with
+    /// probability ∝ weight, with the group's weight; a band's light
+    /// remainder merges on its own if it holds W_b/2, else joins the band's
+    /// last survivor. One pass over the tracers (bands by walking from the
+    /// cached band), with reused buffers.
     fn merge_light<G: Rng + ?Sized>(&mut self, vth2: f64, rng: &mut G) {
-        let levels = &self.cfg.levels;
-        let nb = levels.target.len();
-        // light tracers per band, in index order
-        let mut light: Vec<Vec<usize>> = vec![Vec::new(); nb];
-        for t in 0..self.tr.len() {
-            let b = levels.band(self.tr[t].speed * self.tr[t].speed / vth2);
-            if self.tr[t].weight < 0.5 * levels.target[b] {
-                light[b].push(t);
+        let nb = self.cfg.levels.target.len();
+        let n = self.tr.len();
+        let mut groups = std::mem::take(&mut self.scratch_groups);
+        groups.resize_with(nb, Vec::new);
+        for g in groups.iter_mut() {
+            g.clear();
+        }
+        let mut sums = vec![0.0f64; nb];
+        let mut prev: Vec<Option<u32>> = vec![None; nb];
+        let mut dead = std::mem::take(&mut self.scratch_dead);
+        dead.clear();
+        dead.resize(n, false);
+        let mut any = false;
+        for t in 0..n {
+            let z = self.tr[t].speed * self.tr[t].speed / vth2;
+            let b = self.band_of(t, z);
+            let target = self.cfg.levels.target[b];
+            if self.tr[t].weight >= 0.5 * target {
+                continue;
+            }
+            groups[b].push(t as u32);
+            sums[b] += self.tr[t].weight;
+            if sums[b] >= target {
+                let keep = self.merge_group(&groups[b], sums[b], &mut dead, rng);
+                prev[b] = Some(keep);
+                groups[b].clear();
+                sums[b] = 0.0;
+                any = true;
             }
         }
-        let mut dead = vec![false; self.tr.len()];
-        for (b, members) in light.iter().enumerate() {
-            let target = levels.target[b];
-            let mut group: Vec<usize> = Vec::new();
-            let mut sum = 0.0;
-            let mut prev: Option<usize> = None;
-            for (k, &t) in members.iter().enumerate() {
-                group.push(t);
-                sum += self.tr[t].weight;
-                let last = k + 1 == members.len();
-                if last && sum < 0.5 * target {
-                    // a light remainder joins the band's last merged tracer
-                    if let Some(p) = prev {
-                        group.push(p);
-                        sum += self.tr[p].weight;
+        for b in 0..nb {
+            if groups[b].is_empty() {
+                continue;
+            }
+            let target = self.cfg.levels.target[b];
+            if sums[b] < 0.5 * target {
+                // a light remainder joins the band's last survivor
+                match prev[b] {
+                    Some(p) => {
+                        groups[b].push(p);
+                        sums[b] += self.tr[p as usize].weight;
                     }
-                }
-                if sum >= target || (last && sum >= 0.5 * target) {
-                    // survivor chosen with probability ∝ weight
-                    let x = rng.random::<f64>() * sum;
-                    let mut acc = 0.0;
-                    let mut keep = *group.last().expect("non-empty group");
-                    for &g in &group {
-                        acc += self.tr[g].weight;
-                        if x < acc {
-                            keep = g;
-                            break;
-                        }
-                    }
-                    for &g in &group {
-                        if g != keep {
-                            dead[g] = true;
-                        }
-                    }
-                    dead[keep] = false;
-                    self.tr[keep].weight = sum;
-                    self.counters.merges += 1;
-                    self.counters.merged_away += (group.len() - 1) as u64;
-                    prev = Some(keep);
-                    group.clear();
-                    sum = 0.0;
+                    None => continue,
                 }
             }
+            self.merge_group(&groups[b], sums[b], &mut dead, rng);
+            any = true;
         }
-        if dead.iter().any(|&d| d) {
+        if any {
             self.retain_tracers(&dead);
         }
+        self.scratch_groups = groups;
+        self.scratch_dead = dead;
+    }
+
+    /// Merges `group` (summed weight `sum`) into one member chosen with
+    /// probability ∝ weight (unbiased: E[W g(v_chosen)] = Σ w_i g(v_i)),
+    /// marking the others dead; returns the survivor.
+    fn merge_group<G: Rng + ?Sized>(
+        &mut self,
+        group: &[u32],
+        sum: f64,
+        dead: &mut [bool],
+        rng: &mut G,
+    ) -> u32 {
+        let x = rng.random::<f64>() * sum;
+        let mut acc = 0.0;
+        let mut keep = *group.last().expect("non-empty group");
+        for &g in group {
+            acc += self.tr[g as usize].weight;
+            if x < acc {
+                keep = g;
+                break;
+            }
+        }
+        for &g in group {
+            dead[g as usize] = g != keep;
+        }
+        self.tr[keep as usize].weight = sum;
+        self.counters.merges += 1;
+        self.counters.merged_away += (group.len() - 1) as u64;
+        keep
     }
 
     fn rebuild_reservoir(&mut self, vth2: f64) {
@@ -1381,11 +1500,7 @@ mod tests {
             assert_eq!(res.first_above_from(x, hint), exact, "x = {x}");
             // hints from a neighbour below, above, far away and out of range
             for h in [exact.saturating_sub(3), exact + 2, 0, 500, 10_000] {
-                assert_eq!(
-                    res.first_above_from(x, h as u32),
-                    exact,
-                    "x = {x}, hint {h}"
-                );
+                assert_eq!(res.first_above_from(x, h as u32), exact, "x = {x}, hint {h}");
             }
             hint = exact as u32;
         }

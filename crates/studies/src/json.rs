@@ -1,5 +1,6 @@
-//! The JSON forms of numbers and estimates shared by the documents of the
-//! command and the Python package.
+//! The JSON forms of numbers and estimates of the documents built as JSON
+//! values (the phase diagram's; the others are serde types, which write
+//! non-finite numbers as `null` themselves).
 
 use granular_similarity::Estimate;
 use serde_json::{json, Value};
