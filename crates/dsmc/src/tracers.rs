@@ -1119,7 +1119,8 @@ impl<const D: usize> Tracers<D> {
         let slower = reservoir && self.tr[t].speed * self.tr[t].speed < norm2(&partner);
         let emits = active
             && !slower
-            && self.tr[t].speed * self.tr[t].speed >= self.cfg.partner_z.unwrap_or(f64::INFINITY) * vth2;
+            && self.tr[t].speed * self.tr[t].speed
+                >= self.cfg.partner_z.unwrap_or(f64::INFINITY) * vth2;
         let mut changed = false;
         if emits {
             // v2' = v2 + ((1+r)/2) p, with the tracer's weight w; lighter
@@ -1500,7 +1501,11 @@ mod tests {
             assert_eq!(res.first_above_from(x, hint), exact, "x = {x}");
             // hints from a neighbour below, above, far away and out of range
             for h in [exact.saturating_sub(3), exact + 2, 0, 500, 10_000] {
-                assert_eq!(res.first_above_from(x, h as u32), exact, "x = {x}, hint {h}");
+                assert_eq!(
+                    res.first_above_from(x, h as u32),
+                    exact,
+                    "x = {x}, hint {h}"
+                );
             }
             hint = exact as u32;
         }
