@@ -383,9 +383,17 @@ fn damaged_checkpoints_are_refused() {
         (Vec::new(), "not a granular checkpoint"),
         (
             String::from_utf8_lossy(&good)
-                .replacen("\"format_version\":2", "\"format_version\":99", 1)
+                .replacen("\"format_version\":3", "\"format_version\":99", 1)
                 .into_bytes(),
             "format version",
+        ),
+        // a DSMC checkpoint of format 2 (before the DSMC engine's new
+        // candidate stream) cannot continue bit for bit
+        (
+            String::from_utf8_lossy(&good)
+                .replacen("\"format_version\":3", "\"format_version\":2", 1)
+                .into_bytes(),
+            "cannot resume here",
         ),
     ];
     for (bytes, word) in cases {
@@ -414,11 +422,11 @@ fn refused(path: &Path, word: &str) {
 
 /// Writes a checkpoint of `command` with `payload` and a valid header and
 /// checksum (what a damaged-but-checksummed file, or another build, gives),
-/// in the current format (2).
+/// in the current format (3).
 fn forge(path: &Path, command: &str, payload: &[u8]) {
     let header = serde_json::json!({
         "format": "granular-checkpoint",
-        "format_version": 2,
+        "format_version": 3,
         "version": env!("CARGO_PKG_VERSION"),
         "command": command,
         "payload_bytes": payload.len(),
