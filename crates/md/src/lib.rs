@@ -18,7 +18,10 @@
 //!   concentration, pressure);
 //! - [`order`]: order parameters (structure factor and velocity-field modes
 //!   at the smallest wave numbers, cell dispersion, collision chains) and
-//!   their observer.
+//!   their observer;
+//! - [`correlations`]: velocity correlations in the periodic box (the
+//!   energy in long-wavelength flow modes, the velocities of the pairs about
+//!   to collide).
 //!
 //! The library draws nothing: snapshot images (particles gray-coded by
 //! collisions) are the `granular` command's (`md --snapshot`).
@@ -53,6 +56,7 @@
 
 pub mod bench;
 pub mod container;
+pub mod correlations;
 pub mod engine;
 pub mod error;
 pub mod init;

@@ -9,6 +9,7 @@
 //! - [`cooling`]: a free-cooling run, its T(t) trace and the Haff fit of A.
 //! - [`hcs`]: the scaled HCS / white-noise steady state: A = ζ/√T, ζ/ω, a2, a3, φ(z) and its tail.
 //! - [`deep`]: the deep tail of φ(z) by rare-event sampling (weighted tracers split on energy levels).
+//! - [`md_cooling`]: the MD cooling study: A_MD/A_Enskog split into collision frequency and loss per collision, pre-collision correlations, flow modes, L/L_c.
 //! - [`md_haff`]: Haff's law in an event-driven MD cooling run, on the homogeneous window only.
 //! - [`parts`]: runs split into blocks of replicas (the ranks of an MPI job), merged in replica order.
 //! - [`md_run`]: an event-driven MD cooling run as `granular md` runs it (inputs, plan, synchronisation).
@@ -35,6 +36,7 @@ pub mod deep;
 pub mod ensemble;
 pub mod hcs;
 pub mod json;
+pub mod md_cooling;
 pub mod md_haff;
 pub mod md_run;
 pub mod pacing;

@@ -1,0 +1,580 @@
+//! The analysis of a case's record: the relaxation of the elastic phase and
+//! its equilibrium controls, the cooling rate on the window split into its
+//! two factors, the flow-mode energy and the pre-collision correlations,
+//! each with its statistical error (delete-one-group jackknife over the
+//! replica groups) and, where it can be estimated, a systematic one.
+//!
+//! # The decomposition
+//! With s = ∫√T dt and τ the collisions per particle, three exact ratios of
+//! measured sums over the window (docs/CONVENTIONS.md § 5):
+//! A = −Δln T/Δs, ζ/ω = −Δln T/Δτ and ω/√T = Δτ/Δs, so A = (ζ/ω)(ω/√T)
+//! identically. Enskog theory (first Sonine order, the *measured* a2):
+//! ω/√T = c_d nχσ^{d−1}(1 − a2/16), c_d = 2π^{(d−1)/2}/Γ(d/2), and
+//! ζ/ω = (1 − r²)(1 + 3a2/16)/(d(1 − a2/16)), so
+//! A/A_E = [ω/ω_E] · [(ζ/ω)/(ζ/ω)_E]: the **collision-frequency factor**
+//! (Enskog's χ) times the **loss-per-collision factor** (molecular chaos).
+//! By energy conservation the loss per collision is (1 − r²)⟨(g·σ̂)²⟩/4, so
+//! the second factor *is* ⟨(g·σ̂)²⟩_coll/(4T) against its chaotic value
+//! (1 + 3a2/16)/(1 − a2/16) (docs/CONVENTIONS.md § 2, § 5).
+//! The collision-frequency factor is split once more with the χ the same
+//! system has in elastic equilibrium (χ_eq = ω/(c_d nσ^{d−1}(1 − a2/16)√T)
+//! of the elastic phase): χ_eq/χ_Enskog (the equation of state, finite N)
+//! times the rest (what cooling changes).
+//!
+//! # Chaotic values of the colliding pairs
+//! For two independent velocities of f = f_M(1 + a2 S2(c²)) and the
+//! collision weight |g| (∫(g·σ̂)Θ dσ̂ ∝ |g|), to first order in a2, in
+//! d = 2 and 3 (Gaussian moments of the centre-of-mass and relative
+//! velocities; derived for this study, checked by quadrature in the tests):
+//! ⟨v1·v2⟩_coll = −(T/2)(1 − a2/4), ⟨(g·σ̂)²⟩_coll = 4T(1 + 3a2/16)/(1 − a2/16),
+//! ⟨g·σ̂⟩_coll = √(πT)/(1 − a2/16). In elastic equilibrium (a2 = the
+//! microcanonical −2/(dN + 2)) they are exact.
+//!
+//! # Flow modes
+//! If a fraction f of the kinetic energy is a smooth flow u(x), the gas
+//! collides at the thermal temperature T(1 − f): the frequency factor
+//! becomes √(1 − f), the loss factor (1 − f) (the flow is not dissipated
+//! by collisions), A/A_E = (1 − f)^{3/2}, and colliding partners share u:
+//! ⟨v1·v2⟩_coll/T = −(1 − f)(1 − a2/4)/2 + d f. The study measures f in the
+//! band of wave numbers k ≤ band·k⊥ ([`granular_md::correlations`]); the
+//! residual A/(A_E(1 − f)^{3/2}) is what the flow does not explain.
+
+use super::run::{BinSums, CaseRecord, BIN_FIELDS};
+use super::spec::{Start, RADIUS};
+use crate::StudyError;
+use granular_kinetics::enskog::{chi, particle_volume};
+use granular_kinetics::{theory, ParameterError};
+use granular_similarity::stats::jackknife;
+use granular_similarity::Estimate;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// A measured number with its statistical and systematic errors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quantity {
+    /// The value.
+    pub value: f64,
+    /// Statistical error (jackknife over replica groups).
+    pub stat: f64,
+    /// Systematic error (0 where none is estimated).
+    pub sys: f64,
+}
+
+impl Quantity {
+    /// A value with a statistical error only.
+    pub fn stat(e: Estimate) -> Self {
+        Self {
+            value: e.value,
+            stat: e.stderr,
+            sys: 0.0,
+        }
+    }
+
+    /// The total error √(stat² + sys²).
+    pub fn total(&self) -> f64 {
+        self.stat.hypot(self.sys)
+    }
+
+    /// (value − reference)/total error.
+    pub fn pull(&self, reference: f64) -> f64 {
+        (self.value - reference) / self.total()
+    }
+}
+
+/// The chaotic (molecular-chaos, first Sonine order) ⟨v1·v2⟩_coll/T of the
+/// colliding pairs: −(1 − a2/4)/2 (module docs).
+pub fn chaotic_pair_dot(a2: f64) -> f64 {
+    -0.5 * (1.0 - a2 / 4.0)
+}
+
+/// The chaotic ⟨(g·σ̂)²⟩_coll/(4T): (1 + 3a2/16)/(1 − a2/16) (module docs).
+pub fn chaotic_normal_speed2(a2: f64) -> f64 {
+    (1.0 + 3.0 * a2 / 16.0) / (1.0 - a2 / 16.0)
+}
+
+/// The chaotic ⟨g·σ̂⟩_coll/√(πT): 1/(1 − a2/16) (module docs).
+pub fn chaotic_normal_speed(a2: f64) -> f64 {
+    1.0 / (1.0 - a2 / 16.0)
+}
+
+/// The Enskog theory of a case, with n and σ from the MD's box (N/L^d, σ = 2a).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CaseTheory {
+    /// Number density N/L^d.
+    pub density: f64,
+    /// Packing fraction N v_p/L^d.
+    pub packing_fraction: f64,
+    /// Enskog's χ (Henderson d = 2, Carnahan–Starling d = 3).
+    pub chi: f64,
+    /// c_d n σ^{d−1}: the collision frequency per √T over χ(1 − a2/16).
+    pub frequency_per_chi: f64,
+    /// van Noije–Ernst a2 of the HCS.
+    pub a2_vne: f64,
+    /// The microcanonical a2 = −2/(dN + 2) of the elastic N-particle gas.
+    pub a2_microcanonical: f64,
+    /// Enskog A with the van Noije–Ernst a2 (what `granular md` compares with).
+    pub haff_a_vne: f64,
+}
+
+impl CaseTheory {
+    fn new(rec: &CaseRecord) -> Self {
+        let d = rec.case.dim;
+        let sigma = 2.0 * RADIUS;
+        let density = rec.particles as f64 / rec.side.powi(d as i32);
+        let eta = density * particle_volume(d, sigma);
+        let chi = chi(d, eta);
+        let df = d as f64;
+        // c_d = 2π^{(d−1)/2}/Γ(d/2): 2√π (d = 2), 4√π (d = 3)
+        let cd = if d == 2 {
+            2.0 * PI.sqrt()
+        } else {
+            4.0 * PI.sqrt()
+        };
+        let frequency_per_chi = cd * density * sigma.powi(d as i32 - 1);
+        let r = rec.case.restitution;
+        let a2_vne = theory::a2_hcs_vne(d, r);
+        Self {
+            density,
+            packing_fraction: eta,
+            chi,
+            frequency_per_chi,
+            a2_vne,
+            a2_microcanonical: -2.0 / (df * rec.particles as f64 + 2.0),
+            haff_a_vne: (1.0 - r * r) * (1.0 + 3.0 * a2_vne / 16.0) / df * frequency_per_chi * chi,
+        }
+    }
+
+    /// Enskog's ω/√T at a2.
+    pub fn omega(&self, a2: f64) -> f64 {
+        self.frequency_per_chi * self.chi * (1.0 - a2 / 16.0)
+    }
+}
+
+/// The relaxation of the elastic phase: per window (1 bin) the χ of the
+/// collision frequency, a2 and S(k) of the lowest shell; relaxed from the
+/// first window on which each stays within 3σ of its reference (χ, S: their
+/// mean over the second half of the phase; a2: the exact microcanonical
+/// value).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Relaxation {
+    /// χ measured per window.
+    pub chi: Vec<Estimate>,
+    /// a2 per window.
+    pub a2: Vec<Estimate>,
+    /// S(k) of the lowest shell per window.
+    pub structure: Vec<Estimate>,
+    /// Windows from which χ is constant (collisions per particle).
+    pub chi_relaxed_from: f64,
+    /// The same for a2.
+    pub a2_relaxed_from: f64,
+    /// The same for S(k).
+    pub structure_relaxed_from: f64,
+    /// True if all three relaxed within the first half of the phase.
+    pub relaxed: bool,
+    /// The criterion in words.
+    pub criterion: String,
+}
+
+/// The equilibrium controls of the elastic phase (its second half): exact
+/// values of hard spheres in equilibrium.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Equilibrium {
+    /// χ of the collision frequency (ω/(c_d nσ^{d−1}(1 − a2/16)√T)).
+    pub chi: Quantity,
+    /// χ/χ_Enskog − 1 (the equation of state at this N).
+    pub chi_deviation: Quantity,
+    /// a2 (exact: the microcanonical value).
+    pub a2: Quantity,
+    /// ⟨g·σ̂⟩_coll/√(πT) from the collision counters (exact: 1/(1 − a2/16)).
+    pub normal_speed: Quantity,
+    /// ⟨v1·v2⟩_coll/T from the contact shell (exact: −(1 − a2/4)/2).
+    pub pair_dot: Quantity,
+    /// ⟨(g·σ̂)²⟩_coll/(4T) from the contact shell (exact: (1 + 3a2/16)/(1 − a2/16)).
+    pub contact_normal_speed2: Quantity,
+    /// Flow-mode excess fraction (exact: 0).
+    pub flow: Quantity,
+}
+
+/// The cooling results on one window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cooling {
+    /// The window in collisions per particle after the switch.
+    pub window: (f64, f64),
+    /// A = −Δln T/Δs.
+    pub haff_a: Quantity,
+    /// a2 (snapshots).
+    pub a2: Quantity,
+    /// A/A_Enskog(measured a2).
+    pub ratio: Quantity,
+    /// A/A_Enskog(van Noije–Ernst a2).
+    pub ratio_vne: Quantity,
+    /// The collision-frequency factor ω/ω_Enskog(a2).
+    pub frequency: Quantity,
+    /// Its static part χ_eq/χ_Enskog (None without an elastic phase).
+    pub frequency_static: Option<Quantity>,
+    /// Its dynamic part ω/ω_Enskog(χ_eq) (None without an elastic phase).
+    pub frequency_dynamic: Option<Quantity>,
+    /// The loss-per-collision factor (ζ/ω)/(ζ/ω)_Enskog(a2) =
+    /// ⟨(g·σ̂)²⟩_coll/(4T) over its chaotic value.
+    pub loss: Quantity,
+    /// ⟨(g·σ̂)²⟩_coll/(4T) (collision counters).
+    pub normal_speed2: Quantity,
+    /// ⟨g·σ̂⟩_coll/√(πT) (collision counters).
+    pub normal_speed: Quantity,
+    /// Its chaotic value 1/(1 − a2/16).
+    pub normal_speed_chaos: f64,
+    /// ⟨v1·v2⟩_coll/T (contact shell; systematic from the shell's bias of
+    /// ⟨(g·σ̂)²⟩ against the exact counters).
+    pub pair_dot: Quantity,
+    /// Its chaotic value −(1 − a2/4)/2.
+    pub pair_dot_chaos: f64,
+    /// Its value predicted by the measured flow, −(1 − f)(1 − a2/4)/2 + d f.
+    pub pair_dot_flow: f64,
+    /// ⟨(g·σ̂)²⟩_coll/(4T) from the contact shell (the shell's control).
+    pub contact_normal_speed2: Quantity,
+    /// Flow-mode excess energy fraction in k < k⊥.
+    pub flow_unstable: Quantity,
+    /// … in k⊥ ≤ k ≤ band·k⊥.
+    pub flow_near: Quantity,
+    /// f: the sum of both.
+    pub flow: Quantity,
+    /// Its transverse (shear) part.
+    pub flow_transverse: Quantity,
+    /// K⊥ of the lowest shell (1: no enhanced shear).
+    pub lowest_transverse: Quantity,
+    /// S(k) of the lowest shell (density homogeneity).
+    pub structure: Quantity,
+    /// The flow's prediction (1 − f)^{3/2} of A/A_E.
+    pub flow_prediction: f64,
+    /// A/(A_E (1 − f)^{3/2}): what the flow does not explain.
+    pub residual: Quantity,
+}
+
+/// One cooling bin of the time-resolved record.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BinResult {
+    /// Start of the bin (collisions per particle after the switch).
+    pub tau: f64,
+    /// A/A_Enskog(measured a2) on the bin.
+    pub ratio: Estimate,
+    /// Collision-frequency factor.
+    pub frequency: Estimate,
+    /// Loss-per-collision factor.
+    pub loss: Estimate,
+    /// Flow fraction f (snapshot at the bin's end).
+    pub flow: Estimate,
+    /// ⟨v1·v2⟩_coll/T.
+    pub pair_dot: Estimate,
+    /// a2.
+    pub a2: Estimate,
+}
+
+/// The analysis of a case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CaseResult {
+    /// The case's name.
+    pub name: String,
+    /// Particles per replica.
+    pub particles: usize,
+    /// Box side L.
+    pub side: f64,
+    /// The shear mode's critical length L_c.
+    pub critical_length: f64,
+    /// The actual L/L_c.
+    pub box_over_lc: f64,
+    /// Replicas.
+    pub replicas: usize,
+    /// Replicas lost to inelastic collapse.
+    pub collapsed: usize,
+    /// Pair collisions simulated.
+    pub total_collisions: u64,
+    /// Theory.
+    pub theory: CaseTheory,
+    /// The elastic relaxation (equilibrated start only).
+    pub relaxation: Option<Relaxation>,
+    /// The equilibrium controls (equilibrated start only).
+    pub equilibrium: Option<Equilibrium>,
+    /// The window's results.
+    pub cooling: Cooling,
+    /// The time-resolved bins.
+    pub bins: Vec<BinResult>,
+}
+
+type Blocks = Vec<Vec<f64>>;
+
+fn blocks_of(rec: &CaseRecord, elastic: bool, b0: usize, b1: usize) -> Blocks {
+    rec.groups
+        .iter()
+        .map(|g| {
+            let list = if elastic { &g.elastic } else { &g.cooling };
+            let mut s = BinSums::default();
+            for b in &list[b0.min(list.len())..b1.min(list.len())] {
+                s.add(b);
+            }
+            s.to_vec()
+        })
+        .collect()
+}
+
+fn jk(blocks: &Blocks, f: impl Fn(&BinSums) -> f64) -> Result<Estimate, StudyError> {
+    Ok(jackknife(blocks, |s| f(&BinSums::from_slice(s)))?)
+}
+
+fn a2_of(s: &BinSums) -> f64 {
+    s.a2 / s.snapshots
+}
+fn flow_of(s: &BinSums) -> f64 {
+    (s.flow_unstable_longitudinal
+        + s.flow_unstable_transverse
+        + s.flow_near_longitudinal
+        + s.flow_near_transverse)
+        / s.snapshots
+}
+fn haff_of(s: &BinSums) -> f64 {
+    -s.dlnt / s.ds
+}
+
+/// The estimators of one window (a function of its sums) and the theory.
+struct Estimators {
+    th: CaseTheory,
+    d: f64,
+    r: f64,
+    /// χ_eq of the elastic phase (for the dynamic frequency factor).
+    chi_eq: Option<f64>,
+}
+
+impl Estimators {
+    fn loss_enskog(&self, a2: f64) -> f64 {
+        (1.0 - self.r * self.r) * (1.0 + 3.0 * a2 / 16.0) / (self.d * (1.0 - a2 / 16.0))
+    }
+    fn frequency(&self, s: &BinSums) -> f64 {
+        s.dtau / s.ds / self.th.omega(a2_of(s))
+    }
+    fn loss(&self, s: &BinSums) -> f64 {
+        -s.dlnt / s.dtau / self.loss_enskog(a2_of(s))
+    }
+    fn ratio(&self, s: &BinSums) -> f64 {
+        let a2 = a2_of(s);
+        haff_of(s) / (self.loss_enskog(a2) * self.th.omega(a2))
+    }
+    fn pair_dot(s: &BinSums) -> f64 {
+        s.contact_flux_dot / s.contact_flux
+    }
+    fn contact_gn2(s: &BinSums) -> f64 {
+        s.contact_flux_normal2 / s.contact_flux / 4.0
+    }
+    fn gn2(s: &BinSums) -> f64 {
+        s.normal_speed2 / s.collisions / 4.0
+    }
+    fn gn(s: &BinSums) -> f64 {
+        s.normal_speed / s.collisions / PI.sqrt()
+    }
+}
+
+fn relaxed_from(q: &[Estimate], reference: Estimate, bin: f64) -> f64 {
+    let mut from = q.len();
+    for w in (0..q.len()).rev() {
+        let tol = 3.0 * q[w].stderr.hypot(reference.stderr);
+        if (q[w].value - reference.value).abs() <= tol {
+            from = w;
+        } else {
+            break;
+        }
+    }
+    from as f64 * bin
+}
+
+fn relaxation(rec: &CaseRecord, th: &CaseTheory) -> Result<Relaxation, StudyError> {
+    let p = &rec.protocol;
+    let nw = p.elastic_bins();
+    let chi_of = |s: &BinSums| s.dtau / s.ds / (th.frequency_per_chi * (1.0 - a2_of(s) / 16.0));
+    let mut chis = Vec::new();
+    let mut a2s = Vec::new();
+    let mut ss = Vec::new();
+    for w in 0..nw {
+        let b = blocks_of(rec, true, w, w + 1);
+        chis.push(jk(&b, chi_of)?);
+        a2s.push(jk(&b, a2_of)?);
+        ss.push(jk(&b, |s| s.structure / s.snapshots)?);
+    }
+    let late = blocks_of(rec, true, nw / 2, nw);
+    let chi_ref = jk(&late, chi_of)?;
+    let s_ref = jk(&late, |s| s.structure / s.snapshots)?;
+    let a2_ref = Estimate::new(th.a2_microcanonical, 0.0);
+    let c = relaxed_from(&chis, chi_ref, p.bin);
+    let a = relaxed_from(&a2s, a2_ref, p.bin);
+    let s = relaxed_from(&ss, s_ref, p.bin);
+    let half = (nw / 2) as f64 * p.bin;
+    Ok(Relaxation {
+        chi: chis,
+        a2: a2s,
+        structure: ss,
+        chi_relaxed_from: c,
+        a2_relaxed_from: a,
+        structure_relaxed_from: s,
+        relaxed: c <= half && a <= half && s <= half,
+        criterion: format!(
+            "per window of {} collision(s) per particle: χ of the collision frequency and S(k) of \
+             the lowest shell within 3σ of their mean over the second half of the elastic phase, \
+             a2 within 3σ of the microcanonical −2/(dN+2), from the window given on; relaxed if \
+             all three are so from τ ≤ {half} (half of the {} elastic collisions per particle)",
+            p.bin, p.elastic_collisions
+        ),
+    })
+}
+
+fn equilibrium(rec: &CaseRecord, th: &CaseTheory) -> Result<Equilibrium, StudyError> {
+    let nw = rec.protocol.elastic_bins();
+    let late = blocks_of(rec, true, nw / 2, nw);
+    let chi_of = |s: &BinSums| s.dtau / s.ds / (th.frequency_per_chi * (1.0 - a2_of(s) / 16.0));
+    let chi = Quantity::stat(jk(&late, chi_of)?);
+    let shell_bias = |s: &BinSums| {
+        // the shell's ⟨w²⟩ against the exact chaotic value: its relative bias
+        Estimators::contact_gn2(s) / chaotic_normal_speed2(a2_of(s)) - 1.0
+    };
+    let bias = jk(&late, shell_bias)?.value.abs();
+    let mut dot = Quantity::stat(jk(&late, Estimators::pair_dot)?);
+    dot.sys = dot.value.abs() * bias;
+    Ok(Equilibrium {
+        chi_deviation: Quantity::stat(jk(&late, |s| chi_of(s) / th.chi - 1.0)?),
+        chi,
+        a2: Quantity::stat(jk(&late, a2_of)?),
+        normal_speed: Quantity::stat(jk(&late, Estimators::gn)?),
+        pair_dot: dot,
+        contact_normal_speed2: Quantity::stat(jk(&late, Estimators::contact_gn2)?),
+        flow: Quantity::stat(jk(&late, flow_of)?),
+    })
+}
+
+/// Analyses a case's record (the window and bins of its protocol).
+pub fn analyse(rec: &CaseRecord) -> Result<CaseResult, StudyError> {
+    let p = &rec.protocol;
+    if rec.groups.len() < 2 {
+        return Err(ParameterError::Inconsistent(format!(
+            "case {}: {} replica group(s), the jackknife needs 2",
+            rec.case.name(),
+            rec.groups.len()
+        ))
+        .into());
+    }
+    let th = CaseTheory::new(rec);
+    let (relax, eq) = if rec.case.start == Start::Equilibrated && p.elastic_bins() >= 2 {
+        (Some(relaxation(rec, &th)?), Some(equilibrium(rec, &th)?))
+    } else {
+        (None, None)
+    };
+    let est = Estimators {
+        th,
+        d: rec.case.dim as f64,
+        r: rec.case.restitution,
+        chi_eq: eq.as_ref().map(|e| e.chi.value),
+    };
+    let (b0, bl, b1) = (
+        p.bin_of(p.window.0),
+        p.bin_of(p.window_late_start),
+        p.bin_of(p.window.1),
+    );
+    let win = blocks_of(rec, false, b0, b1);
+    let late = blocks_of(rec, false, bl, b1);
+    // a quantity on the window, its systematic the shift to the later start
+    let q = |f: &dyn Fn(&BinSums) -> f64| -> Result<Quantity, StudyError> {
+        let a = jk(&win, f)?;
+        let b = jk(&late, f)?;
+        Ok(Quantity {
+            value: a.value,
+            stat: a.stderr,
+            sys: (a.value - b.value).abs(),
+        })
+    };
+    let ratio = q(&|s| est.ratio(s))?;
+    let a2 = q(&a2_of)?;
+    let frequency = q(&|s| est.frequency(s))?;
+    let flow = q(&flow_of)?;
+    let dim = est.d;
+    let flow_prediction = (1.0 - flow.value).powf(1.5);
+    let residual = q(&|s| est.ratio(s) / (1.0 - flow_of(s)).powf(1.5))?;
+    let (frequency_static, frequency_dynamic) = match (&eq, est.chi_eq) {
+        (Some(e), Some(chi_eq)) => {
+            let st = Quantity {
+                value: chi_eq / th.chi,
+                stat: e.chi.stat / th.chi,
+                sys: 0.0,
+            };
+            let mut dy = q(&|s| est.frequency(s) * th.chi / chi_eq)?;
+            // the error of χ_eq (independent replicas' elastic phase: the
+            // same replicas, so correlated; added in quadrature as an upper bound)
+            dy.stat = dy.stat.hypot(dy.value * e.chi.stat / chi_eq);
+            (Some(st), Some(dy))
+        }
+        _ => (None, None),
+    };
+    let shell_bias = jk(&win, |s| {
+        Estimators::contact_gn2(s) / Estimators::gn2(s) - 1.0
+    })?
+    .value
+    .abs();
+    let mut pair_dot = q(&Estimators::pair_dot)?;
+    pair_dot.sys = pair_dot.sys.hypot(pair_dot.value.abs() * shell_bias);
+    let cooling = Cooling {
+        window: p.window,
+        haff_a: q(&haff_of)?,
+        ratio_vne: q(&|s| haff_of(s) / th.haff_a_vne)?,
+        loss: q(&|s| est.loss(s))?,
+        normal_speed2: q(&Estimators::gn2)?,
+        normal_speed: q(&Estimators::gn)?,
+        normal_speed_chaos: chaotic_normal_speed(a2.value),
+        pair_dot_chaos: chaotic_pair_dot(a2.value),
+        pair_dot_flow: -(1.0 - flow.value) * (1.0 - a2.value / 4.0) / 2.0 + dim * flow.value,
+        pair_dot,
+        contact_normal_speed2: q(&Estimators::contact_gn2)?,
+        flow_unstable: q(&|s| {
+            (s.flow_unstable_longitudinal + s.flow_unstable_transverse) / s.snapshots
+        })?,
+        flow_near: q(&|s| (s.flow_near_longitudinal + s.flow_near_transverse) / s.snapshots)?,
+        flow_transverse: q(&|s| {
+            (s.flow_unstable_transverse + s.flow_near_transverse) / s.snapshots
+        })?,
+        lowest_transverse: q(&|s| s.lowest_transverse / s.snapshots)?,
+        structure: q(&|s| s.structure / s.snapshots)?,
+        flow,
+        flow_prediction,
+        residual,
+        frequency_static,
+        frequency_dynamic,
+        ratio,
+        a2,
+        frequency,
+    };
+    let mut bins = Vec::new();
+    for b in 0..p.cooling_bins() {
+        let blk = blocks_of(rec, false, b, b + 1);
+        if blk.iter().any(|x| x[8] == 0.0) {
+            continue; // no snapshot in the bin
+        }
+        bins.push(BinResult {
+            tau: b as f64 * p.bin,
+            ratio: jk(&blk, |s| est.ratio(s))?,
+            frequency: jk(&blk, |s| est.frequency(s))?,
+            loss: jk(&blk, |s| est.loss(s))?,
+            flow: jk(&blk, flow_of)?,
+            pair_dot: jk(&blk, Estimators::pair_dot)?,
+            a2: jk(&blk, a2_of)?,
+        });
+    }
+    debug_assert_eq!(win[0].len(), BIN_FIELDS);
+    Ok(CaseResult {
+        name: rec.case.name(),
+        particles: rec.particles,
+        side: rec.side,
+        critical_length: rec.critical_length,
+        box_over_lc: rec.side / rec.critical_length,
+        replicas: rec.replicas,
+        collapsed: rec.collapsed,
+        total_collisions: rec.total_collisions,
+        theory: th,
+        relaxation: relax,
+        equilibrium: eq,
+        cooling,
+        bins,
+    })
+}
