@@ -49,7 +49,8 @@ pub struct BinSums {
     pub flow_unstable_longitudinal: f64,
     /// The same, transverse (shear).
     pub flow_unstable_transverse: f64,
-    /// Σ of the longitudinal excess fraction of the modes k⊥ ≤ k ≤ band·k⊥.
+    /// Σ of the longitudinal excess fraction of the modes k⊥ ≤ k ≤ band·k⊥
+    /// (and always the lowest shell |n| = 1, also when 2π/L > band·k⊥).
     pub flow_near_longitudinal: f64,
     /// The same, transverse.
     pub flow_near_transverse: f64,
@@ -211,7 +212,6 @@ struct SnapshotSetup {
     width: f64,
     /// k⊥ = 2π/L_c.
     k_crit: f64,
-    band: f64,
     max_n2: i64,
 }
 
@@ -250,7 +250,7 @@ fn snapshot<const D: usize>(
     b.snapshots += 1.0;
     b.a2 += a2_of(&vel);
     let energy = n * d * temp / 2.0;
-    for shell in mode_energies(&pos, &vel, s.side, s.max_n2.max(1))? {
+    for shell in mode_energies(&pos, &vel, s.side, s.max_n2)? {
         let k = shell.wavenumber(s.side) / s.k_crit;
         // the excess over equipartition, split as the parts' baselines T
         // (longitudinal) and (d − 1)T (transverse) per mode
@@ -263,7 +263,8 @@ fn snapshot<const D: usize>(
         if k < 1.0 {
             b.flow_unstable_longitudinal += lon;
             b.flow_unstable_transverse += tra;
-        } else if k <= s.band * (1.0 + 1e-12) {
+        } else {
+            // (every shell returned is in the band: max_n2 below)
             b.flow_near_longitudinal += lon;
             b.flow_near_transverse += tra;
         }
@@ -398,8 +399,8 @@ fn run_case_d<const D: usize>(
         sigma: 2.0 * RADIUS,
         width: p.contact_width,
         k_crit,
-        band: p.flow_band,
-        max_n2: (band_n * band_n).floor() as i64,
+        // the band k ≤ band·k⊥, at least the lowest shell
+        max_n2: ((band_n * band_n * (1.0 + 1e-12)).floor() as i64).max(1),
     };
     let k = p.replicas(n);
     let g = p.groups.min(k);

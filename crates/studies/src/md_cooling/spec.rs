@@ -167,7 +167,8 @@ pub struct Protocol {
     pub snapshot_every: usize,
     /// Width δ of the contact shell, in units of σ.
     pub contact_width: f64,
-    /// The flow band: modes with k ≤ `flow_band` · k⊥ (k⊥ = 2π/L_c).
+    /// The flow band: modes with k ≤ `flow_band` · k⊥ (k⊥ = 2π/L_c), and
+    /// always the lowest shell k = 2π/L (a box below L_c/`flow_band`).
     pub flow_band: f64,
     /// Particles × replicas aimed at per case (the replicas are
     /// ⌈budget/N⌉, clamped to [`Protocol::min_replicas`, `Protocol::max_replicas`]).
