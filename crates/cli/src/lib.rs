@@ -33,6 +33,7 @@ pub mod cool;
 pub mod driver;
 pub mod figures;
 pub mod md;
+pub mod md_cooling;
 mod md_fit;
 pub mod output;
 pub mod phase;
@@ -92,6 +93,8 @@ pub enum Command {
     Tail(tail::TailArgs),
     /// Event-driven MD of inelastic hard disks/spheres: the paper's circle with a thermal wall, or the periodic box.
     Md(md::MdArgs),
+    /// The MD cooling study: A_MD/A_Enskog split into collision frequency (χ) and loss per collision (molecular chaos), pre-collision correlations, flow-mode energy, against L/L_c, η and r.
+    MdCooling(md_cooling::MdCoolingArgs),
     /// The granular phase diagram: a sweep of cooling MD runs over 1 − r and X = ρLa^(d−1), classified into gas, clusters and collapse, with fitted boundaries.
     #[command(allow_negative_numbers = true)]
     Phase(phase::PhaseArgs),
@@ -282,6 +285,7 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
         let what = match &cli.command {
             Command::Md(_) => "granular md",
             Command::Validate(_) => "granular validate",
+            Command::MdCooling(_) => "granular md-cooling",
             _ => "granular bench",
         };
         return ranks::agree(g, Err(not_distributed(what)));
@@ -292,6 +296,7 @@ pub fn run(cli: Cli, g: &dyn ranks::Group) -> anyhow::Result<()> {
         Command::Tail(a) => tail::run(a, g),
         Command::TailSurvey(a) => survey::run(a, g),
         Command::Md(a) => md::run(a),
+        Command::MdCooling(a) => md_cooling::run(a),
         Command::Phase(a) => phase::run_cli(a, g),
         Command::Validate(a) => validate::run(a),
         Command::Bench(b) => bench::run(b),

@@ -19,11 +19,13 @@
 //! - [`spec`]: cases, protocol, presets (validated);
 //! - [`run`]: the replicas, recorded as additive sums per group;
 //! - [`analysis`]: relaxation, equilibrium controls, the two factors, the
-//!   correlations, jackknife statistical and start-window systematic errors.
+//!   correlations, jackknife statistical and start-window systematic errors;
+//! - [`report`]: the document as markdown, the conclusions, the cause line.
 //!
 //! The study returns values and never prints.
 
 pub mod analysis;
+pub mod report;
 pub mod run;
 pub mod spec;
 

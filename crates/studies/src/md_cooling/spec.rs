@@ -306,8 +306,12 @@ impl Protocol {
 pub enum Preset {
     /// Three small cases at a small budget (tests, seconds).
     Quick,
-    /// The committed study (validation/results/md-haff): the box-size
-    /// scans, the density × restitution grid in boxes below L_c, the starts.
+    /// The reduced grid committed in validation/results/md-haff (d = 2
+    /// grid, the d = 2 box scan, a few d = 3 cases; the default protocol).
+    Reduced,
+    /// The full study of issue 23: the box-size scans, the density ×
+    /// restitution grid in d = 2 and 3, the starts (10⁶ particles ×
+    /// replicas per case).
     Full,
 }
 
@@ -316,8 +320,13 @@ impl FromStr for Preset {
     fn from_str(s: &str) -> Result<Self, ParameterError> {
         match s {
             "quick" => Ok(Self::Quick),
+            "reduced" => Ok(Self::Reduced),
             "full" => Ok(Self::Full),
-            _ => Err(ParameterError::out_of_range("preset", s, "quick or full")),
+            _ => Err(ParameterError::out_of_range(
+                "preset",
+                s,
+                "quick, reduced or full",
+            )),
         }
     }
 }
@@ -344,6 +353,12 @@ impl MdCoolingSpec {
     ///   r ≤ 0.9;
     /// - **box scan** d = 3, η = 0.1, r = 0.8: L/L_c = 1, 2, 3;
     /// - **box scan** d = 2, η = 0.3, r = 0.9 (dense): L/L_c = 2, 5, 10.
+    ///
+    /// `Reduced`: d = 2, η ∈ {0.01, 0.05, 0.1, 0.2, 0.3} × r ∈ {0.99, 0.9,
+    /// 0.8, 0.6} at L = L_c/2 (clamped to N ≥ 100); the box scan d = 2,
+    /// η = 0.1, r = 0.8 at L/L_c = 1, 2, 3, 5, 10 equilibrated and 10 from
+    /// the uniform start; d = 3, η ∈ {0.05, 0.1} × r ∈ {0.9, 0.8} at L_c/2
+    /// and η = 0.1, r = 0.8 at 2 L_c; the default protocol.
     ///
     /// `Quick`: d = 2, η = 0.05, r = 0.9 at L_c/2; d = 2, η = 0.1, r = 0.8 at
     /// 3 L_c; d = 3, η = 0.1, r = 0.8 at L_c/2, with 2·10⁴ particles ×
@@ -374,6 +389,28 @@ impl MdCoolingSpec {
                     ..Protocol::default()
                 },
             },
+            Preset::Reduced => {
+                let mut cases = Vec::new();
+                for eta in [0.01, 0.05, 0.1, 0.2, 0.3] {
+                    for r in [0.99, 0.9, 0.8, 0.6] {
+                        cases.push(case(2, eta, r, 0.5, Equilibrated));
+                    }
+                }
+                for x in [1.0, 2.0, 3.0, 5.0, 10.0] {
+                    cases.push(case(2, 0.1, 0.8, x, Equilibrated));
+                }
+                cases.push(case(2, 0.1, 0.8, 10.0, Uniform));
+                for eta in [0.05, 0.1] {
+                    for r in [0.9, 0.8] {
+                        cases.push(case(3, eta, r, 0.5, Equilibrated));
+                    }
+                }
+                cases.push(case(3, 0.1, 0.8, 2.0, Equilibrated));
+                Self {
+                    cases,
+                    protocol: Protocol::default(),
+                }
+            }
             Preset::Full => {
                 let mut cases = Vec::new();
                 for x in [0.5, 1.0, 2.0, 3.0, 5.0, 10.0] {

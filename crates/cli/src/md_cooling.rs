@@ -1,0 +1,154 @@
+//! `granular md-cooling`: the MD cooling study of issue 23 (the Haff
+//! deficit split into collision frequency and loss per collision, the
+//! pre-collision correlations, the flow modes, L/L_c). The cases, runs,
+//! analysis and text are [`granular_studies::md_cooling`]'s; this front end
+//! translates flags into a spec, prints the table and writes `README.md`
+//! and `md-haff.json` into `--out`.
+
+use crate::usage;
+use clap::Args;
+use granular_studies::md_cooling::report::{cause_line, conclusions, markdown, percent};
+use granular_studies::md_cooling::{run_study, MdCoolingSpec, Preset};
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// Flags of `granular md-cooling`.
+#[derive(Debug, Clone, Args)]
+pub struct MdCoolingArgs {
+    /// quick (3 small cases, seconds), reduced (the committed grid of validation/results/md-haff,
+    /// ≈ 30 cases) or full (the whole grid of issue 23, hours).
+    #[arg(long, default_value = "quick")]
+    preset: String,
+    /// Output folder (README.md, md-haff.json).
+    #[arg(long, default_value = "granular-md-cooling")]
+    out: PathBuf,
+    /// Only these cases (comma-separated names, see --list).
+    #[arg(long, value_delimiter = ',')]
+    cases: Vec<String>,
+    /// Seed of the study (each replica's seed follows from it and the case's name).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: all cores). Does not change the result.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress lines on stderr.
+    #[arg(long)]
+    quiet: bool,
+    /// List the cases of the preset (N, L/L_c, replicas) and exit.
+    #[arg(long)]
+    list: bool,
+}
+
+/// Runs the command.
+pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
+    let preset = Preset::from_str(&a.preset).map_err(|e| usage(e.to_string()))?;
+    let mut spec = MdCoolingSpec::preset(preset);
+    spec.protocol.seed = a.seed;
+    if !a.cases.is_empty() {
+        let all = spec.cases.clone();
+        spec.cases = a
+            .cases
+            .iter()
+            .map(|n| {
+                all.iter().find(|c| &c.name() == n).copied().ok_or_else(|| {
+                    usage(format!(
+                        "invalid --cases = {n}: the cases are {}",
+                        all.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
+                    ))
+                })
+            })
+            .collect::<anyhow::Result<_>>()?;
+    }
+    spec.validate().map_err(|e| usage(e.to_string()))?;
+    if a.list {
+        for c in &spec.cases {
+            let n = c.particles(&spec.protocol)?;
+            let lc = c.critical_length()?;
+            println!(
+                "{:28} N = {:6}  L/L_c = {:5.2}  L_c = {:8.1}  replicas = {}",
+                c.name(),
+                n,
+                c.side(n) / lc,
+                lc,
+                spec.protocol.replicas(n)
+            );
+        }
+        return Ok(());
+    }
+    if a.threads == Some(0) {
+        return Err(usage("invalid --threads = 0: need >= 1"));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()?;
+    let quiet = a.quiet;
+    let names: Vec<String> = spec.cases.iter().map(|c| c.name()).collect();
+    let start = std::time::Instant::now();
+    let doc = pool.install(|| {
+        run_study(&spec, &|i, done, total| {
+            if !quiet && done == total {
+                eprintln!(
+                    "[{:6.0} s] case {}/{} {} done ({total} replicas)",
+                    start.elapsed().as_secs_f64(),
+                    i + 1,
+                    names.len(),
+                    names[i]
+                );
+            }
+        })
+    })?;
+    std::fs::create_dir_all(&a.out)?;
+    let command = format!(
+        "granular md-cooling --preset {} --seed {} --out {}{}",
+        a.preset,
+        a.seed,
+        a.out.display(),
+        if a.cases.is_empty() {
+            String::new()
+        } else {
+            format!(" --cases {}", a.cases.join(","))
+        }
+    );
+    let title = format!(
+        "MD cooling against Enskog: the two factors of the Haff deficit ({} preset)",
+        a.preset
+    );
+    std::fs::write(a.out.join("README.md"), markdown(&doc, &title, &command))?;
+    let json = serde_json::json!({
+        "command": "md-cooling",
+        "version": env!("CARGO_PKG_VERSION"),
+        "regenerate": command,
+        "preset": a.preset,
+        "document": doc,
+    });
+    std::fs::write(
+        a.out.join("md-haff.json"),
+        serde_json::to_string_pretty(&json)? + "\n",
+    )?;
+    println!("{title}");
+    println!(
+        "{:28} {:>6} {:>6} {:>20} {:>18} {:>18} {:>18}",
+        "case", "N", "L/L_c", "A/A_E − 1", "F_ω − 1 (χ)", "F_loss − 1", "residual − 1"
+    );
+    for c in &doc.cases {
+        let k = &c.cooling;
+        println!(
+            "{:28} {:>6} {:>6.2} {:>20} {:>18} {:>18} {:>18}",
+            c.name,
+            c.particles,
+            c.box_over_lc,
+            percent(&k.ratio),
+            percent(&k.frequency),
+            percent(&k.loss),
+            percent(&k.residual)
+        );
+    }
+    for c in &doc.cases {
+        println!("  {}: {}", c.name, cause_line(c));
+    }
+    for l in conclusions(&doc) {
+        println!("- {l}");
+    }
+    println!("wrote {}/README.md and md-haff.json", a.out.display());
+    Ok(())
+}
