@@ -524,6 +524,10 @@ impl<const D: usize> MdRun<D> {
             },
             enskog_a: gas.map(|g| theory::haff_a(&g, args.restitution, a2)),
             gas,
+            box_side: match cfg.container {
+                granular_md::Container::PeriodicBox { side } => Some(side),
+                _ => None,
+            },
         }
     }
 

@@ -23,6 +23,8 @@ pub(crate) struct FitInputs<'a> {
     pub gas: Option<GasProperties>,
     /// Enskog A with the van Noije–Ernst a2.
     pub enskog_a: Option<f64>,
+    /// The side of the periodic box (None: the circle).
+    pub box_side: Option<f64>,
 }
 
 /// Runs the analysis (an error message for the thermal wall or a trace
@@ -38,6 +40,31 @@ fn deviation(a: Estimate, reference: f64) -> Value {
     json!({
         "relative": num(a.value / reference - 1.0),
         "sigmas": num((a.value - reference) / a.stderr),
+    })
+}
+
+/// The two factors of A_MD/A_Enskog (both with the van Noije–Ernst a2,
+/// issue 23): the collision frequency ω_MD/ω_E, ω_E/√T = c_d nχσ^{d−1}(1 −
+/// a2/16) (docs/CONVENTIONS.md, `theory::omega0`), and the loss per
+/// collision A_MD/((ζ/ω)_E ω_MD); their product is A_MD/A_E exactly.
+fn factors_json(
+    inp: &FitInputs<'_>,
+    g: &GasProperties,
+    r: &MdHaff,
+    total: Estimate,
+    enskog_a: f64,
+    chaos: f64,
+) -> Value {
+    let a2 = granular_kinetics::theory::a2_hcs_vne(inp.dim, inp.restitution);
+    let omega_e = granular_kinetics::theory::omega0(g, 1.0) * (1.0 - a2 / 16.0);
+    let freq = r.omega_over_sqrt_t / omega_e;
+    let loss = total.value / chaos;
+    json!({
+        "collision_frequency": num(freq - 1.0),
+        "loss_per_collision": num(loss - 1.0),
+        "loss_per_collision_stderr": num(total.stderr / chaos),
+        "product_check": num(freq * loss / (total.value / enskog_a) - 1.0),
+        "note": "A_MD/A_E = (ω_MD/ω_E)·(A_MD/((ζ/ω)_E ω_MD)), ω_E/√T = c_d nχσ^(d−1)(1 − a2/16), a2 van Noije–Ernst; the causes (the measured a2, the pre-collision correlations of the colliding pairs, the energy in long-wavelength flow modes) are measured by `granular md-cooling`",
     })
 }
 
@@ -70,6 +97,18 @@ pub(crate) fn fit_json(inp: &FitInputs<'_>, res: &Result<MdHaff, String>) -> Val
             .map(|a| deviation(total, a))
             .unwrap_or(Value::Null);
         theory["deviation_md_collision_frequency"] = deviation(total, chaos);
+        if let (Some(g), Some(a)) = (inp.gas, inp.enskog_a) {
+            theory["factors"] = factors_json(inp, &g, r, total, a, chaos);
+        }
+    }
+    if let (Some(g), Some(side)) = (inp.gas, inp.box_side) {
+        if inp.restitution < 1.0 {
+            let a2 = granular_kinetics::theory::a2_hcs_vne(inp.dim, inp.restitution);
+            let lc = granular_kinetics::theory::shear_critical_length(&g, inp.restitution, a2);
+            theory["shear_critical_length"] = num(lc);
+            theory["box_over_critical_length"] = num(side / lc);
+            theory["critical_length_note"] = json!("L_c = 2π/k⊥ of the shear mode from the linear stability of the homogeneous cooling state (granular_kinetics::theory::shear_critical_length: Brey–Dufty–Kim–Santos transport, van Noije–Ernst a2, kinetic viscosity only); a box larger than L_c holds growing shear modes");
+        }
     }
     json!({
         "regime": h.regime.as_str(),
@@ -176,6 +215,26 @@ pub(crate) fn summary(doc: &Value) -> Vec<String> {
                 &th["deviation_md_collision_frequency"]
             ),
         ));
+        if let Some(fa) = th["factors"].as_object() {
+            out.push(format!(
+                "    the two factors: collision frequency {:+.1} % (against Enskog's χ), loss per collision {:+.1} ± {:.1} % (against molecular chaos, van Noije–Ernst a2); `granular md-cooling` measures their causes",
+                100.0 * g(&fa["collision_frequency"]),
+                100.0 * g(&fa["loss_per_collision"]),
+                100.0 * g(&fa["loss_per_collision_stderr"]),
+            ));
+        }
+    }
+    if let Some(x) = th["box_over_critical_length"].as_f64() {
+        let lc = g(&th["shear_critical_length"]);
+        if x > 1.0 {
+            out.push(format!(
+                "  warning: the box is {x:.1} × L_c (L_c = {lc:.1} from the shear mode's linear stability): shear modes grow, the homogeneous window is short and the flow-mode energy lowers A below Enskog (a box below L_c: fewer particles or a higher r)"
+            ));
+        } else {
+            out.push(format!(
+                "  box L = {x:.2} × L_c (L_c = {lc:.1} from the shear mode's linear stability): no growing shear mode"
+            ));
+        }
     }
     if let Some(l) = f["late_fit"].as_object() {
         out.push(format!(
