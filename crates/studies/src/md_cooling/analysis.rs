@@ -578,3 +578,112 @@ pub fn analyse(rec: &CaseRecord) -> Result<CaseResult, StudyError> {
         bins,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The chaotic values of the colliding pairs to first order in a2,
+    /// against a deterministic quadrature over the centre-of-mass and
+    /// relative velocities (scaled c = v/v_T, Maxwellian e^{−c²}: c1 = C +
+    /// γ/2, c2 = C − γ/2, weight e^{−2C²−γ²/2}|γ|, the σ̂ integral of the
+    /// collision weight (γ·σ̂)Θ done in closed form: (γ·σ̂)² → k_d γ², k_d =
+    /// 2/3 (d = 2), 1/2 (d = 3); γ·σ̂ → j_d|γ|, j_d = π/4, 2/3). With f =
+    /// f_M(1 + a2 S), S = S2(c1²) + S2(c2²), every average is (N0 + a2 N1)/(D0
+    /// + a2 D1), so its value and slope at a2 = 0 follow from four
+    /// integrals. Tolerance 10⁻³ (the midpoint rule's error is ≈ 10⁻⁵);
+    /// rejects a slope of the wrong sign or a missing a2 term (slopes 1/8,
+    /// 1/4, 1/16 against 0).
+    fn chaotic_values_by_quadrature(d: usize) {
+        let df = d as f64;
+        let s2 = |x: f64| x * x / 2.0 - (df + 2.0) * x / 2.0 + df * (df + 2.0) / 8.0;
+        let (kd, jd) = if d == 2 {
+            (2.0 / 3.0, PI / 4.0)
+        } else {
+            (0.5, 2.0 / 3.0)
+        };
+        let t = 0.5; // T = v_T²/2
+        let (nc, ng, na) = (300usize, 400usize, 96usize);
+        let (cmax, gmax) = (4.0, 7.0);
+        let (hc, hg) = (cmax / nc as f64, gmax / ng as f64);
+        let ha = PI / na as f64;
+        // [D0, D1] and per quantity [N0, N1]
+        let mut den = [0.0; 2];
+        let mut num = [[0.0; 2]; 3];
+        for i in 0..nc {
+            let c = (i as f64 + 0.5) * hc;
+            for j in 0..ng {
+                let g = (j as f64 + 0.5) * hg;
+                let radial =
+                    (-2.0 * c * c - g * g / 2.0).exp() * g * (c * g).powi(d as i32 - 1) * hc * hg;
+                for k in 0..na {
+                    // the angle θ ∈ [0, π] between C and γ (both halves in d = 2)
+                    let th = (k as f64 + 0.5) * ha;
+                    let jac = if d == 2 { 1.0 } else { th.sin() };
+                    let b = c * g * th.cos();
+                    let (c1, c2) = (c * c + g * g / 4.0 + b, c * c + g * g / 4.0 - b);
+                    let sv = s2(c1) + s2(c2);
+                    let w = radial * jac * ha;
+                    let dot = c * c - g * g / 4.0;
+                    let x = [dot / t, kd * g * g / (4.0 * t), jd * g / (PI * t).sqrt()];
+                    den[0] += w;
+                    den[1] += w * sv;
+                    for q in 0..3 {
+                        num[q][0] += w * x[q];
+                        num[q][1] += w * sv * x[q];
+                    }
+                }
+            }
+        }
+        let value = |q: usize| num[q][0] / den[0];
+        let slope = |q: usize| (num[q][1] - value(q) * den[1]) / den[0];
+        // the collision frequency's own factor (1 − a2/16)
+        assert!(
+            (den[1] / den[0] + 1.0 / 16.0).abs() < 1e-3,
+            "d = {d}: ⟨|g|S⟩/⟨|g|⟩"
+        );
+        let eps = 1e-4;
+        let formulas: [&dyn Fn(f64) -> f64; 3] = [
+            &chaotic_pair_dot,
+            &chaotic_normal_speed2,
+            &chaotic_normal_speed,
+        ];
+        for (q, f) in formulas.iter().enumerate() {
+            let fs = (f(eps) - f(-eps)) / (2.0 * eps);
+            assert!(
+                (value(q) - f(0.0)).abs() < 1e-3,
+                "d = {d}, q = {q}: {} vs {}",
+                value(q),
+                f(0.0)
+            );
+            assert!(
+                (slope(q) - fs).abs() < 1e-3,
+                "d = {d}, q = {q}: slope {} vs {fs}",
+                slope(q)
+            );
+            assert!(fs.abs() > 0.05, "the formula's slope is not the trivial 0");
+        }
+    }
+
+    #[test]
+    fn chaotic_values_d2() {
+        chaotic_values_by_quadrature(2);
+    }
+
+    #[test]
+    fn chaotic_values_d3() {
+        chaotic_values_by_quadrature(3);
+    }
+
+    /// The total error is the quadrature sum, the pull uses it.
+    #[test]
+    fn quantity_total_and_pull() {
+        let q = Quantity {
+            value: 1.1,
+            stat: 0.03,
+            sys: 0.04,
+        };
+        assert!((q.total() - 0.05).abs() < 1e-12);
+        assert!((q.pull(1.0) - 2.0).abs() < 1e-9);
+    }
+}

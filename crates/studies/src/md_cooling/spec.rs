@@ -307,7 +307,8 @@ pub enum Preset {
     /// Three small cases at a small budget (tests, seconds).
     Quick,
     /// The reduced grid committed in validation/results/md-haff (d = 2
-    /// grid, the d = 2 box scan, a few d = 3 cases; the default protocol).
+    /// grid, the d = 2 box scan, a few d = 3 cases; 3·10⁵ particles ×
+    /// replicas per case, 14 cooling collisions per particle).
     Reduced,
     /// The full study of issue 23: the box-size scans, the density ×
     /// restitution grid in d = 2 and 3, the starts (10⁶ particles ×
@@ -358,7 +359,8 @@ impl MdCoolingSpec {
     /// 0.8, 0.6} at L = L_c/2 (clamped to N ≥ 100); the box scan d = 2,
     /// η = 0.1, r = 0.8 at L/L_c = 1, 2, 3, 5, 10 equilibrated and 10 from
     /// the uniform start; d = 3, η ∈ {0.05, 0.1} × r ∈ {0.9, 0.8} at L_c/2
-    /// and η = 0.1, r = 0.8 at 2 L_c; the default protocol.
+    /// and η = 0.1, r = 0.8 at 2 L_c; the default protocol with 3·10⁵
+    /// particles × replicas and 14 cooling collisions per particle.
     ///
     /// `Quick`: d = 2, η = 0.05, r = 0.9 at L_c/2; d = 2, η = 0.1, r = 0.8 at
     /// 3 L_c; d = 3, η = 0.1, r = 0.8 at L_c/2, with 2·10⁴ particles ×
@@ -408,7 +410,11 @@ impl MdCoolingSpec {
                 cases.push(case(3, 0.1, 0.8, 2.0, Equilibrated));
                 Self {
                     cases,
-                    protocol: Protocol::default(),
+                    protocol: Protocol {
+                        cooling_collisions: 14.0,
+                        particle_budget: 3e5,
+                        ..Protocol::default()
+                    },
                 }
             }
             Preset::Full => {
