@@ -8,7 +8,8 @@
 use crate::usage;
 use clap::Args;
 use granular_studies::md_cooling::report::{cause_line, conclusions, markdown, percent};
-use granular_studies::md_cooling::{run_study, MdCoolingSpec, Preset};
+use granular_studies::md_cooling::{run_study_observed, MdCoolingDocument, MdCoolingSpec, Preset};
+use granular_studies::StudyError;
 use std::path::PathBuf;
 use std::str::FromStr;
 
@@ -84,20 +85,42 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
     let quiet = a.quiet;
     let names: Vec<String> = spec.cases.iter().map(|c| c.name()).collect();
     let start = std::time::Instant::now();
-    let doc = pool.install(|| {
-        run_study(&spec, &|i, done, total| {
-            if !quiet && done == total {
-                eprintln!(
-                    "[{:6.0} s] case {}/{} {} done ({total} replicas)",
-                    start.elapsed().as_secs_f64(),
-                    i + 1,
-                    names.len(),
-                    names[i]
-                );
-            }
-        })
-    })?;
     std::fs::create_dir_all(&a.out)?;
+    let total_cases = spec.cases.len();
+    let doc = pool.install(|| {
+        run_study_observed(
+            &spec,
+            &|i, done, total| {
+                if !quiet && done == total {
+                    eprintln!(
+                        "[{:6.0} s] case {}/{} {} done ({total} replicas)",
+                        start.elapsed().as_secs_f64(),
+                        i + 1,
+                        names.len(),
+                        names[i]
+                    );
+                }
+            },
+            &mut |d| {
+                write_files(&a, d, total_cases)
+                    .map(|_| ())
+                    .map_err(|e| StudyError::Part(e.to_string()))
+            },
+        )
+    })?;
+    let (title, _) = write_files(&a, &doc, total_cases)?;
+    print_summary(&title, &doc);
+    println!("wrote {}/README.md and md-haff.json", a.out.display());
+    Ok(())
+}
+
+/// Writes README.md and md-haff.json of the cases done so far (a partial
+/// document says so in its title); returns the title and the command.
+fn write_files(
+    a: &MdCoolingArgs,
+    doc: &MdCoolingDocument,
+    total_cases: usize,
+) -> anyhow::Result<(String, String)> {
     let command = format!(
         "granular md-cooling --preset {} --seed {} --out {}{}",
         a.preset,
@@ -109,22 +132,34 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
             format!(" --cases {}", a.cases.join(","))
         }
     );
+    let partial = if doc.cases.len() < total_cases {
+        format!(", partial: {} of {total_cases} cases", doc.cases.len())
+    } else {
+        String::new()
+    };
     let title = format!(
-        "MD cooling against Enskog: the two factors of the Haff deficit ({} preset)",
+        "MD cooling against Enskog: the two factors of the Haff deficit ({} preset{partial})",
         a.preset
     );
-    std::fs::write(a.out.join("README.md"), markdown(&doc, &title, &command))?;
+    std::fs::write(a.out.join("README.md"), markdown(doc, &title, &command))?;
     let json = serde_json::json!({
         "command": "md-cooling",
         "version": env!("CARGO_PKG_VERSION"),
         "regenerate": command,
         "preset": a.preset,
+        "cases_done": doc.cases.len(),
+        "cases_planned": total_cases,
         "document": doc,
     });
     std::fs::write(
         a.out.join("md-haff.json"),
         serde_json::to_string_pretty(&json)? + "\n",
     )?;
+    Ok((title, command))
+}
+
+/// The table and the conclusions on stdout.
+fn print_summary(title: &str, doc: &MdCoolingDocument) {
     println!("{title}");
     println!(
         "{:28} {:>6} {:>6} {:>20} {:>18} {:>18} {:>18}",
@@ -146,9 +181,7 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
     for c in &doc.cases {
         println!("  {}: {}", c.name, cause_line(c));
     }
-    for l in conclusions(&doc) {
+    for l in conclusions(doc) {
         println!("- {l}");
     }
-    println!("wrote {}/README.md and md-haff.json", a.out.display());
-    Ok(())
 }

@@ -51,14 +51,26 @@ pub fn run_study(
     spec: &MdCoolingSpec,
     progress: &(dyn Fn(usize, usize, usize) + Sync),
 ) -> Result<MdCoolingDocument, StudyError> {
+    run_study_observed(spec, progress, &mut |_| Ok(()))
+}
+
+/// [`run_study`], handing the document of the cases finished so far to
+/// `finished` after each case (so that a front end can write partial
+/// results); an error of `finished` ends the study.
+pub fn run_study_observed(
+    spec: &MdCoolingSpec,
+    progress: &(dyn Fn(usize, usize, usize) + Sync),
+    finished: &mut dyn FnMut(&MdCoolingDocument) -> Result<(), StudyError>,
+) -> Result<MdCoolingDocument, StudyError> {
     spec.validate()?;
-    let mut cases = Vec::with_capacity(spec.cases.len());
+    let mut doc = MdCoolingDocument {
+        spec: spec.clone(),
+        cases: Vec::with_capacity(spec.cases.len()),
+    };
     for (i, c) in spec.cases.iter().enumerate() {
         let rec = run_case(c, &spec.protocol, &|a, b| progress(i, a, b))?;
-        cases.push(analyse(&rec)?);
+        doc.cases.push(analyse(&rec)?);
+        finished(&doc)?;
     }
-    Ok(MdCoolingDocument {
-        spec: spec.clone(),
-        cases,
-    })
+    Ok(doc)
 }

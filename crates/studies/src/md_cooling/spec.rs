@@ -355,12 +355,13 @@ impl MdCoolingSpec {
     /// - **box scan** d = 3, η = 0.1, r = 0.8: L/L_c = 1, 2, 3;
     /// - **box scan** d = 2, η = 0.3, r = 0.9 (dense): L/L_c = 2, 5, 10.
     ///
-    /// `Reduced`: d = 2, η ∈ {0.01, 0.05, 0.1, 0.2, 0.3} × r ∈ {0.99, 0.9,
-    /// 0.8, 0.6} at L = L_c/2 (clamped to N ≥ 100); the box scan d = 2,
-    /// η = 0.1, r = 0.8 at L/L_c = 1, 2, 3, 5, 10 equilibrated and 10 from
-    /// the uniform start; d = 3, η ∈ {0.05, 0.1} × r ∈ {0.9, 0.8} at L_c/2
-    /// and η = 0.1, r = 0.8 at 2 L_c; the default protocol with 3·10⁵
-    /// particles × replicas and 14 cooling collisions per particle.
+    /// `Reduced`, in this order: the box scan d = 2, η = 0.1, r = 0.8 at
+    /// L/L_c = 0.5, 1, 2, 3, 5, 10 equilibrated and 10 from the uniform
+    /// start; d = 2, η ∈ {0.05, 0.1, 0.2, 0.3} × r ∈ {0.99, 0.9, 0.8, 0.6}
+    /// at L = L_c/2 (clamped to N ≥ 100); d = 3, η ∈ {0.05, 0.1} × r ∈ {0.9, 0.8} at L_c/2
+    /// and η = 0.1, r = 0.8 at 2 L_c; d = 2, η = 0.01 × the four r at L_c/2;
+    /// the default protocol with 3·10⁵ particles × replicas and 14 cooling
+    /// collisions per particle.
     ///
     /// `Quick`: d = 2, η = 0.05, r = 0.9 at L_c/2; d = 2, η = 0.1, r = 0.8 at
     /// 3 L_c; d = 3, η = 0.1, r = 0.8 at L_c/2, with 2·10⁴ particles ×
@@ -392,22 +393,29 @@ impl MdCoolingSpec {
                 },
             },
             Preset::Reduced => {
+                // the most telling first (a partial run keeps them): the box
+                // scan, the d = 2 grid, d = 3, the most dilute row last
                 let mut cases = Vec::new();
-                for eta in [0.01, 0.05, 0.1, 0.2, 0.3] {
-                    for r in [0.99, 0.9, 0.8, 0.6] {
-                        cases.push(case(2, eta, r, 0.5, Equilibrated));
-                    }
-                }
-                for x in [1.0, 2.0, 3.0, 5.0, 10.0] {
+                for x in [0.5, 1.0, 2.0, 3.0, 5.0, 10.0] {
                     cases.push(case(2, 0.1, 0.8, x, Equilibrated));
                 }
                 cases.push(case(2, 0.1, 0.8, 10.0, Uniform));
+                for eta in [0.05, 0.1, 0.2, 0.3] {
+                    for r in [0.99, 0.9, 0.8, 0.6] {
+                        if !(eta == 0.1 && r == 0.8) {
+                            cases.push(case(2, eta, r, 0.5, Equilibrated));
+                        }
+                    }
+                }
                 for eta in [0.05, 0.1] {
                     for r in [0.9, 0.8] {
                         cases.push(case(3, eta, r, 0.5, Equilibrated));
                     }
                 }
                 cases.push(case(3, 0.1, 0.8, 2.0, Equilibrated));
+                for r in [0.99, 0.9, 0.8, 0.6] {
+                    cases.push(case(2, 0.01, r, 0.5, Equilibrated));
+                }
                 Self {
                     cases,
                     protocol: Protocol {
