@@ -475,3 +475,95 @@ impl MdCoolingSpec {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bad input is a named error, never a panic: each field's name is in
+    /// the message.
+    #[test]
+    fn bad_input_names_the_field() {
+        let named = |r: Result<CoolingCase, ParameterError>, name: &str| {
+            let e = r.expect_err(name).to_string();
+            assert!(e.contains(name), "{e} does not name {name}");
+        };
+        named(
+            CoolingCase::new(4, 0.1, 0.8, 1.0, Start::Equilibrated),
+            "dim",
+        );
+        named(
+            CoolingCase::new(2, 0.6, 0.8, 1.0, Start::Equilibrated),
+            "packing-fraction",
+        );
+        named(
+            CoolingCase::new(3, 0.4, 0.8, 1.0, Start::Equilibrated),
+            "packing-fraction",
+        );
+        named(
+            CoolingCase::new(2, 0.1, 1.0, 1.0, Start::Equilibrated),
+            "restitution",
+        );
+        named(
+            CoolingCase::new(2, 0.1, f64::NAN, 1.0, Start::Equilibrated),
+            "restitution",
+        );
+        named(
+            CoolingCase::new(2, 0.1, 0.8, 0.0, Start::Equilibrated),
+            "box-over-lc",
+        );
+        let bad_window = Protocol {
+            window: (5.0, 4.0),
+            ..Protocol::default()
+        };
+        assert!(bad_window
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("window"));
+        let bad_bins = Protocol {
+            elastic_collisions: 2.5,
+            ..Protocol::default()
+        };
+        assert!(bad_bins
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("elastic-collisions"));
+        let bad_width = Protocol {
+            contact_width: 0.0,
+            ..Protocol::default()
+        };
+        assert!(bad_width
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("contact-width"));
+        assert!("bogus"
+            .parse::<Preset>()
+            .unwrap_err()
+            .to_string()
+            .contains("preset"));
+        let mut twice = MdCoolingSpec::preset(Preset::Quick);
+        twice.cases.push(twice.cases[0]);
+        assert!(twice.validate().unwrap_err().to_string().contains("twice"));
+    }
+
+    /// Every preset validates; L/L_c aimed at is met when N is not clamped
+    /// (N from η (xL_c)^d/v_p), and L_c is the shear mode's (a box at L_c/2
+    /// holds no growing mode).
+    #[test]
+    fn presets_validate_and_meet_their_box() {
+        for p in [Preset::Quick, Preset::Reduced, Preset::Full] {
+            let s = MdCoolingSpec::preset(p);
+            s.validate().unwrap();
+            for c in &s.cases {
+                let n = c.particles(&s.protocol).unwrap();
+                let x = c.side(n) / c.critical_length().unwrap();
+                if n > s.protocol.min_particles && n < s.protocol.max_particles {
+                    assert!((x / c.box_over_lc - 1.0).abs() < 0.01, "{}: {x}", c.name());
+                }
+            }
+        }
+    }
+}
