@@ -38,10 +38,16 @@ pub struct MdCoolingArgs {
     /// List the cases of the preset (N, L/L_c, replicas) and exit.
     #[arg(long)]
     list: bool,
+    /// Rewrite README.md of `--out` from its md-haff.json (no runs).
+    #[arg(long)]
+    render: bool,
 }
 
 /// Runs the command.
 pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
+    if a.render {
+        return render(&a);
+    }
     let preset = Preset::from_str(&a.preset).map_err(|e| usage(e.to_string()))?;
     let mut spec = MdCoolingSpec::preset(preset);
     spec.protocol.seed = a.seed;
@@ -111,6 +117,34 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
     let (title, _) = write_files(&a, &doc, total_cases)?;
     print_summary(&title, &doc);
     println!("wrote {}/README.md and md-haff.json", a.out.display());
+    Ok(())
+}
+
+/// Rewrites README.md from the JSON of a finished (or partial) study.
+fn render(a: &MdCoolingArgs) -> anyhow::Result<()> {
+    let path = a.out.join("md-haff.json");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| usage(format!("--render: cannot read {}: {e}", path.display())))?;
+    let v: serde_json::Value = serde_json::from_str(&text)?;
+    let doc: MdCoolingDocument = serde_json::from_value(v["document"].clone())?;
+    let command = v["regenerate"]
+        .as_str()
+        .unwrap_or("granular md-cooling")
+        .to_string();
+    let planned = v["cases_planned"]
+        .as_u64()
+        .unwrap_or(doc.cases.len() as u64) as usize;
+    let preset = v["preset"].as_str().unwrap_or("?");
+    let partial = if doc.cases.len() < planned {
+        format!(", partial: {} of {planned} cases", doc.cases.len())
+    } else {
+        String::new()
+    };
+    let title = format!(
+        "MD cooling against Enskog: the two factors of the Haff deficit ({preset} preset{partial})"
+    );
+    std::fs::write(a.out.join("README.md"), markdown(&doc, &title, &command))?;
+    print_summary(&title, &doc);
     Ok(())
 }
 

@@ -205,6 +205,13 @@ pub fn markdown(doc: &MdCoolingDocument, title: &str, command: &str) -> String {
     s
 }
 
+fn scan_largest(doc: &MdCoolingDocument) -> Option<&CaseResult> {
+    doc.cases
+        .iter()
+        .filter(|c| c.name.starts_with("d2-eta0.1-r0.8-") && c.name.ends_with("-eq"))
+        .max_by(|a, b| a.box_over_lc.total_cmp(&b.box_over_lc))
+}
+
 /// The conclusions: the small-box agreement, the deficit against L/L_c
 /// and its cause, each with its significance.
 pub fn conclusions(doc: &MdCoolingDocument) -> Vec<String> {
@@ -281,9 +288,11 @@ pub fn conclusions(doc: &MdCoolingDocument) -> Vec<String> {
             .iter()
             .find(|c| c.name == u.name.replace("-uni", "-eq"));
         out.push(format!(
-            "Start: uniform start at L/L_c = {:.2}: A/A_E = {}{}.",
+            "Start: uniform start at L/L_c = {:.2}: A/A_E = {} (against Enskog with the van \
+             Noije–Ernst a2, as `granular md` compares: {}){}.",
             u.box_over_lc,
             fmt_quantity(&u.cooling.ratio, 4),
+            fmt_quantity(&u.cooling.ratio_vne, 4),
             eq.map(|e| format!(
                 " against {} equilibrated ({:+.1} σ apart)",
                 fmt_quantity(&e.cooling.ratio, 4),
@@ -291,6 +300,105 @@ pub fn conclusions(doc: &MdCoolingDocument) -> Vec<String> {
                     / u.cooling.ratio.total().hypot(e.cooling.ratio.total())
             ))
             .unwrap_or_default()
+        ));
+    }
+    // the issue's check: boxes below L_c, η ≤ 0.05, r ≥ 0.9
+    let checked: Vec<String> = doc
+        .cases
+        .iter()
+        .filter(|c| {
+            let sc = doc.spec.cases.iter().find(|s| s.name() == c.name);
+            sc.is_some_and(|s| s.packing_fraction <= 0.05 && s.restitution >= 0.9)
+                && c.box_over_lc < 1.0
+        })
+        .map(|c| {
+            let k = &c.cooling.ratio;
+            let ok = (k.value - 1.0).abs() < 0.01 && pull(k, 1.0).abs() < 3.0;
+            format!(
+                "{} {} ({:+.1} σ, {})",
+                c.name,
+                percent(k),
+                pull(k, 1.0),
+                if ok { "passes" } else { "**fails**" }
+            )
+        })
+        .collect();
+    if !checked.is_empty() {
+        out.push(format!(
+            "The check of issue 23 (L < L_c, η ≤ 0.05, r ≥ 0.9: A/A_E within 1 % and 3 total \
+             errors of 1): {}.",
+            checked.join("; ")
+        ));
+    }
+    // the largest box of the scan: the factors against the flow's prediction
+    if let Some(c) = scan_largest(doc) {
+        let k = &c.cooling;
+        let f = k.flow.value;
+        let loss_is_flow =
+            ((k.loss.value - (1.0 - f)) / k.loss.total().hypot(k.flow.total())).abs() < 3.0;
+        let pairs_are_flow =
+            ((k.pair_dot.value - k.pair_dot_flow) / k.pair_dot.total()).abs() < 3.0;
+        let verdict = if loss_is_flow && pairs_are_flow {
+            "the loss per collision and the pairs' correlation are those of the measured flow \
+             (each within 3 total errors): the deficit is the energy of the long-wavelength flow \
+             modes, not a failure of molecular chaos at the scale of a collision"
+        } else {
+            "the measured flow does **not** account for the loss per collision and the pairs' \
+             correlation within 3 total errors"
+        };
+        out.push(format!(
+            "The cause in the largest box ({}, L/L_c = {:.1}): A/A_E − 1 = {} ({:.1} σ); the \
+             collision frequency F_ω − 1 = {} against −f/2 ≈ {:+.2} % of a flow holding f = {:.4} \
+             ± {:.4} of the energy (the gas collides at the thermal T(1 − f)), the loss per \
+             collision F_loss − 1 = {} against −f = {:+.2} % (the flow is not dissipated), and the \
+             colliding pairs' ⟨v1·v2⟩_coll/T = {:.3} ± {:.3} against the chaotic {:.3} and the \
+             flow's {:.3}; {verdict} (residual {}).",
+            c.name,
+            c.box_over_lc,
+            percent(&k.ratio),
+            (k.ratio.value - 1.0) / k.ratio.total(),
+            percent(&k.frequency),
+            100.0 * ((1.0 - f).sqrt() - 1.0),
+            f,
+            k.flow.total(),
+            percent(&k.loss),
+            -100.0 * f,
+            k.pair_dot.value,
+            k.pair_dot.total(),
+            k.pair_dot_chaos,
+            k.pair_dot_flow,
+            percent(&k.residual),
+        ));
+    }
+    // small systems: the flow correction overshoots
+    let few: Vec<&CaseResult> = doc
+        .cases
+        .iter()
+        .filter(|c| c.particles <= 200 && c.cooling.flow.value > 0.005)
+        .collect();
+    if !few.is_empty() {
+        let max = few
+            .iter()
+            .map(|c| c.cooling.residual.value - 1.0)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let large: Vec<String> = doc
+            .cases
+            .iter()
+            .filter(|c| c.particles >= 800 && c.cooling.flow.value > 0.005)
+            .map(|c| format!("{} {}", c.name, percent(&c.cooling.residual)))
+            .collect();
+        out.push(format!(
+            "Limit of the flow correction: in the {} cases of N ≤ 200 with f > 0.5 % the \
+             residual is up to {:+.1} % — there the lowest mode's wavelength L is a few mean \
+             free paths, so (presumably) its energy is not a flow that the collisions do not see; \
+             with N ≥ 800 and f > 0.5 % the residuals are {}.",
+            few.len(),
+            100.0 * max,
+            if large.is_empty() {
+                "not measured".to_string()
+            } else {
+                large.join(", ")
+            }
         ));
     }
     let pulls: Vec<f64> = doc
