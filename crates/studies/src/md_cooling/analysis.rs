@@ -589,8 +589,8 @@ mod tests {
     /// γ/2, c2 = C − γ/2, weight e^{−2C²−γ²/2}|γ|, the σ̂ integral of the
     /// collision weight (γ·σ̂)Θ done in closed form: (γ·σ̂)² → k_d γ², k_d =
     /// 2/3 (d = 2), 1/2 (d = 3); γ·σ̂ → j_d|γ|, j_d = π/4, 2/3). With f =
-    /// f_M(1 + a2 S), S = S2(c1²) + S2(c2²), every average is (N0 + a2 N1)/(D0
-    /// + a2 D1), so its value and slope at a2 = 0 follow from four
+    /// f_M(1 + a2 S), S = S2(c1²) + S2(c2²), every average is
+    /// (N0 + a2 N1)/(D0 + a2 D1), so its value and slope at a2 = 0 follow from four
     /// integrals. Tolerance 10⁻³ (the midpoint rule's error is ≈ 10⁻⁵);
     /// rejects a slope of the wrong sign or a missing a2 term (slopes 1/8,
     /// 1/4, 1/16 against 0).
