@@ -9,7 +9,9 @@ use crate::usage;
 use clap::Args;
 use granular_studies::md_cooling::report::{cause_line, conclusions, markdown, percent};
 use granular_studies::md_cooling::{run_study_observed, MdCoolingDocument, MdCoolingSpec, Preset};
+use granular_studies::md_cooling::{CaseResult, Quantity, Start};
 use granular_studies::StudyError;
+use granular_validation::{Figure, Series};
 use std::path::PathBuf;
 use std::str::FromStr;
 
@@ -115,8 +117,111 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
         )
     })?;
     let (title, _) = write_files(&a, &doc, total_cases)?;
+    write_figures(&a.out, &doc)?;
     print_summary(&title, &doc);
     println!("wrote {}/README.md and md-haff.json", a.out.display());
+    Ok(())
+}
+
+/// The figures of the document: the box scan of d = 2, η = 0.1, r = 0.8
+/// (A/A_E and its two factors against L/L_c, with the flow's prediction
+/// (1 − f)^{3/2}), and the d = 2 grid (A/A_E against η per r, boxes of
+/// L_c/2 where N ≥ 100 allows). Error bars: total errors.
+fn figures(doc: &MdCoolingDocument) -> Vec<Figure> {
+    let mut scan: Vec<&CaseResult> = doc
+        .cases
+        .iter()
+        .filter(|c| c.name.starts_with("d2-eta0.1-r0.8-") && c.name.ends_with("-eq"))
+        .collect();
+    scan.sort_by(|a, b| a.box_over_lc.total_cmp(&b.box_over_lc));
+    let mut out = Vec::new();
+    if scan.len() >= 2 {
+        let pts = |f: &dyn Fn(&CaseResult) -> Quantity| -> Vec<(f64, f64, f64)> {
+            scan.iter()
+                .map(|c| {
+                    let q = f(c);
+                    (c.box_over_lc, q.value, q.total())
+                })
+                .collect()
+        };
+        out.push(Figure {
+            file: "md-haff-box.png".into(),
+            title: "d = 2, η = 0.1, r = 0.8: A/A_Enskog and its factors against the box".into(),
+            x_label: "L / L_c".into(),
+            y_label: "ratio to Enskog (measured a2)".into(),
+            log_x: true,
+            series: vec![
+                Series::points_with_errors("A/A_E", pts(&|c| c.cooling.ratio)),
+                Series::points_with_errors(
+                    "F_ω (collision frequency)",
+                    pts(&|c| c.cooling.frequency),
+                ),
+                Series::points_with_errors("F_loss (loss per collision)", pts(&|c| c.cooling.loss)),
+                Series::line(
+                    "(1 − f)^(3/2), f the flow-mode energy",
+                    scan.iter()
+                        .map(|c| (c.box_over_lc, c.cooling.flow_prediction))
+                        .collect(),
+                ),
+            ],
+            ..Default::default()
+        });
+    }
+    let mut series = Vec::new();
+    for r in [0.99, 0.9, 0.8, 0.6] {
+        let pts: Vec<(f64, f64, f64)> = doc
+            .spec
+            .cases
+            .iter()
+            .zip(&doc.cases)
+            .filter(|(s, _)| {
+                s.dim == 2
+                    && s.restitution == r
+                    && s.box_over_lc == 0.5
+                    && s.start == Start::Equilibrated
+            })
+            .map(|(s, c)| {
+                (
+                    s.packing_fraction,
+                    c.cooling.ratio.value,
+                    c.cooling.ratio.total(),
+                )
+            })
+            .collect();
+        if pts.len() >= 2 {
+            series.push(Series::points_with_errors(format!("r = {r}"), pts));
+        }
+    }
+    if !series.is_empty() {
+        out.push(Figure {
+            file: "md-haff-grid.png".into(),
+            title: "d = 2, L = L_c/2 (N ≥ 100): A/A_Enskog (measured a2)".into(),
+            x_label: "packing fraction η".into(),
+            y_label: "A / A_E".into(),
+            series,
+            ..Default::default()
+        });
+    }
+    out
+}
+
+/// The README's list of the figures (appended after the library's text).
+fn figure_section(doc: &MdCoolingDocument) -> String {
+    let f = figures(doc);
+    if f.is_empty() {
+        return String::new();
+    }
+    let mut s = "\n## Figures\n\n".to_string();
+    for x in f {
+        s += &format!("- [{}]({}): {}\n", x.file, x.file, x.title);
+    }
+    s
+}
+
+fn write_figures(dir: &std::path::Path, doc: &MdCoolingDocument) -> anyhow::Result<()> {
+    for f in figures(doc) {
+        crate::figures::write_figure(&dir.join(&f.file), &f)?;
+    }
     Ok(())
 }
 
@@ -143,7 +248,12 @@ fn render(a: &MdCoolingArgs) -> anyhow::Result<()> {
     let title = format!(
         "MD cooling against Enskog: the two factors of the Haff deficit ({preset} preset{partial})"
     );
-    std::fs::write(a.out.join("README.md"), markdown(&doc, &title, &command))?;
+    let scope = Preset::from_str(preset).map(|p| p.scope()).unwrap_or("");
+    std::fs::write(
+        a.out.join("README.md"),
+        markdown(&doc, &title, &command, scope) + &figure_section(&doc),
+    )?;
+    write_figures(&a.out, &doc)?;
     print_summary(&title, &doc);
     Ok(())
 }
@@ -175,7 +285,11 @@ fn write_files(
         "MD cooling against Enskog: the two factors of the Haff deficit ({} preset{partial})",
         a.preset
     );
-    std::fs::write(a.out.join("README.md"), markdown(doc, &title, &command))?;
+    let scope = Preset::from_str(&a.preset).map(|p| p.scope()).unwrap_or("");
+    std::fs::write(
+        a.out.join("README.md"),
+        markdown(doc, &title, &command, scope) + &figure_section(doc),
+    )?;
     let json = serde_json::json!({
         "command": "md-cooling",
         "version": env!("CARGO_PKG_VERSION"),

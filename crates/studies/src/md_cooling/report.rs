@@ -56,10 +56,14 @@ fn pull(q: &Quantity, reference: f64) -> f64 {
 
 /// The markdown document (README.md): what was run, the table, the
 /// relaxation, and the conclusions with their significance.
-pub fn markdown(doc: &MdCoolingDocument, title: &str, command: &str) -> String {
+/// `scope` (e.g. [`super::Preset::scope`]) follows the title.
+pub fn markdown(doc: &MdCoolingDocument, title: &str, command: &str, scope: &str) -> String {
     let mut s = String::new();
     let p = &doc.spec.protocol;
     let _ = writeln!(s, "# {title}\n");
+    if !scope.is_empty() {
+        let _ = writeln!(s, "**Scope.** {scope}\n");
+    }
     let _ = writeln!(
         s,
         "Regenerate: `{command}` (seed {}). Event-driven MD of inelastic hard disks (d = 2) and \

@@ -316,6 +316,25 @@ pub enum Preset {
     Full,
 }
 
+impl Preset {
+    /// What the preset covers, against the full grid of issue 23 (a
+    /// sentence for the document's head).
+    pub fn scope(&self) -> &'static str {
+        match self {
+            Self::Quick => "Quick preset: three small cases for tests, not a result.",
+            Self::Reduced => {
+                "Reduced grid, not the full study of issue 23: d = 2 at η ∈ {0.01, 0.05, 0.1, \
+                 0.2, 0.3} × r ∈ {0.99, 0.9, 0.8, 0.6} in boxes of L_c/2 (N ≥ 100: the dense \
+                 inelastic boxes are above L_c, see L/L_c), the box scan L/L_c = 0.5–10 at \
+                 η = 0.1, r = 0.8 only, d = 3 at five cases; 3·10⁵ particles × replicas per case \
+                 (the full preset: 10⁶, d = 3 over the whole grid, box scans at d = 3 and at \
+                 η = 0.3)."
+            }
+            Self::Full => "Full grid of issue 23.",
+        }
+    }
+}
+
 impl FromStr for Preset {
     type Err = ParameterError;
     fn from_str(s: &str) -> Result<Self, ParameterError> {
