@@ -134,3 +134,27 @@ fn large_box_deficit_is_the_flow_modes() {
         b.residual
     );
 }
+
+/// The deficit grows with inelasticity and with density, in boxes of
+/// L_c/2 (N clamped to ≥ 100, so the dense or inelastic boxes reach
+/// 0.6–0.7 L_c): at η = 0.05, 1 − A/A_E at r = 0.6 exceeds that at r = 0.9
+/// by more than 3 combined total errors; at r = 0.8, that at η = 0.1
+/// exceeds that at η = 0.01. Rejects a deficit independent of r and η (a
+/// χ or fitting artefact would not follow the inelasticity), and its sign:
+/// the inelastic and the dense deficits are both > 0 by 3 total errors.
+#[test]
+fn deficit_grows_with_inelasticity_and_density() {
+    let deficit = |c: &CaseResult| (1.0 - c.cooling.ratio.value, c.cooling.ratio.total());
+    let grows = |lo: &CaseResult, hi: &CaseResult| {
+        let ((a, ea), (b, eb)) = (deficit(lo), deficit(hi));
+        assert!(b > 3.0 * eb, "{}: deficit {b} ± {eb}", hi.name);
+        assert!(
+            b - a > 3.0 * ea.hypot(eb),
+            "{} {a} ± {ea} vs {} {b} ± {eb}",
+            lo.name,
+            hi.name
+        );
+    };
+    grows(&run(2, 0.05, 0.9, 0.5, 3e5), &run(2, 0.05, 0.6, 0.5, 3e5));
+    grows(&run(2, 0.01, 0.8, 0.5, 2e5), &run(2, 0.1, 0.8, 0.5, 3e5));
+}
