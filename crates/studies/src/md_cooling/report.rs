@@ -306,6 +306,44 @@ pub fn conclusions(doc: &MdCoolingDocument) -> Vec<String> {
             .unwrap_or_default()
         ));
     }
+    // the equilibrated start
+    let eq: Vec<&CaseResult> = doc
+        .cases
+        .iter()
+        .filter(|c| c.relaxation.is_some())
+        .collect();
+    if !eq.is_empty() {
+        let late: Vec<String> = eq
+            .iter()
+            .filter_map(|c| {
+                let r = c.relaxation.as_ref()?;
+                (!r.relaxed).then(|| {
+                    format!(
+                        "{} (χ from τ = {}, a2 from {}, S(k) from {})",
+                        c.name, r.chi_relaxed_from, r.a2_relaxed_from, r.structure_relaxed_from
+                    )
+                })
+            })
+            .collect();
+        let max_chi = eq
+            .iter()
+            .filter_map(|c| c.equilibrium.as_ref())
+            .map(|e| e.chi_deviation.pull(0.0).abs())
+            .fold(0.0, f64::max);
+        out.push(format!(
+            "Equilibrated start: {} of {} cases meet the relaxation criterion{}; the elastic \
+             phase's χ deviates from Enskog's by at most {max_chi:.1} of its errors (the \
+             table). The criterion makes 3 tests at 3σ per window, so a single late excursion \
+             can be chance; the late ones were not examined further.",
+            eq.len() - late.len(),
+            eq.len(),
+            if late.is_empty() {
+                String::new()
+            } else {
+                format!("; not: {}", late.join(", "))
+            }
+        ));
+    }
     // the issue's check: boxes below L_c, η ≤ 0.05, r ≥ 0.9
     let checked: Vec<String> = doc
         .cases
