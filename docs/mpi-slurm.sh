@@ -1,6 +1,6 @@
 #!/bin/bash
-# A granular tail study over 4 nodes of a Slurm cluster (see the README,
-# "Beyond one machine: MPI"). Build first, on a login node with the same MPI
+# A granular tail study over 4 nodes of a Slurm cluster (see the guide:
+# docs/guide/src/tutorials/cluster.md and reference/mpi.md). Build first, on a login node with the same MPI
 # as the compute nodes:
 #     cargo build --release --features mpi
 # Submit:        sbatch docs/mpi-slurm.sh

@@ -1,6 +1,6 @@
 //! End-to-end checks of `granular md` and `granular bench md` through the
 //! binary: bad input exits with code 2 naming the flag; a small run writes
-//! the JSON document (schema of the README), the CSV trace and snapshots;
+//! the JSON document (schema of the guide's reference/md.md), the CSV trace and snapshots;
 //! same seed, same document.
 
 mod common;

@@ -39,8 +39,24 @@ fn conventions_references_resolve() {
             if p.ends_with("docs/CONVENTIONS.md") || p.ends_with("tests/docs.rs") {
                 continue;
             }
+            // `docs/CONVENTIONS.md`, or a relative link that resolves to it
+            // (the guide's pages: `../../CONVENTIONS.md`)
+            let start = text[..i]
+                .rfind(|c: char| c == '(' || c == '`' || c == '[' || c.is_whitespace())
+                .map_or(0, |k| k + 1);
+            let relative = p
+                .parent()
+                .unwrap()
+                .join(format!("{}CONVENTIONS.md", &text[start..i]))
+                .canonicalize()
+                .ok();
+            let target = Path::new(ROOT)
+                .join("docs/CONVENTIONS.md")
+                .canonicalize()
+                .ok();
             assert!(
-                text[..i].ends_with("docs/") && text[i..].starts_with("CONVENTIONS.md"),
+                text[i..].starts_with("CONVENTIONS.md")
+                    && (text[..i].ends_with("docs/") || (relative.is_some() && relative == target)),
                 "{}: a reference to the conventions that is not docs/CONVENTIONS.md",
                 p.display()
             );

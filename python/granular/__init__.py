@@ -24,7 +24,7 @@ Each function runs the library's study of the command of the same
 purpose, with the same inputs (the keyword arguments are the command's
 flags with ``_`` for ``-``; what is not given takes the library's default,
 the same as the command's: :func:`defaults`), and returns its JSON
-document (the README documents it; ``granular tail --json`` and so on) as
+document (the user guide, docs/guide, documents it; ``granular tail --json`` and so on) as
 a :class:`Record`, its tables as numpy arrays (those of the command's
 ``--npz``). Every estimate is an :class:`Estimate` (value and one standard
 error; NaN where none exists); other numbers that do not exist for a model

@@ -2,8 +2,8 @@
 //! DSMC engine — a2, a3, A = ζ/√T, ζ/ω, φ(z) deep into the high-energy tail
 //! and its fitted asymptote, compared with kinetic theory: the flags of
 //! [`granular_studies::hcs::TailSpec`], the summary and the files of its
-//! document ([`granular_studies::hcs::document`]). The README's `granular
-//! tail` section documents the flags and the JSON document.
+//! document ([`granular_studies::hcs::document`]). The guide's
+//! reference/tail.md documents the flags and the JSON document.
 
 use crate::common::{threads, word, OutputArgs};
 use crate::driver::{self, RunOutputs};
@@ -115,7 +115,7 @@ pub struct TailArgs {
 }
 
 /// The deep-tail sampler's flags (`--deep`): weighted tracers in the bath of
-/// the bulk, split and merged on energy levels (see the README).
+/// the bulk, split and merged on energy levels (see the guide's reference/tail.md).
 #[derive(Debug, Clone, Args)]
 pub struct DeepArgs {
     /// Resolve φ(z) deep into the tail with the rare-event sampler (tracers split on energy levels).

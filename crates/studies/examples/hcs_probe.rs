@@ -11,7 +11,7 @@
 //! defaults) are D=3 R=0.5 MAXWELL=0 WN=0 N=20000 REPS=2 THREADS=2 C=200
 //! W=50 DT=1 SEED=1 (MAXWELL=1: Maxwell model, WN=1: white-noise drive).
 //! `histogram-throughput` times the φ histogram alone (values of z per
-//! second on one thread), the figure quoted in the README.
+//! second on one thread), the figure quoted in the guide's reference/tail.md.
 use granular_studies::cooling::Model;
 use granular_studies::hcs::{HcsDrive, HcsStudy};
 use std::time::Instant;

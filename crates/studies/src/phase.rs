@@ -103,7 +103,7 @@ pub const MIN_DISPERSION_CELLS: usize = 16;
 /// The default thresholds, each above what a homogeneous gas shows and below
 /// what a clustered (collapsing) one shows. Measured (d = 2, η = 0.1,
 /// periodic box, `phase_probe` example of this crate and the elastic
-/// control column of `granular phase`; numbers in the README):
+/// control column of `granular phase`; numbers in the guide's reference/phase.md):
 ///
 /// - K⊥, S: elastic gases (N = 100 … 10⁴, windows 25–400 collisions per
 ///   particle) give K⊥ = 0.27 … 1.7 (mean 1) and S = 0.12 … 1.2 (mean 0.6,

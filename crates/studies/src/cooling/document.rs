@@ -1,5 +1,5 @@
 //! The JSON document of a cooling run (`granular cool --json`, Python's
-//! `cool`; the README's "JSON document" of `granular cool` describes it) and
+//! `cool`; the guide's reference/cool.md describes it) and
 //! its CSV table. The schema is these types: every field is written in the
 //! order declared, non-finite numbers as `null`.
 

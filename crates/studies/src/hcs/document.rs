@@ -1,5 +1,5 @@
 //! The JSON document of a steady-state run (`granular tail --json`,
-//! Python's `estimate`; the README's `granular tail` section describes it)
+//! Python's `estimate`; the guide's reference/tail.md describes it)
 //! and its CSV table. The schema is these types: every field is written in
 //! the order declared, non-finite numbers as `null`.
 

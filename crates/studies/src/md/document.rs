@@ -1,5 +1,5 @@
 //! The JSON document of an MD cooling run (`granular md --json`, Python's
-//! `md`; the README's `granular md` section describes it) and its CSV
+//! `md`; the guide's reference/md.md describes it) and its CSV
 //! table. The schema is these types: every field is written in the order
 //! declared, non-finite numbers as `null`.
 

@@ -280,7 +280,7 @@ fn boundaries_json(b: &Boundaries) -> Value {
 /// points, the boundaries of every window (exponents compared with the
 /// paper's −2 and −1), their sensitivity to the thresholds, the elastic
 /// and linear-stability controls, and every run. `granular phase --json`
-/// writes it; its fields are described in the README.
+/// writes it; its fields are described in the guide's reference/phase.md.
 pub fn document(
     preset: Preset,
     grid: &Grid,
