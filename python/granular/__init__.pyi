@@ -2,7 +2,7 @@
 granular/__init__.py for the conventions: T = m<|v-u|^2>/d, z = E/T,
 phi the probability density of z with integral 1, k_B = m = sigma = 1)."""
 
-from typing import Any, Callable, Dict, Iterator, KeysView, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, ClassVar, Dict, Iterator, KeysView, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -21,6 +21,8 @@ class Estimate:
     def __init__(self, value: float, stderr: float) -> None: ...
     def to_dict(self) -> Dict[str, float]: ...
     def __iter__(self) -> Iterator[float]: ...
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
 
 class Record:
     """A result: attribute access to its fields; to_dict() for plain data."""
