@@ -39,8 +39,24 @@ fn conventions_references_resolve() {
             if p.ends_with("docs/CONVENTIONS.md") || p.ends_with("tests/docs.rs") {
                 continue;
             }
+            // `docs/CONVENTIONS.md`, or a relative link that resolves to it
+            // (the guide's pages: `../../CONVENTIONS.md`)
+            let start = text[..i]
+                .rfind(|c: char| c == '(' || c == '`' || c == '[' || c.is_whitespace())
+                .map_or(0, |k| k + 1);
+            let relative = p
+                .parent()
+                .unwrap()
+                .join(format!("{}CONVENTIONS.md", &text[start..i]))
+                .canonicalize()
+                .ok();
+            let target = Path::new(ROOT)
+                .join("docs/CONVENTIONS.md")
+                .canonicalize()
+                .ok();
             assert!(
-                text[..i].ends_with("docs/") && text[i..].starts_with("CONVENTIONS.md"),
+                text[i..].starts_with("CONVENTIONS.md")
+                    && (text[..i].ends_with("docs/") || (relative.is_some() && relative == target)),
                 "{}: a reference to the conventions that is not docs/CONVENTIONS.md",
                 p.display()
             );
@@ -74,7 +90,7 @@ fn declared_licences_are_present() {
     let apache = std::fs::read_to_string(Path::new(ROOT).join("LICENSE-APACHE")).unwrap();
     assert!(apache.contains("Apache License") && apache.contains("Version 2.0"));
     assert!(apache.len() > 9_000, "the full licence text");
-    let font = Path::new(ROOT).join("crates/cli/assets");
+    let font = Path::new(ROOT).join("crates/plot/assets");
     assert!(font.join("DejaVuSans.ttf").exists());
     let fl = std::fs::read_to_string(font.join("DejaVuSans-LICENSE.txt")).unwrap();
     assert!(fl.contains("Bitstream") && fl.contains("Permission is hereby granted"));

@@ -7,11 +7,11 @@
 
 use crate::usage;
 use clap::Args;
+use granular_plot::{Figure, Series};
 use granular_studies::md_cooling::report::{cause_line, conclusions, markdown, percent};
 use granular_studies::md_cooling::{run_study_observed, MdCoolingDocument, MdCoolingSpec, Preset};
 use granular_studies::md_cooling::{CaseResult, Quantity, Start};
 use granular_studies::StudyError;
-use granular_validation::{Figure, Series};
 use std::path::PathBuf;
 use std::str::FromStr;
 
@@ -220,7 +220,7 @@ fn figure_section(doc: &MdCoolingDocument) -> String {
 
 fn write_figures(dir: &std::path::Path, doc: &MdCoolingDocument) -> anyhow::Result<()> {
     for f in figures(doc) {
-        crate::figures::write_figure(&dir.join(&f.file), &f)?;
+        granular_plot::write_figure(&dir.join(&f.file), &f)?;
     }
     Ok(())
 }

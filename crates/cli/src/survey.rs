@@ -6,14 +6,13 @@
 //! an interrupted one resumes from its checkpoint); then the table
 //! (`README.md`, `survey.json`) and the summary figures.
 
-use crate::ranks::Group;
-use crate::{usage, Cli, Command, ResumeArgs};
+use crate::error::usage;
+use crate::resume::ResumeArgs;
 use clap::{Args, Parser};
-use granular_studies::cooling::Model;
+use granular_studies::exec::group::Group;
 use granular_studies::tail_survey::{
-    cases, document, markdown, ScatterCheck, SurveyCase, SurveyPreset, SurveyRow,
+    cases, document, markdown, ScatterCheck, SurveyPreset, SurveyRow, SurveySpec,
 };
-use granular_validation::{Figure, Series};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -22,7 +21,7 @@ use std::path::{Path, PathBuf};
 pub struct SurveyArgs {
     /// quick (2 small cases, seconds), standard (18 cases at the `tail --deep` defaults) or deep
     /// (hard spheres to φ ≈ 1e-50, the Maxwell model to 1e-30).
-    #[arg(long, default_value = "standard")]
+    #[arg(long, default_value = SurveySpec::DEFAULT.preset.name())]
     preset: String,
     /// Output folder (README.md, survey.json, the summary figures, cases/).
     #[arg(long, default_value = "granular-tail-survey")]
@@ -31,10 +30,10 @@ pub struct SurveyArgs {
     #[arg(long, value_delimiter = ',')]
     cases: Vec<String>,
     /// Seed of the first run (each case uses it; the seed-scatter runs the next ones).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = SurveySpec::DEFAULT.seed)]
     seed: u64,
     /// Extra independent seeds of the --scatter-cases, to check their error bars by seed scatter.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = SurveySpec::DEFAULT.scatter_seeds)]
     scatter_seeds: u64,
     /// The cases checked by seed scatter (comma-separated names).
     #[arg(long, value_delimiter = ',')]
@@ -50,6 +49,13 @@ pub struct SurveyArgs {
     list: bool,
 }
 
+/// A `granular tail` command line.
+#[derive(Parser)]
+struct TailLine {
+    #[command(flatten)]
+    args: crate::tail::TailArgs,
+}
+
 /// CPU seconds (user + system) used by this process so far.
 fn cpu_seconds() -> f64 {
     // SAFETY: getrusage writes into the zero-initialised struct it is given
@@ -61,25 +67,6 @@ fn cpu_seconds() -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + 1e-6 * v.tv_usec as f64;
     t(u.ru_utime) + t(u.ru_stime)
-}
-
-/// The cases named in `names` (all with an empty list); an unknown name is
-/// a usage error listing the known ones.
-fn select(all: &[SurveyCase], names: &[String], flag: &str) -> anyhow::Result<Vec<SurveyCase>> {
-    if names.is_empty() {
-        return Ok(all.to_vec());
-    }
-    names
-        .iter()
-        .map(|n| {
-            all.iter().find(|c| &c.name() == n).copied().ok_or_else(|| {
-                usage(format!(
-                    "invalid {flag} = {n}: the cases are {}",
-                    all.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
-                ))
-            })
-        })
-        .collect()
 }
 
 /// Runs (or resumes, or keeps) one `granular tail` run writing `stem.json`,
@@ -121,7 +108,7 @@ fn run_case(
     let start = cpu_seconds();
     if same_args && ck.exists() {
         say!("  {}: resuming from {}", stem.display(), ck.display());
-        crate::resume(
+        crate::resume::run(
             ResumeArgs {
                 file: ck.clone(),
                 threads,
@@ -144,11 +131,10 @@ fn run_case(
             argv.push("--quiet".into());
         }
         say!("  granular {}", argv[1..].join(" "));
-        let cli = Cli::try_parse_from(&argv).map_err(|e| usage(e.to_string()))?;
-        let Command::Tail(a) = cli.command else {
-            unreachable!("a tail command line")
-        };
-        crate::tail::run(a, g)?;
+        // the flags after `granular tail`
+        let flags = std::iter::once("granular").chain(argv[2..].iter().map(String::as_str));
+        let line = TailLine::try_parse_from(flags).map_err(|e| usage(e.to_string()))?;
+        crate::tail::run(line.args, g)?;
     }
     let cpu = cpu_seconds() - start;
     crate::output::write_atomic(&cpu_file, format!("{cpu}\n").as_bytes())?;
@@ -178,13 +164,15 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    let chosen = select(&all, &a.cases, "cases")?;
-    let scatter_cases = select(&all, &a.scatter_cases, "scatter-cases")?;
-    if a.scatter_seeds == 1 {
-        return Err(usage(
-            "invalid scatter-seeds = 1: a scatter needs 0 (none) or at least 2 seeds",
-        ));
+    let plan = SurveySpec {
+        preset,
+        seed: a.seed,
+        cases: a.cases.clone(),
+        scatter_seeds: a.scatter_seeds,
+        scatter_cases: a.scatter_cases.clone(),
     }
+    .plan()?;
+    let chosen = &plan.cases;
     let dir = a.out.join("cases");
     std::fs::create_dir_all(&dir)
         .map_err(|e| usage(format!("cannot create {}: {e}", dir.display())))?;
@@ -213,14 +201,13 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         }
     }
     let mut scatter = Vec::new();
-    if a.scatter_seeds >= 2 {
+    if !plan.scatter.is_empty() {
         let sdir = a.out.join("scatter");
         std::fs::create_dir_all(&sdir)
             .map_err(|e| usage(format!("cannot create {}: {e}", sdir.display())))?;
-        for c in &scatter_cases {
+        for (c, seeds) in &plan.scatter {
             let mut runs = Vec::new();
-            for s in 1..=a.scatter_seeds {
-                let seed = a.seed + s;
+            for &seed in seeds {
                 say!("tail survey, seed scatter of {}: seed {seed}", c.name());
                 let (doc, cpu) = run_case(
                     c.tail_flags(preset, seed),
@@ -265,8 +252,8 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         &a.out.join("README.md"),
         markdown(preset, a.seed, &rows, &scatter, &command).as_bytes(),
     )?;
-    for f in figures(&rows) {
-        crate::figures::write_figure(&a.out.join(&f.file), &f)?;
+    for f in granular_plot::survey::figures(&rows) {
+        granular_plot::write_figure(&a.out.join(&f.file), &f)?;
     }
     let conv = rows.iter().filter(|r| r.converged).count();
     let within = rows.iter().filter(|r| r.sigmas.abs() < 3.0).count();
@@ -286,113 +273,4 @@ pub fn run(a: SurveyArgs, g: &dyn Group) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// The summary figures: the deviation from the exact theory against r in
-/// units of the total error (hard spheres and the Maxwell model, d = 2 and
-/// 3, converged or not), and the hard-sphere prefactor exponent κ against
-/// its leading-order theory. (The deviations in per cent are in the table;
-/// near-elastic cases not reached span tens of per cent.)
-fn figures(rows: &[SurveyRow]) -> Vec<Figure> {
-    let pulls = |model: Model, dim: usize, converged: bool| -> Vec<(f64, f64, f64)> {
-        rows.iter()
-            .filter(|r| r.case.model == model && r.case.dim == dim && r.converged == converged)
-            .map(|r| {
-                // d = 2 and 3 side by side
-                let x = r.case.restitution + if dim == 2 { -0.008 } else { 0.008 };
-                (x, r.sigmas, 1.0)
-            })
-            .collect()
-    };
-    let mut out = Vec::new();
-    for (model, name, file, q) in [
-        (
-            Model::HardSphere,
-            "hard spheres: β∞ against A∞ = dβ1/μ2 (measured μ2)",
-            "survey-hard-spheres.png",
-            "β∞",
-        ),
-        (
-            Model::Maxwell,
-            "Maxwell model: a∞ against the exact exponent",
-            "survey-maxwell.png",
-            "a∞",
-        ),
-    ] {
-        let mut series = Vec::new();
-        for dim in [2, 3] {
-            for conv in [true, false] {
-                let pts = pulls(model, dim, conv);
-                if !pts.is_empty() {
-                    series.push(Series::points_with_errors(
-                        format!(
-                            "d = {dim}{}",
-                            if conv {
-                                ", converged"
-                            } else {
-                                ", not converged"
-                            }
-                        ),
-                        pts,
-                    ));
-                }
-            }
-        }
-        if series.is_empty() {
-            continue;
-        }
-        // within the data's r range (reference lines are clipped to it)
-        series.push(Series::reference("theory", vec![(0.1, 0.0), (0.9, 0.0)]));
-        out.push(Figure {
-            file: file.into(),
-            title: name.into(),
-            x_label: "restitution r".into(),
-            y_label: format!("({q} − theory)/total error (bars: ±1)"),
-            series,
-            ..Figure::default()
-        });
-    }
-    // κ where the approach beyond a turning point was resolved
-    let kap: Vec<&SurveyRow> = rows
-        .iter()
-        .filter(|r| r.kappa.is_finite() && r.turning_point_c.is_finite())
-        .collect();
-    if !kap.is_empty() {
-        let mut series = Vec::new();
-        for dim in [2, 3] {
-            let pts: Vec<(f64, f64, f64)> = kap
-                .iter()
-                .filter(|r| r.case.dim == dim)
-                .map(|r| (r.case.restitution, r.kappa, r.kappa_err))
-                .collect();
-            if !pts.is_empty() {
-                series.push(Series::points_with_errors(
-                    format!("measured, d = {dim}"),
-                    pts,
-                ));
-                let th: Vec<(f64, f64)> = (0..=50)
-                    .map(|k| {
-                        let r = 0.05 + 0.9 * k as f64 / 50.0;
-                        (
-                            r,
-                            granular_kinetics::theory::tail_prefactor_exponent_hcs(dim, r),
-                        )
-                    })
-                    .collect();
-                series.push(Series::reference(
-                    format!("leading-order theory, d = {dim}"),
-                    th,
-                ));
-            }
-        }
-        out.push(Figure {
-            file: "survey-prefactor.png".into(),
-            title: "hard spheres: prefactor exponent κ of f̃ ≈ B c^κ e^(−Ac) (runs with a turning point)".into(),
-            x_label: "restitution r".into(),
-            y_label: "κ = −b of β∞ + b/c".into(),
-            series,
-            ..Figure::default()
-        });
-    }
-    out
 }

@@ -29,7 +29,7 @@
 //! - **gas** otherwise.
 //!
 //! The homogeneity order parameter |T/T_Haff − 1| (the homogeneous-window
-//! criterion of [`crate::md_haff`], shared with `granular md`) and the Haff
+//! criterion of [`crate::md::haff`], shared with `granular md`) and the Haff
 //! departure are reported with every window but not classified on (see
 //! [`DEFAULT_THRESHOLDS`]).
 //!
@@ -37,8 +37,9 @@
 //! measurements documented at each field.
 
 pub mod report;
+pub mod sweep;
 
-use crate::md_haff::{haff_regime, MdHaffOptions};
+use crate::md::haff::{haff_regime, MdHaffOptions};
 use crate::StudyError;
 use granular_kinetics::{ConstantRestitution, ParameterError};
 use granular_md::observe::{self, ObservationKind};
@@ -102,7 +103,7 @@ pub const MIN_DISPERSION_CELLS: usize = 16;
 /// The default thresholds, each above what a homogeneous gas shows and below
 /// what a clustered (collapsing) one shows. Measured (d = 2, η = 0.1,
 /// periodic box, `phase_probe` example of this crate and the elastic
-/// control column of `granular phase`; numbers in the README):
+/// control column of `granular phase`; numbers in the guide's reference/phase.md):
 ///
 /// - K⊥, S: elastic gases (N = 100 … 10⁴, windows 25–400 collisions per
 ///   particle) give K⊥ = 0.27 … 1.7 (mean 1) and S = 0.12 … 1.2 (mean 0.6,

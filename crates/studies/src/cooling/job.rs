@@ -1,0 +1,132 @@
+//! A cooling run as the executor ([`crate::exec`]) drives it: a
+//! [`ReplicaRun`] (in an MPI job this rank's block of replicas, whose
+//! checkpoints and documents are collective).
+
+use super::document::document;
+use super::{CoolingCheckpoint, CoolingPart, CoolingResult, CoolingRun, CoolingStep};
+use super::{CoolingStudy, CoolingTrace};
+use crate::exec::group::Group;
+use crate::exec::replicas::{ReplicaJob, ReplicaRun};
+use crate::exec::{with_traffic, ExecError};
+use crate::StudyError;
+use serde_json::Value;
+use std::ops::Range;
+
+/// A cooling run driven by the executor.
+pub type CoolJob<G> = ReplicaJob<CoolingRun, G>;
+
+/// A completed cooling run (rank 0).
+#[derive(Debug, Clone)]
+pub struct CoolFinished {
+    /// The study.
+    pub study: CoolingStudy,
+    /// The replica-averaged trace.
+    pub trace: CoolingTrace,
+    /// Its analysis, or why it failed (the trace is kept either way).
+    pub analysis: Result<CoolingResult, String>,
+    /// Wall-clock seconds of the run (since it started or resumed).
+    pub wall: f64,
+    /// The traffic between the ranks (None for one process).
+    pub traffic: Option<Value>,
+}
+
+impl CoolFinished {
+    /// The JSON document ([`document`], with the traffic of an MPI job).
+    pub fn document(&self) -> Value {
+        let doc = document(
+            &self.study,
+            &self.trace,
+            self.analysis.as_ref().map_err(String::as_str),
+            self.wall,
+        );
+        with_traffic(
+            serde_json::to_value(doc).expect("a document"),
+            self.traffic.clone(),
+        )
+    }
+}
+
+impl ReplicaRun for CoolingRun {
+    const COMMAND: &'static str = "cool";
+    type Study = CoolingStudy;
+    type Checkpoint = CoolingCheckpoint;
+    type Part = CoolingPart;
+    type Plan = CoolingStep;
+    type Finished = CoolFinished;
+
+    fn sizes(s: &CoolingStudy) -> (usize, usize, usize) {
+        (s.replicas, s.particles, s.gas.dim())
+    }
+    fn start(study: &CoolingStudy, block: Range<usize>) -> Result<Self, StudyError> {
+        CoolingRun::new_block(study, block)
+    }
+    fn resume(cp: CoolingCheckpoint, threads: usize) -> Result<Self, StudyError> {
+        CoolingRun::resume(cp, threads)
+    }
+    fn checkpoint_replicas(cp: &CoolingCheckpoint) -> usize {
+        cp.study.replicas
+    }
+    fn split(
+        cp: CoolingCheckpoint,
+        blocks: &[Range<usize>],
+    ) -> Result<Vec<CoolingCheckpoint>, StudyError> {
+        cp.split(blocks)
+    }
+    fn join(cps: Vec<CoolingCheckpoint>) -> Result<CoolingCheckpoint, StudyError> {
+        CoolingCheckpoint::join(cps)
+    }
+    fn join_parts(parts: Vec<CoolingPart>) -> Result<CoolingPart, StudyError> {
+        CoolingPart::join(parts)
+    }
+    fn study(&self) -> &CoolingStudy {
+        CoolingRun::study(self)
+    }
+    fn block(&self) -> Range<usize> {
+        self.replicas()
+    }
+    fn plan(&self, work: f64) -> CoolingStep {
+        CoolingRun::plan(self, work)
+    }
+    fn step(&mut self, plan: CoolingStep, _: &dyn Group) -> Result<bool, StudyError> {
+        self.advance_planned(plan)
+    }
+    fn fraction_done(&self) -> f64 {
+        CoolingRun::fraction_done(self)
+    }
+    fn at_exact_point(&self) -> bool {
+        self.at_sample_point()
+    }
+    fn checkpoint(&self) -> Result<CoolingCheckpoint, ExecError> {
+        CoolingRun::checkpoint(self)
+            .ok_or_else(|| ExecError::Failed("no checkpoint between two sample points".into()))
+    }
+    fn part(&self) -> CoolingPart {
+        CoolingRun::part(self)
+    }
+    fn document(&self, part: CoolingPart, wall: f64) -> Value {
+        let analysis = part.result().map_err(|e| e.to_string());
+        let trace = part.trace();
+        let doc = document(
+            self.study(),
+            &trace,
+            analysis.as_ref().map_err(String::as_str),
+            wall,
+        );
+        serde_json::to_value(doc).expect("a document")
+    }
+    fn finished(
+        study: CoolingStudy,
+        part: CoolingPart,
+        wall: f64,
+        traffic: Option<Value>,
+    ) -> Result<CoolFinished, StudyError> {
+        let trace = part.trace();
+        Ok(CoolFinished {
+            study,
+            trace,
+            analysis: part.into_result().map_err(|e| e.to_string()),
+            wall,
+            traffic,
+        })
+    }
+}
