@@ -87,6 +87,15 @@ fn flags_of(command: &str) -> Vec<Flag> {
                 in_possible = false;
             }
         }
+        // clap's short form: `[possible values: a, b]` on the help line
+        if let Some(k) = t.find("[possible values: ") {
+            let list = &t[k + "[possible values: ".len()..];
+            let list = &list[..list.find(']').unwrap_or(list.len())];
+            if let Some(f) = flags.last_mut() {
+                f.possible
+                    .extend(list.split(", ").map(|v| v.trim().to_string()));
+            }
+        }
     }
     assert!(!flags.is_empty(), "no flags parsed from `{command} --help`");
     flags
