@@ -25,10 +25,11 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_granular");
 
 /// The commands and what they take.
-const COMMANDS: [&str; 9] = [
+const COMMANDS: [&str; 10] = [
     "cool",
     "tail",
     "md",
+    "md-cooling",
     "phase",
     "resume",
     "tail-survey",
@@ -84,6 +85,15 @@ fn flags_of(command: &str) -> Vec<Flag> {
                 }
             } else if t.is_empty() || t.starts_with('[') {
                 in_possible = false;
+            }
+        }
+        // clap's short form: `[possible values: a, b]` on the help line
+        if let Some(k) = t.find("[possible values: ") {
+            let list = &t[k + "[possible values: ".len()..];
+            let list = &list[..list.find(']').unwrap_or(list.len())];
+            if let Some(f) = flags.last_mut() {
+                f.possible
+                    .extend(list.split(", ").map(|v| v.trim().to_string()));
             }
         }
     }

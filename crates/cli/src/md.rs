@@ -416,6 +416,26 @@ fn fit_summary(doc: &Value) -> Vec<String> {
                 &th["deviation_md_collision_frequency"]
             ),
         ));
+        if let Some(fa) = th["factors"].as_object() {
+            out.push(format!(
+                "    the two factors: collision frequency {:+.1} % (against Enskog's χ), loss per collision {:+.1} ± {:.1} % (against molecular chaos, van Noije–Ernst a2); `granular md-cooling` measures their causes",
+                100.0 * g(&fa["collision_frequency"]),
+                100.0 * g(&fa["loss_per_collision"]),
+                100.0 * g(&fa["loss_per_collision_stderr"]),
+            ));
+        }
+    }
+    if let Some(x) = th["box_over_critical_length"].as_f64() {
+        let lc = g(&th["shear_critical_length"]);
+        if x > 1.0 {
+            out.push(format!(
+                "  warning: the box is {x:.1} × L_c (L_c = {lc:.1} from the shear mode's linear stability): shear modes grow, the homogeneous window is short and the flow-mode energy lowers A below Enskog (a box below L_c: fewer particles or a higher r)"
+            ));
+        } else {
+            out.push(format!(
+                "  box L = {x:.2} × L_c (L_c = {lc:.1} from the shear mode's linear stability): no growing shear mode"
+            ));
+        }
     }
     if let Some(l) = f["late_fit"].as_object() {
         out.push(format!(

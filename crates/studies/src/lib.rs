@@ -9,6 +9,7 @@
 //! - [`cooling`]: a free-cooling run, its T(t) trace and the Haff fit of A.
 //! - [`hcs`]: the scaled HCS / white-noise steady state: A = ζ/√T, ζ/ω, a2, a3, φ(z) and its tail.
 //! - [`deep`]: the deep tail of φ(z) by rare-event sampling (weighted tracers split on energy levels).
+//! - [`md_cooling`]: the MD cooling study: A_MD/A_Enskog split into collision frequency and loss per collision, pre-collision correlations, flow modes, L/L_c.
 //! - [`parts`]: runs split into blocks of replicas (the ranks of an MPI job), merged in replica order.
 //! - [`md`]: an event-driven MD cooling run as `granular md` runs it (inputs, run, Haff's law on the homogeneous window, document).
 //! - [`pacing`]: steps of about 0.2 s of wall-clock time for interruptible long runs.
@@ -37,6 +38,7 @@ pub mod files;
 pub mod hcs;
 pub mod json;
 pub mod md;
+pub mod md_cooling;
 pub mod pacing;
 pub mod parts;
 pub mod phase;

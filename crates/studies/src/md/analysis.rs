@@ -29,6 +29,8 @@ pub struct FitInputs<'a> {
     pub gas: Option<GasProperties>,
     /// Enskog A with the van Noije–Ernst a2.
     pub enskog_a: Option<f64>,
+    /// The side of the periodic box (None: the circle).
+    pub box_side: Option<f64>,
 }
 
 impl<'a> FitInputs<'a> {
@@ -55,6 +57,10 @@ impl<'a> FitInputs<'a> {
             },
             enskog_a: gas.map(|g| theory::haff_a(&g, spec.restitution, a2)),
             gas,
+            box_side: match cfg.container {
+                Container::PeriodicBox { side } => Some(side),
+                _ => None,
+            },
         }
     }
 

@@ -1,5 +1,5 @@
 //! The JSON document of an MD cooling run (`granular md --json`, Python's
-//! `md`; the README's `granular md` section describes it) and its CSV
+//! `md`; the guide's reference/md.md describes it) and its CSV
 //! table. The schema is these types: every field is written in the order
 //! declared, non-finite numbers as `null`.
 
@@ -7,6 +7,7 @@ use super::analysis::{pressure_second_half, FitInputs};
 use super::haff::MdHaff;
 use super::run::MdRun;
 use super::{MdInit, MdSpec};
+use granular_kinetics::GasProperties;
 use granular_md::observe::{RunOutcome, TemperatureTrace};
 use granular_md::{Container, Counters, MdConfig, Wall};
 use granular_similarity::haff::HaffErrorKind;
@@ -254,6 +255,58 @@ pub struct MdTheoryDoc {
     /// A against (ζ/ω)·(ω/√T)_MD.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub deviation_md_collision_frequency: Option<DeviationDoc>,
+    /// The two factors of A_MD/A_Enskog.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub factors: Option<FactorsDoc>,
+    /// L_c = 2π/k⊥ of the shear mode (the periodic box, r < 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shear_critical_length: Option<f64>,
+    /// The box side over L_c.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub box_over_critical_length: Option<f64>,
+    /// Where L_c comes from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub critical_length_note: Option<&'static str>,
+}
+
+/// The two factors of A_MD/A_Enskog (both with the van Noije–Ernst a2):
+/// the collision frequency ω_MD/ω_E, ω_E/√T = c_d nχσ^{d−1}(1 − a2/16)
+/// (docs/CONVENTIONS.md, `theory::omega0`), and the loss per collision
+/// A_MD/((ζ/ω)_E ω_MD); their product is A_MD/A_E exactly.
+#[derive(Debug, Clone, Serialize)]
+pub struct FactorsDoc {
+    /// ω_MD/ω_E − 1.
+    pub collision_frequency: f64,
+    /// A_MD/((ζ/ω)_E ω_MD) − 1.
+    pub loss_per_collision: f64,
+    /// Its standard error.
+    pub loss_per_collision_stderr: f64,
+    /// (product of the factors)/(A_MD/A_E) − 1 (0 up to rounding).
+    pub product_check: f64,
+    /// The definitions.
+    pub note: &'static str,
+}
+
+/// The factors of `total` (A_MD) against `enskog_a`, `chaos` = (ζ/ω)_E ω_MD.
+fn factors(
+    inp: &FitInputs<'_>,
+    g: &GasProperties,
+    r: &MdHaff,
+    total: Estimate,
+    enskog_a: f64,
+    chaos: f64,
+) -> FactorsDoc {
+    let a2 = granular_kinetics::theory::a2_hcs_vne(inp.dim, inp.restitution);
+    let omega_e = granular_kinetics::theory::omega0(g, 1.0) * (1.0 - a2 / 16.0);
+    let freq = r.omega_over_sqrt_t / omega_e;
+    let loss = total.value / chaos;
+    FactorsDoc {
+        collision_frequency: freq - 1.0,
+        loss_per_collision: loss - 1.0,
+        loss_per_collision_stderr: total.stderr / chaos,
+        product_check: freq * loss / (total.value / enskog_a) - 1.0,
+        note: "A_MD/A_E = (ω_MD/ω_E)·(A_MD/((ζ/ω)_E ω_MD)), ω_E/√T = c_d nχσ^(d−1)(1 − a2/16), a2 van Noije–Ernst; the causes (the measured a2, the pre-collision correlations of the colliding pairs, the energy in long-wavelength flow modes) are measured by `granular md-cooling`",
+    }
 }
 
 /// A deviation from a reference.
@@ -395,7 +448,20 @@ pub fn fit(inp: &FitInputs<'_>, res: &Result<MdHaff, String>) -> FitDoc {
         comparison: None,
         deviation_enskog: None,
         deviation_md_collision_frequency: None,
+        factors: None,
+        shear_critical_length: None,
+        box_over_critical_length: None,
+        critical_length_note: None,
     };
+    if let (Some(g), Some(side)) = (inp.gas, inp.box_side) {
+        if inp.restitution < 1.0 {
+            let a2 = granular_kinetics::theory::a2_hcs_vne(inp.dim, inp.restitution);
+            let lc = granular_kinetics::theory::shear_critical_length(&g, inp.restitution, a2);
+            theory.shear_critical_length = Some(lc);
+            theory.box_over_critical_length = Some(side / lc);
+            theory.critical_length_note = Some("L_c = 2π/k⊥ of the shear mode from the linear stability of the homogeneous cooling state (granular_kinetics::theory::shear_critical_length: Brey–Dufty–Kim–Santos transport, van Noije–Ernst a2, kinetic viscosity only); a box larger than L_c holds growing shear modes");
+        }
+    }
     let r = match res {
         Ok(r) => r,
         Err(e) => {
@@ -419,6 +485,9 @@ pub fn fit(inp: &FitInputs<'_>, res: &Result<MdHaff, String>) -> FitDoc {
     } else {
         theory.deviation_enskog = Some(inp.enskog_a.map(|a| deviation(total, a)));
         theory.deviation_md_collision_frequency = Some(deviation(total, chaos));
+        if let (Some(g), Some(a)) = (inp.gas, inp.enskog_a) {
+            theory.factors = Some(factors(inp, &g, r, total, a, chaos));
+        }
     }
     FitDoc::Fit(Box::new(FitFound {
         regime: h.regime.as_str(),
