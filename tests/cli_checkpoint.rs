@@ -637,3 +637,82 @@ fn sigint_during_the_setup_ends_at_once() {
     assert!(partial["error"].as_str().unwrap().contains("set up"));
     assert!(!dir.path().join("granular-md.checkpoint").exists());
 }
+
+/// A periodic checkpoint that cannot be written (its folder replaced by a
+/// file while the run goes on: "Not a directory", as a full disk gives "No
+/// space left") is a warning: the run continues, warns at each period, and
+/// ends with its results — the uninterrupted run's, bit for bit — written
+/// where they can be (issue 24: the whole run was lost before).
+#[test]
+fn a_checkpoint_that_cannot_be_written_is_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let expected = reference(dir.path(), tail_args);
+    let (json, folder) = (dir.path().join("run.json"), dir.path().join("cks"));
+    std::fs::create_dir(&folder).unwrap();
+    let ck = folder.join("run.ck");
+    let mut child = spawn_with_checkpoint(tail_args(&json), &ck);
+    assert!(wait_for(&ck, &mut child), "no first checkpoint");
+    std::fs::remove_dir_all(&folder).unwrap();
+    std::fs::write(&folder, b"not a folder").unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("warning: periodic checkpoint not written") && err.contains("run.ck"),
+        "{err}"
+    );
+    assert_eq!(doc(&json), expected);
+}
+
+/// A checkpoint moved away from its folder (gone, here a file) resumes from
+/// its new place: later checkpoints go to the file resumed from, outputs
+/// the checkpoint names but cannot be written are refused up front (exit
+/// code 2, naming the output and the override), and `--json` writes the
+/// result elsewhere — the uninterrupted run's.
+#[test]
+fn a_moved_checkpoint_resumes_from_its_new_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let expected = reference(dir.path(), tail_args);
+    let (old, new) = (dir.path().join("old"), dir.path().join("new"));
+    std::fs::create_dir(&old).unwrap();
+    std::fs::create_dir(&new).unwrap();
+    let mut child = spawn_with_checkpoint(tail_args(&old.join("run.json")), &old.join("run.ck"));
+    assert!(wait_for(&old.join("run.ck"), &mut child), "no checkpoint");
+    let (out, _) = interrupt(child);
+    assert_eq!(out.status.code(), Some(130));
+    let moved = new.join("moved.ck");
+    std::fs::copy(old.join("run.ck"), &moved).unwrap();
+    std::fs::remove_dir_all(&old).unwrap();
+    std::fs::write(&old, b"not a folder").unwrap();
+    let refused = Command::new(BIN)
+        .args(["resume", moved.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{err}");
+    assert!(err.contains("--json") && err.contains("run.json"), "{err}");
+    let json = new.join("run.json");
+    let before = std::fs::metadata(&moved).unwrap().modified().unwrap();
+    let out = Command::new(BIN)
+        .args([
+            "resume",
+            moved.to_str().unwrap(),
+            "--quiet",
+            "--checkpoint-every",
+            "0.05",
+        ])
+        .args(["--json", json.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(doc(&json), expected);
+    let after = std::fs::metadata(&moved).unwrap().modified().unwrap();
+    assert!(
+        after > before,
+        "the resumed run did not checkpoint to the file it was resumed from"
+    );
+}

@@ -29,7 +29,7 @@ pub enum ModelArg {
 }
 
 /// Output flags.
-#[derive(Debug, Clone, Args, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Default, Args, serde::Serialize, serde::Deserialize)]
 pub struct OutputArgs {
     /// Write the JSON document to FILE (atomically).
     #[arg(long, value_name = "FILE")]

@@ -37,6 +37,17 @@ pub struct RunOutputs {
     pub checkpoint_every: f64,
 }
 
+/// What `granular resume` overrides in the outputs a checkpoint stored.
+#[derive(Debug, Clone, Default)]
+pub struct ResumeOverrides {
+    /// `--json`, `--csv`, `--npz`, `--quiet`.
+    pub outputs: OutputArgs,
+    /// `--checkpoint` (default: the file resumed from).
+    pub checkpoint: Option<PathBuf>,
+    /// `--checkpoint-every`.
+    pub checkpoint_every: Option<f64>,
+}
+
 impl RunOutputs {
     /// The outputs of a new run from its flags, every path checked up front
     /// (`plot`: the figure and the name of its flag).
@@ -68,10 +79,12 @@ impl RunOutputs {
 
     /// The outputs stored in a checkpoint (`null` from Python: none; a
     /// format-1 `md` or `phase` checkpoint: the command's flags), resumed
-    /// from `path`: later checkpoints go to the file it was resumed from
-    /// (unless the run named one), and `quiet` (`granular resume --quiet`)
-    /// hides the progress bar.
-    pub fn resumed(stored: &Value, path: &Path, quiet: bool) -> anyhow::Result<Self> {
+    /// from `path`, with what `granular resume` overrides: later
+    /// checkpoints go to the file it was resumed from (or `--checkpoint`),
+    /// so that a checkpoint moved to another folder or machine does not
+    /// write back to its old place; `--json`, `--csv`, `--npz` replace the
+    /// stored outputs (checked up front); `--quiet` hides the progress bar.
+    pub fn resumed(stored: &Value, path: &Path, over: &ResumeOverrides) -> anyhow::Result<Self> {
         let mut o: Self = if stored.is_null() {
             Self {
                 checkpoint_every: exec::DEFAULT_CHECKPOINT_SECONDS,
@@ -87,10 +100,38 @@ impl RunOutputs {
                 ))
             })?
         };
-        if o.checkpoint.is_none() {
-            o.checkpoint = Some(path.to_path_buf());
+        over.outputs.check()?;
+        for (mine, given) in [
+            (&mut o.json, &over.outputs.json),
+            (&mut o.csv, &over.outputs.csv),
+            (&mut o.npz, &over.outputs.npz),
+        ] {
+            if given.is_some() {
+                mine.clone_from(given);
+            }
         }
-        o.quiet |= quiet;
+        // the stored outputs too, before any work: a checkpoint moved away
+        // from a folder that is gone or full says so now, not at the end
+        for (flag, p) in [("json", &o.json), ("csv", &o.csv), ("npz", &o.npz)] {
+            if let Some(p) = p {
+                check_writable(flag, p).map_err(|e| {
+                    crate::error::usage(format!(
+                        "{e} (the output the checkpoint names; `granular resume {} --{flag} FILE` writes it elsewhere)",
+                        path.display()
+                    ))
+                })?;
+            }
+        }
+        let checkpoint = over
+            .checkpoint
+            .clone()
+            .unwrap_or_else(|| path.to_path_buf());
+        check_writable("checkpoint", &checkpoint)?;
+        o.checkpoint = Some(checkpoint);
+        if let Some(every) = over.checkpoint_every {
+            o.checkpoint_every = exec::period(true, Some(every))?;
+        }
+        o.quiet |= over.outputs.quiet;
         Ok(o)
     }
 

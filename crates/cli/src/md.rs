@@ -183,20 +183,25 @@ fn start<const D: usize>(spec: &MdSpec, outputs: RunOutputs) -> anyhow::Result<(
 }
 
 /// Continues an `md` run from its checkpoint payload (`quiet`: no progress bar).
-pub fn resume(path: &Path, format: FormatVersion, body: &[u8], quiet: bool) -> anyhow::Result<()> {
+pub fn resume(
+    path: &Path,
+    format: FormatVersion,
+    body: &[u8],
+    over: &crate::driver::ResumeOverrides,
+) -> anyhow::Result<()> {
     fn go<const D: usize>(
         path: &Path,
         format: FormatVersion,
         body: &[u8],
-        quiet: bool,
+        over: &crate::driver::ResumeOverrides,
     ) -> anyhow::Result<()> {
         let job = MdJob::<D>::resume(path, format, body)?;
-        let outputs = RunOutputs::resumed(job.outputs(), path, quiet)?;
+        let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
         finish(job, outputs)
     }
     match granular_studies::md::run::payload_dim(path, body)? {
-        2 => go::<2>(path, format, body, quiet),
-        3 => go::<3>(path, format, body, quiet),
+        2 => go::<2>(path, format, body, over),
+        3 => go::<3>(path, format, body, over),
         d => Err(usage(format!(
             "checkpoint {} refused: dimension {d} is not 2 or 3",
             path.display()

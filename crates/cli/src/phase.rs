@@ -185,12 +185,12 @@ pub fn resume(
     path: &Path,
     payload: Option<(FormatVersion, &[u8])>,
     nthreads: usize,
-    quiet: bool,
+    over: &crate::driver::ResumeOverrides,
     g: &dyn Group,
 ) -> anyhow::Result<()> {
     let read = payload.map(|(f, b)| SweepCheckpoint::decode(path, f, b));
     let job = SweepJob::resume(read, nthreads, g)?;
-    let outputs = RunOutputs::resumed(job.outputs(), path, quiet)?;
+    let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
     finish(job, outputs, g)
 }
 

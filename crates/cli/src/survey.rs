@@ -112,7 +112,12 @@ fn run_case(
             ResumeArgs {
                 file: ck.clone(),
                 threads,
-                quiet,
+                outputs: crate::common::OutputArgs {
+                    quiet,
+                    ..Default::default()
+                },
+                checkpoint: None,
+                checkpoint_every: None,
             },
             g,
         )?;

@@ -245,12 +245,12 @@ pub fn resume(
     path: &Path,
     payload: Option<&[u8]>,
     threads: usize,
-    quiet: bool,
+    over: &crate::driver::ResumeOverrides,
     g: &dyn Group,
 ) -> anyhow::Result<()> {
     let read = payload.map(|b| checkpoint::decode::<RunCheckpoint<_>>(path, b));
     let job = HcsJob::resume(read, threads, g)?;
-    let outputs = RunOutputs::resumed(job.outputs(), path, quiet)?;
+    let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
     finish(job, outputs, g)
 }
 

@@ -320,6 +320,7 @@ pub fn drive<J: Job>(
 ) -> Result<(), ExecError> {
     let mut schedule = Schedule::every(checkpoints.every);
     let mut due = false;
+    let mut failing = false;
     let mut work = job.initial_work();
     loop {
         let t0 = Instant::now();
@@ -340,12 +341,44 @@ pub fn drive<J: Job>(
         due |= st.due;
         if due && job.at_exact_point() {
             if let Some(p) = &checkpoints.path {
-                job.save(p)?;
+                periodic_save(job, p, monitor, &mut failing)?;
             }
             due = false;
         }
     }
     Ok(())
+}
+
+/// A periodic checkpoint. A file that cannot be written (a full disk, a
+/// folder gone or read-only) is a warning, not the end of the run: the
+/// previous checkpoint stays as it was (the writes are atomic), the next
+/// period tries again, and the results are still written at the end
+/// (`failing`: whether the last attempt failed, to say when it works again).
+fn periodic_save<J: Job>(
+    job: &mut J,
+    path: &Path,
+    monitor: &mut dyn Monitor,
+    failing: &mut bool,
+) -> Result<(), ExecError> {
+    let root = job.group().is_root();
+    match job.save(path) {
+        Ok(()) => {
+            if std::mem::take(failing) && root {
+                monitor.note(&format!("checkpoint written to {} again", path.display()));
+            }
+            Ok(())
+        }
+        Err(ExecError::Write(e)) => {
+            if root {
+                monitor.note(&format!(
+                    "warning: periodic checkpoint not written ({e}); the run goes on, the previous checkpoint is kept, the next period tries again"
+                ));
+            }
+            *failing = true;
+            Ok(())
+        }
+        Err(e) => Err(e),
+    }
 }
 
 /// The interrupted run: partial results now, then (after the run reached an
