@@ -279,7 +279,10 @@ mod with_mpi {
         finish(cmd, "resume")
     }
 
-    const LONG_TAIL: &str = "tail --particles 3000 --replicas 3 --collisions 800 --warmup 10 \
+    // (long enough that the ranks checkpoint before the end: 800 collisions
+    // per particle took 0.3 s with the faster DSMC engine, and the job ended
+    // before its first checkpoint)
+    const LONG_TAIL: &str = "tail --particles 3000 --replicas 3 --collisions 4000 --warmup 10 \
                              --quiet --threads 1 --seed 4";
 
     fn reference(dir: &Path, line: &str) -> Value {
