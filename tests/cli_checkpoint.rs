@@ -275,7 +275,7 @@ fn deep_args(json: &Path) -> Vec<String> {
             "--replicas",
             "2",
             "--collisions",
-            "60",
+            "600",
             "--warmup",
             "10",
             "--quiet",
@@ -288,6 +288,8 @@ fn deep_args(json: &Path) -> Vec<String> {
     )
 }
 
+/// (600 collisions per particle, ≈ 1 s of one thread: at 60 the run ended in
+/// 0.2 s on an idle CI machine, before its first checkpoint)
 #[test]
 fn deep_tail_sigkill_then_resume_is_identical() {
     sigkill_then_resume(deep_args);
