@@ -147,6 +147,10 @@ pub struct DeepArgs {
     /// Tracer warm-up after the pilots in collisions per particle [auto: three relaxation times of the deep tail].
     #[arg(allow_negative_numbers = true, long = "deep-warmup")]
     deep_warmup: Option<f64>,
+    /// Cap on the tracers per replica, as a multiple of TRACERS × (levels + 1) [16]; splits beyond it are
+    /// refused (counted in the JSON's deep.tracers.counters.capped).
+    #[arg(allow_negative_numbers = true, long = "max-population")]
+    max_population: Option<f64>,
 }
 
 impl DeepArgs {
@@ -161,6 +165,7 @@ impl DeepArgs {
                 ("partner-z", self.partner_z.is_some()),
                 ("deep-pilot", self.deep_pilot.is_some()),
                 ("deep-warmup", self.deep_warmup.is_some()),
+                ("max-population", self.max_population.is_some()),
             ];
             if let Some((name, _)) = given.iter().find(|g| g.1) {
                 return Err(crate::error::usage(format!("--{name} needs --deep")));
@@ -175,7 +180,7 @@ impl DeepArgs {
             partner_z: self.partner_z.clone().map(PartnerInput::Words),
             pilot: self.deep_pilot,
             warmup: self.deep_warmup,
-            max_population: None,
+            max_population: self.max_population,
         }))
     }
 }

@@ -135,7 +135,7 @@ pub struct DeepSpec {
 impl Default for DeepSpec {
     /// Depth 10⁻¹⁵, 1000 roots per replica, automatic levels splitting by 4,
     /// automatic partner threshold, pilots of 40 collisions per particle,
-    /// automatic warm-up, population cap 4 × roots × (levels + 1).
+    /// automatic warm-up, population cap 16 × roots × (levels + 1).
     fn default() -> Self {
         Self {
             depth: 1e-15,
@@ -145,7 +145,14 @@ impl Default for DeepSpec {
             partner_z: PartnerChoice::Auto,
             pilot: 40.0,
             warmup: None,
-            max_population: 4.0,
+            // 16, not 4: at 4 the inelastic Maxwell model's power-law tail
+            // (d = 3, r = 0.1, 250 roots × 4 replicas × 300 collisions, 1e-15)
+            // filled the cap and refused up to 2.7 splits per split made;
+            // the refused tracers stay heavy in their deep bands and the
+            // asymptote came out 1.5 % high, 3–5 of its errors, in 6 of 12
+            // seeds; at 16 three of those seeds gave pulls +0.8, +0.9, −0.3
+            // (hard spheres never reach the cap of 4: unchanged)
+            max_population: 16.0,
             undivided_copies: false,
         }
     }
