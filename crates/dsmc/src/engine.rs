@@ -1,7 +1,8 @@
 //! The DSMC engine: an exact sequential jump chain with a true majorant.
 
 use crate::config::{Clock, Config, Drive, Init, Kernel};
-use crate::majorant::{Majorant, Selector};
+use crate::levels::{LevelState, SpeedLevels};
+use crate::majorant::{prefetch, Candidate, Majorant, Selector};
 use crate::observe::{Moments, Observer, Sample, Snapshot};
 use crate::tracers::{Levels, Rescaling, TracerConfig, TracerState, Tracers};
 use granular_kinetics::memory::{self, HugeVec};
@@ -18,6 +19,69 @@ use serde::{Deserialize, Serialize};
 
 /// "Never" for event times: finite, so that engine states serialise to JSON.
 const NEVER: f64 = f64::MAX;
+
+/// Look-ahead of the candidates' prefetch.
+const AHEAD: usize = 16;
+
+/// Velocity arrays above this size are thinned in two stages with speed
+/// levels, and prefetched only for candidates whose first stage passes
+/// (see [`Simulation::two_stage`]).
+const LEVEL_BYTES: usize = 8 << 20;
+
+/// How a stretch of the hard-sphere chain ended.
+enum Exit {
+    /// The chain ended (true: at the time limit).
+    Done(bool),
+    /// ⟨|w|²⟩/d left [1/4, 4]: rescale.
+    Rescale,
+    /// A speed's level exceeded a byte: set the levels anew.
+    Overflow,
+}
+
+/// 2^e exactly (|e| ≤ 1022: from the exponent bits; else `powi`).
+#[inline(always)]
+fn pow2(e: i32) -> f64 {
+    if (-1022..=1023).contains(&e) {
+        f64::from_bits(((1023 + e) as u64) << 52)
+    } else {
+        2f64.powi(e)
+    }
+}
+
+/// The per-candidate increments (dt, ds) of the reported and the reduced
+/// time at candidate rate 1/`inv_rate` in stored units (w), with
+/// `c = (√(m/(N d T_s)), √(m/(N d)))` (`Simulation::increment_factors`):
+/// dt = unit/Λ_w and ds = √T_w dt_w. The unit of physical time is 2^−exp2
+/// (Λ_phys = Λ_w 2^exp2); the scaled drive reports the time of a gas held
+/// at T_s (hard spheres: rates ∝ √T, so the unit is √(T_w/T_s),
+/// independent of exp2).
+#[inline(always)]
+fn incr(
+    sum_w2: f64,
+    inv_rate: f64,
+    c: (f64, f64),
+    drive: Drive,
+    kernel: Kernel,
+    exp2: i32,
+) -> (f64, f64) {
+    let r = sum_w2.sqrt();
+    let unit = match (drive, kernel) {
+        (Drive::Scaled, Kernel::HardSphere) => r * c.0,
+        _ => pow2(-exp2),
+    };
+    (unit * inv_rate, r * c.1 * inv_rate)
+}
+
+/// The energy dissipated per particle by a collision with loss `de_w`
+/// (stored units, per mass), with `factor` of `Simulation::energy_factor`.
+#[inline(always)]
+fn dissipated(de_w: f64, scaled: bool, factor: f64, sum_w2: f64) -> f64 {
+    if scaled {
+        de_w * factor / sum_w2
+    } else {
+        de_w * factor
+    }
+}
 
 /// The axis along which sample points and stopping points are given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -53,6 +117,9 @@ pub struct EngineState<const D: usize> {
     pub majorant: Majorant,
     /// The candidate selector (its stream and look-ahead ring).
     pub selector: Selector,
+    /// The speed levels' state (hard spheres with the two-stage thinning).
+    #[serde(default)]
+    pub levels: Option<LevelState>,
     /// The engine stream: collision geometry, Poisson waiting times, kicks.
     pub rng: Xoshiro256PlusPlus,
     /// Counters and clocks.
@@ -78,6 +145,10 @@ pub struct Clocks {
     pub collisions: u64,
     /// Candidate pairs.
     pub candidates: u64,
+    /// Accepted candidates whose relative speed exceeded the majorant (a
+    /// violation of the exactness; never expected).
+    #[serde(default)]
+    pub majorant_violations: u64,
     /// Energy dissipated per particle (see [`Sample::energy_dissipated`]).
     pub energy_dissipated: f64,
     /// Energy injected per particle.
@@ -93,6 +164,19 @@ pub struct Clocks {
     /// Mean clock: the units that would be left if the run were
     /// interrupted at the last time limit (used by a kick).
     pub remaining_at_limit: f64,
+}
+
+impl Clocks {
+    /// Mean clock: moves the clocks to the k-th candidate after the last
+    /// event (at `t_c`, `s_c`), where an event happens now.
+    #[inline(always)]
+    fn commit(&mut self, t_c: f64, s_c: f64, k: u64, dt_unit: f64, ds_unit: f64) {
+        let units = self.pending + (k - 1) as f64;
+        self.time = t_c + units * dt_unit;
+        self.reduced_time = s_c + units * ds_unit;
+        self.candidates += k;
+        self.pending = 1.0;
+    }
 }
 
 mod serde_vec_array {
@@ -134,6 +218,9 @@ pub struct Simulation<const D: usize, R: Restitution = ConstantRestitution> {
     w: HugeVec<[f64; D]>,
     exp2: i32,
     majorant: Majorant,
+    /// The speed levels: hard spheres whose velocities exceed a cache
+    /// ([`Simulation::two_stage`]; see [`crate::levels`]).
+    levels: Option<SpeedLevels>,
     selector: Selector,
     rng: Xoshiro256PlusPlus,
     sum_w2: f64,
@@ -206,6 +293,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         let majorant = Majorant::of(&w);
         let selector = Selector::new(&rng, n);
+        let levels = Self::two_stage(cfg).then(|| SpeedLevels::new(&w));
         let sum_w2 = w.iter().map(norm2).sum();
         let mut sim = Self {
             cfg: *cfg,
@@ -213,6 +301,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             w,
             exp2,
             majorant,
+            levels,
             selector,
             rng,
             sum_w2,
@@ -243,11 +332,20 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         let w = memory::collect(state.velocities.len(), state.velocities);
         // the Maxwell chain never consults the speed bound (its rate is
         // constant), so it does not keep it up to date between rescalings:
-        // only hard-sphere states must hold a true majorant
-        let hard_sphere = !matches!(cfg.kernel, Kernel::Maxwell { .. });
-        if (hard_sphere && !state.majorant.bounds(&w)) || !state.selector.fits(w.len()) {
+        // only hard-sphere states must hold a true majorant, and levels
+        // for the two-stage thinning
+        let hard_sphere = Self::hard_sphere_kernel(cfg);
+        let two = Self::two_stage(cfg);
+        let levels = match (two, state.levels) {
+            (true, Some(st)) => SpeedLevels::restore(st, &w),
+            _ => None,
+        };
+        if (hard_sphere && !state.majorant.bounds(&w))
+            || two != levels.is_some()
+            || !state.selector.fits(w.len())
+        {
             return Err(ParameterError::Inconsistent(
-                "checkpoint state is inconsistent (majorant or selector)".into(),
+                "checkpoint state is inconsistent (majorant, speed levels or selector)".into(),
             ));
         }
         let sum_w2 = state
@@ -261,6 +359,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             w,
             exp2: state.exp2,
             majorant: state.majorant,
+            levels,
             selector: state.selector,
             rng: state.rng,
             sum_w2,
@@ -279,6 +378,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             exp2: self.exp2,
             majorant: self.majorant,
             selector: self.selector.clone(),
+            levels: self.levels.as_ref().map(SpeedLevels::state),
             rng: self.rng.clone(),
             clocks: self.clocks,
             tracers: self.tracers.as_ref().map(Tracers::state),
@@ -357,16 +457,18 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         &self.clocks
     }
 
-    /// Bytes of heap memory held per particle (the velocity array; the
-    /// majorant and the selector use O(1) memory).
+    /// Bytes of heap memory held per particle (the velocity array, and the
+    /// speed levels of the two-stage thinning; the majorant and the selector
+    /// use O(1) memory).
     pub fn bytes_per_particle(&self) -> f64 {
-        (self.w.capacity() * std::mem::size_of::<[f64; D]>()) as f64 / self.w.len() as f64
+        let levels = self.levels.as_ref().map_or(0, |l| l.bytes().len());
+        (self.w.capacity() * std::mem::size_of::<[f64; D]>() + levels) as f64 / self.w.len() as f64
     }
 
     /// Physical energy per stored w² unit: 4^exp2 (exact).
     #[inline(always)]
     fn energy_unit(&self) -> f64 {
-        4f64.powi(self.exp2)
+        pow2(2 * self.exp2)
     }
 
     /// T of the unscaled gas, from the tracked Σ|w|² (O(1)).
@@ -530,13 +632,15 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     }
 
     /// Keeps ⟨w²⟩/d in [1/4, 4]: exact power-of-two rescaling, applied to
-    /// the tracers `tr` as well.
+    /// the tracers `tr` as well. Returns true if it rescaled (the speed
+    /// levels must then be set anew: [`Self::regroup`]).
     #[inline]
-    fn maybe_rescale(&mut self, tr: &mut Option<Tracers<D>>) {
-        let t = self.sum_w2 / (self.w.len() * D) as f64;
-        if (0.25..=4.0).contains(&t) {
-            return;
+    fn maybe_rescale(&mut self, tr: &mut Option<Tracers<D>>) -> bool {
+        let nd = (self.w.len() * D) as f64;
+        if (0.25 * nd..=4.0 * nd).contains(&self.sum_w2) {
+            return false;
         }
+        let t = self.sum_w2 / nd;
         let e = if t < 0.25 { 1 } else { -1 };
         let f = 2f64.powi(e);
         // Remove the residual mean flow (rounding, ~1e-16 of the speeds)
@@ -562,6 +666,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             let shift = mean.map(|x| x / n);
             t.rescale(&Rescaling { shift, factor: f }, self.vth2());
         }
+        true
     }
 
     /// Recomputes Σ|w|² exactly (removes rounding drift; deterministic).
@@ -575,181 +680,143 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         self.majorant = Majorant::of(&self.w);
     }
 
-    /// Reported time per unit of the candidate rate in stored units (w):
-    /// dt = units/Λ_w. Physical time: 2^−exp2 (Λ_phys = Λ_w 2^exp2). The
-    /// scaled drive reports the time of a gas held at T_s (hard spheres:
-    /// rates ∝ √T, so the unit is √(T_w/T_s), independent of exp2).
-    #[inline]
-    fn time_unit(&self) -> f64 {
-        match (self.cfg.drive, self.cfg.kernel) {
-            (Drive::Scaled, Kernel::HardSphere) => {
-                let t_w = self.cfg.gas.mass() * self.sum_w2 / (self.w.len() * D) as f64;
-                (t_w / self.t_hold).sqrt()
-            }
-            _ => 2f64.powi(-self.exp2),
+    /// Sets the speed levels anew, if kept, after all velocities changed.
+    fn regroup(&mut self) {
+        if let Some(l) = self.levels.as_mut() {
+            l.reset(&self.w);
+        }
+    }
+
+    /// True for the hard-sphere kernel.
+    fn hard_sphere_kernel(cfg: &Config) -> bool {
+        matches!(cfg.kernel, Kernel::HardSphere)
+    }
+
+    /// True if the hard-sphere chain thins in two stages with speed levels
+    /// ([`crate::levels`]): once the velocities exceed what a cache holds.
+    /// Below, it thins in one stage against the largest relative speed
+    /// b1 + b2 of the [`Majorant`] (the same number of candidates; each
+    /// loads both velocities, which are in cache, and takes one
+    /// unpredictable branch instead of two).
+    pub fn two_stage(cfg: &Config) -> bool {
+        Self::hard_sphere_kernel(cfg)
+            && cfg.particles * std::mem::size_of::<[f64; D]>() > LEVEL_BYTES
+    }
+
+    /// The constant factors of [`incr`].
+    fn increment_factors(&self) -> (f64, f64) {
+        let nd = (self.w.len() * D) as f64;
+        let m = self.cfg.gas.mass();
+        ((m / (nd * self.t_hold)).sqrt(), (m / nd).sqrt())
+    }
+
+    /// The factor of [`dissipated`]: D·T_s for the scaled drive (energy in
+    /// units where the temperature is T_s at every collision), else
+    /// m·4^exp2/N.
+    fn energy_factor(&self) -> f64 {
+        match self.cfg.drive {
+            Drive::Scaled => D as f64 * self.t_hold,
+            _ => self.cfg.gas.mass() * self.energy_unit() / self.w.len() as f64,
         }
     }
 
     /// Energy bookkeeping for one collision with loss `de_w` (stored units, per mass).
     #[inline]
     fn account(&mut self, de_w: f64) {
-        let n = self.w.len() as f64;
-        let m = self.cfg.gas.mass();
-        let de = match self.cfg.drive {
-            Drive::Scaled => de_w * (n * D as f64) / self.sum_w2 * self.t_hold,
-            _ => m * de_w * self.energy_unit(),
-        };
-        self.clocks.energy_dissipated += de / n;
+        let scaled = matches!(self.cfg.drive, Drive::Scaled);
+        self.clocks.energy_dissipated +=
+            dissipated(de_w, scaled, self.energy_factor(), self.sum_w2);
         self.sum_w2 -= 2.0 * de_w;
     }
 
     /// The hard-sphere chain until the next candidate would lie beyond
     /// `t_limit` (returns true) or `c_limit` collisions (returns false).
     ///
-    /// Candidates are uniform pairs (from the look-ahead [`Selector`]); the
-    /// pair rate λ|g| is thinned against the true bound G = b1 + b2 ≥ |g_ij|
-    /// of the [`Majorant`]; the candidate rate is Λ = λ G N(N−1)/2. With
+    /// Candidates are uniform ordered pairs (i, j) (from the look-ahead
+    /// [`Selector`]), thinned against the [`Majorant`]'s G = b1 + b2 ≥ |g_ij|
+    /// (candidate rate Λ = λ G N(N−1)/2), or in two stages by the
+    /// [`SpeedLevels`] ([`Simulation::two_stage`]): i passes with
+    /// probability (q_i + 1)/M, then the pair with probability
+    /// |g_ij|/(S_i + S_j) (Λ = λ N(N−1) MΔ, see [`crate::levels`]). With
     /// tracers attached, their candidates (rate λ'·M·B, see
     /// [`crate::tracers`]) are superposed: each candidate is a bulk one with
     /// probability Λ/(Λ + Λ_t).
     fn hard_sphere_chain(&mut self, t_limit: f64, c_limit: u64) -> bool {
         let mut tr = self.tracers.take();
-        let hit = self.hard_sphere_chain_with(&mut tr, t_limit, c_limit);
+        let mut lv = self.levels.take();
+        let hit = loop {
+            match self.hard_sphere_run(lv.as_mut(), &mut tr, t_limit, c_limit) {
+                Exit::Done(hit) => break hit,
+                Exit::Rescale => {
+                    // ⟨|w|²⟩/d left [1/4, 4]: rescale, new levels, go on
+                    self.maybe_rescale(&mut tr);
+                    if let Some(l) = lv.as_mut() {
+                        l.reset(&self.w);
+                    }
+                }
+                Exit::Overflow => {
+                    if let Some(l) = lv.as_mut() {
+                        l.reset(&self.w);
+                    }
+                }
+            }
+        };
+        self.levels = lv;
         self.tracers = tr;
         hit
     }
 
-    fn hard_sphere_chain_with(
+    /// [`Self::hard_sphere_chain`] until it ends or a collision needs work
+    /// that changes every particle (see [`Exit`]).
+    fn hard_sphere_run(
         &mut self,
+        lv: Option<&mut SpeedLevels>,
         tr: &mut Option<Tracers<D>>,
         t_limit: f64,
         c_limit: u64,
-    ) -> bool {
+    ) -> Exit {
         let n = self.w.len();
         // λ' = nχσ^{d−1}β1 per unit relative speed and unit partner mass;
-        // λ N(N−1)/2 = λ' N/2 per unit of G
+        // the pair rate is λ|g| with λ = λ'/(N − 1), so Λ = λ' N MΔ
         let lam = self.cfg.gas.rate_prefactor() * theory::beta1(D);
-        let pref = lam * n as f64 / 2.0;
-        let sqrt_m_over_nd = (self.cfg.gas.mass() / (n * D) as f64).sqrt();
-        let poisson = self.cfg.clock == Clock::Poisson;
-        let recompute_every = (n as u64 / 2).max(1);
-        // Per-candidate increments, constant between events (accepted bulk
-        // collisions; tracer splits and new tracer speed bounds): dt
-        // (reported time) and ds = √T dt (scale invariant: √T_w dt_w).
-        let mut g_max = self.majorant.bound();
-        let mut bulk_rate = pref * g_max;
-        let mut rate_w = bulk_rate
-            + tr.as_ref()
-                .map_or(0.0, |t| lam * t.hs_rate(self.majorant.b1()));
-        let mut dt_unit = self.time_unit() / rate_w;
-        let mut ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
-        // Mean clock: the k-th next candidate lies at t_c + (p + k − 1)·dt with
-        // t_c the time of the last event and p the pending units; times are
-        // computed from the count at events only (no per-candidate sums).
-        let mut t_c = self.clocks.time;
-        let mut s_c = self.clocks.reduced_time;
-        let mut k: u64 = 0;
-        let mut k_max = Self::allowed(t_c, t_limit, dt_unit, self.clocks.pending);
-        while self.clocks.collisions < c_limit {
-            if poisson {
-                let u: f64 = self.rng.random();
-                let e = -(1.0 - u).ln();
-                let dt = e * dt_unit;
-                if self.clocks.time + dt > t_limit {
-                    return true;
-                }
-                self.clocks.time += dt;
-                self.clocks.reduced_time += e * ds_unit;
-                self.clocks.candidates += 1;
-            } else {
-                if k == k_max {
-                    // the next candidate lies beyond t_limit: stop here, with
-                    // the clock at the last candidate executed
-                    let units = self.clocks.pending + k as f64;
-                    // units left of the pending wait at t_limit (for a kick)
-                    self.clocks.remaining_at_limit =
-                        (units - (t_limit - t_c) / dt_unit).clamp(0.0, 1.0);
-                    if k > 0 {
-                        self.clocks.time = t_c + (units - 1.0) * dt_unit;
-                        self.clocks.reduced_time = s_c + (units - 1.0) * ds_unit;
-                        self.clocks.pending = 1.0;
-                        self.clocks.candidates += k;
-                    }
-                    return true;
-                }
-                k += 1;
-            }
-            if let Some(t) = tr.as_mut() {
-                if self.rng.random::<f64>() * rate_w >= bulk_rate {
-                    // a tracer candidate; only the tracers can change
-                    let vth2 = self.vth2();
-                    let b1 = self.majorant.b1();
-                    if t.hs_candidate(&self.w, b1, vth2, &self.restitution, &mut self.rng) {
-                        if !poisson {
-                            self.commit_mean_clock(t_c, s_c, k, dt_unit, ds_unit);
-                        }
-                        rate_w = bulk_rate + lam * t.hs_rate(b1);
-                        dt_unit = self.time_unit() / rate_w;
-                        ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
-                        t_c = self.clocks.time;
-                        s_c = self.clocks.reduced_time;
-                        k = 0;
-                        k_max = Self::allowed(t_c, t_limit, dt_unit, 1.0);
-                    }
-                    continue;
-                }
-            }
-            let (i, j, u) = self.selector.next(&self.w);
-            let g = sub(&self.w[i], &self.w[j]);
-            let g2 = norm2(&g);
-            let b = u * g_max;
-            if b * b >= g2 {
-                continue;
-            }
-            // accepted: the pair collides at exactly its true rate λ|g|
-            if !poisson {
-                self.commit_mean_clock(t_c, s_c, k, dt_unit, ds_unit);
-            }
-            let p = hard_sphere_impulse(&g, &mut self.rng);
-            let (wi, wj) = pair_mut(&mut self.w, i, j);
-            let out = apply_impulse(wi, wj, &p, &self.restitution);
-            self.majorant.include(norm2(wi));
-            self.majorant.include(norm2(wj));
-            self.clocks.collisions += 1;
-            self.account(out.energy_loss_per_mass);
-            let t = self.sum_w2 / (n * D) as f64;
-            if !(0.25..=4.0).contains(&t) {
-                self.maybe_rescale(tr);
-            } else if self.clocks.collisions % recompute_every == 0 {
-                // tighten the bound (it only grows between recomputations)
-                self.majorant = Majorant::of(&self.w);
-            }
-            g_max = self.majorant.bound();
-            bulk_rate = pref * g_max;
-            rate_w = match tr.as_ref() {
-                Some(t) => bulk_rate + lam * t.hs_rate(self.majorant.b1()),
-                None => bulk_rate,
-            };
-            dt_unit = self.time_unit() / rate_w;
-            ds_unit = self.sum_w2.sqrt() * sqrt_m_over_nd / rate_w;
-            t_c = self.clocks.time;
-            s_c = self.clocks.reduced_time;
-            k = 0;
-            k_max = Self::allowed(t_c, t_limit, dt_unit, 1.0);
+        let every = (n as u64 / 2).max(1);
+        let mut hs = HardSphere {
+            lam,
+            pref: lam * n as f64,
+            pref_pairs: lam * n as f64 / 2.0,
+            factors: self.increment_factors(),
+            scaled: matches!(self.cfg.drive, Drive::Scaled),
+            e_factor: self.energy_factor(),
+            nd: (n * D) as f64,
+            every,
+            // M and the tracers' top speed bound are recomputed every N/2
+            // collisions (counted from the start of the run)
+            tighten_at: (self.clocks.collisions / every + 1) * every,
+            cfg: &self.cfg,
+            restitution: &self.restitution,
+            w: &mut self.w,
+            exp2: self.exp2,
+            majorant: &mut self.majorant,
+            sel: &mut self.selector,
+            rng: &mut self.rng,
+            sum_w2: &mut self.sum_w2,
+            clocks: &mut self.clocks,
+            lv,
+            tr,
+            t_limit,
+            rate: Rates::default(),
+            t_c: 0.0,
+            s_c: 0.0,
+            k: 0,
+            k_max: 0,
+        };
+        hs.rates();
+        hs.restart(hs.clocks.pending);
+        if hs.lv.is_some() {
+            hs.run::<true>(c_limit)
+        } else {
+            hs.run::<false>(c_limit)
         }
-        // the loop only ends right after an accepted collision (k = 0)
-        false
-    }
-
-    /// Mean clock: moves the clocks to the k-th candidate after the last
-    /// event (at `t_c`, `s_c`), where an event happens now.
-    #[inline(always)]
-    fn commit_mean_clock(&mut self, t_c: f64, s_c: f64, k: u64, dt_unit: f64, ds_unit: f64) {
-        let units = self.clocks.pending + (k - 1) as f64;
-        self.clocks.time = t_c + units * dt_unit;
-        self.clocks.reduced_time = s_c + units * ds_unit;
-        self.clocks.candidates += k;
-        self.clocks.pending = 1.0;
     }
 
     /// Number of candidates of the mean clock that fit before `t_limit`:
@@ -804,7 +871,12 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                     continue;
                 }
             }
-            let (i, j, _) = self.selector.next(&self.w);
+            self.selector.ensure(AHEAD + 1);
+            let c = self.selector.take();
+            let h = self.selector.peek(AHEAD - 1);
+            prefetch(&self.w, h.i as usize);
+            prefetch(&self.w, h.j as usize);
+            let (i, j) = (c.i as usize, c.j as usize);
             let nrm: [f64; D] = unit_vector(&mut self.rng);
             let (a, b) = pair_mut(&mut self.w, i, j);
             let out = collide(a, b, &nrm, &self.restitution);
@@ -865,7 +937,283 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         self.maybe_rescale(&mut tr);
         self.tracers = tr;
+        self.regroup();
         self.clocks.next_kick = self.kick_interval_time();
+    }
+}
+
+/// The candidate rate and the per-candidate clock increments (stored units).
+#[derive(Debug, Clone, Copy, Default)]
+struct Rates {
+    /// The bulk's candidate rate λ' N MΔ.
+    bulk: f64,
+    /// Bulk and tracers.
+    total: f64,
+    /// 1/total.
+    inv: f64,
+    /// Reported time and reduced time per candidate.
+    dt: f64,
+    ds: f64,
+}
+
+/// One stretch of the hard-sphere chain: disjoint borrows of the
+/// [`Simulation`]'s fields and the loop's constants and clock.
+struct HardSphere<'a, const D: usize, R: Restitution> {
+    lam: f64,
+    /// λ' N: the two-stage candidate rate per unit of MΔ.
+    pref: f64,
+    /// λ' N/2: the one-stage candidate rate per unit of b1 + b2.
+    pref_pairs: f64,
+    factors: (f64, f64),
+    scaled: bool,
+    e_factor: f64,
+    nd: f64,
+    every: u64,
+    tighten_at: u64,
+    cfg: &'a Config,
+    restitution: &'a R,
+    w: &'a mut HugeVec<[f64; D]>,
+    exp2: i32,
+    majorant: &'a mut Majorant,
+    sel: &'a mut Selector,
+    rng: &'a mut Xoshiro256PlusPlus,
+    sum_w2: &'a mut f64,
+    clocks: &'a mut Clocks,
+    /// The levels of the two-stage thinning (`None`: one stage).
+    lv: Option<&'a mut SpeedLevels>,
+    tr: &'a mut Option<Tracers<D>>,
+    t_limit: f64,
+    rate: Rates,
+    /// Mean clock: the k-th next candidate lies at t_c + (p + k − 1)·dt
+    /// with t_c the time of the last event and p the pending units; times
+    /// are computed from the count at events only (no per-candidate sums).
+    t_c: f64,
+    s_c: f64,
+    k: u64,
+    /// The candidates that fit before `t_limit`.
+    k_max: u64,
+}
+
+impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
+    /// The rates (after the levels' M, the majorant or the tracers changed).
+    #[inline(always)]
+    fn rates(&mut self) {
+        self.rate.bulk = match self.lv.as_ref() {
+            Some(lv) => self.pref * lv.bound(),
+            None => self.pref_pairs * self.majorant.bound(),
+        };
+        self.rate.total = self.rate.bulk
+            + self
+                .tr
+                .as_ref()
+                .map_or(0.0, |t| self.lam * t.hs_rate(self.majorant.b1()));
+        self.rate.inv = 1.0 / self.rate.total;
+    }
+
+    /// The clock after an event (or at the start, with `pending` units of
+    /// the next wait left): increments at the current rate and temperature.
+    #[inline(always)]
+    fn restart(&mut self, pending: f64) {
+        (self.rate.dt, self.rate.ds) = incr(
+            *self.sum_w2,
+            self.rate.inv,
+            self.factors,
+            self.cfg.drive,
+            self.cfg.kernel,
+            self.exp2,
+        );
+        self.t_c = self.clocks.time;
+        self.s_c = self.clocks.reduced_time;
+        self.k = 0;
+        self.k_max = Simulation::<D, R>::allowed(self.t_c, self.t_limit, self.rate.dt, pending);
+    }
+
+    /// Mean clock: the next candidate lies beyond `t_limit`. Stops with the
+    /// clock at the last candidate executed.
+    fn stop_at_limit(&mut self) -> Exit {
+        let c = &mut *self.clocks;
+        let units = c.pending + self.k as f64;
+        // units left of the pending wait at t_limit (for a kick)
+        c.remaining_at_limit = (units - (self.t_limit - self.t_c) / self.rate.dt).clamp(0.0, 1.0);
+        if self.k > 0 {
+            c.time = self.t_c + (units - 1.0) * self.rate.dt;
+            c.reduced_time = self.s_c + (units - 1.0) * self.rate.ds;
+            c.pending = 1.0;
+            c.candidates += self.k;
+        }
+        Exit::Done(true)
+    }
+
+    /// The acceptance test of candidate `c`: with the levels (`TWO`), the
+    /// second stage of a candidate whose first passed, probability
+    /// |g_ij|/(S_i + S_j); else the one stage, |g_ij|/(b1 + b2). Then the
+    /// collision (see [`Self::collide`]).
+    #[inline(always)]
+    fn accept<const TWO: bool>(&mut self, c: &Candidate) -> Option<Exit> {
+        let (i, j) = (c.i as usize, c.j as usize);
+        let (wi, wj) = (self.w[i], self.w[j]);
+        let g = sub(&wi, &wj);
+        let g2 = norm2(&g);
+        let bound = match self.lv.as_ref() {
+            Some(lv) if TWO => {
+                let q = lv.bytes();
+                (q[i] as u32 + q[j] as u32 + 2) as f64 * lv.delta()
+            }
+            _ => self.majorant.bound(),
+        };
+        let x = c.u * bound;
+        if x * x >= g2 {
+            return None;
+        }
+        Some(self.collide::<TWO>(i, j, &g, g2, bound, wi, wj))
+    }
+
+    /// The accepted pair (i, j) collides: new velocities, levels, energy
+    /// and clock. `Exit::Done(false)` to go on.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn collide<const TWO: bool>(
+        &mut self,
+        i: usize,
+        j: usize,
+        g: &[f64; D],
+        g2: f64,
+        bound: f64,
+        wi: [f64; D],
+        wj: [f64; D],
+    ) -> Exit {
+        // the pair collides at exactly its true rate λ|g|
+        if g2 > bound * bound {
+            // impossible while the bounds hold (counted, and reported by
+            // `granular bench dsmc`)
+            self.clocks.majorant_violations += 1;
+        }
+        if self.cfg.clock == Clock::Mean {
+            self.clocks
+                .commit(self.t_c, self.s_c, self.k, self.rate.dt, self.rate.ds);
+        }
+        let p = hard_sphere_impulse(g, &mut *self.rng);
+        let (mut vi, mut vj) = (wi, wj);
+        let out = apply_impulse(&mut vi, &mut vj, &p, self.restitution);
+        self.w[i] = vi;
+        self.w[j] = vj;
+        let (si, sj) = (norm2(&vi), norm2(&vj));
+        let grew = self.majorant.include(si) | self.majorant.include(sj);
+        self.clocks.collisions += 1;
+        let de_w = out.energy_loss_per_mass;
+        self.clocks.energy_dissipated += dissipated(de_w, self.scaled, self.e_factor, *self.sum_w2);
+        *self.sum_w2 -= 2.0 * de_w;
+        let mut reweighed = match self.lv.as_mut() {
+            Some(lv) if TWO => {
+                let (Some(li), Some(lj)) = (lv.level(si), lv.level(sj)) else {
+                    return Exit::Overflow;
+                };
+                lv.set(i, li) | lv.set(j, lj)
+            }
+            _ => grew,
+        };
+        // (the test of `maybe_rescale`)
+        if !(0.25 * self.nd..=4.0 * self.nd).contains(self.sum_w2) {
+            return Exit::Rescale;
+        }
+        if self.clocks.collisions == self.tighten_at {
+            // the bounds only grow in between: tighten them
+            self.tighten_at += self.every;
+            match self.lv.as_mut() {
+                Some(lv) if TWO => {
+                    reweighed |= lv.tighten();
+                    if self.tr.is_some() {
+                        // (the tracers' top bound)
+                        *self.majorant = Majorant::of(self.w);
+                    }
+                }
+                _ => {
+                    *self.majorant = Majorant::of(self.w);
+                    reweighed = true;
+                }
+            }
+        }
+        if reweighed || self.tr.is_some() {
+            self.rates();
+        }
+        self.restart(1.0);
+        Exit::Done(false)
+    }
+
+    /// The chain, one candidate at a time; with tracers superposed each
+    /// candidate is a bulk one with probability Λ/(Λ + Λ_t). The
+    /// velocities of the bulk candidate AHEAD places later are prefetched:
+    /// in one stage all of them; in two (`TWO`) only if its first stage
+    /// passes now (a hint: the exact test is at its turn).
+    fn run<const TWO: bool>(&mut self, c_limit: u64) -> Exit {
+        let poisson = self.cfg.clock == Clock::Poisson;
+        while self.clocks.collisions < c_limit {
+            if poisson {
+                let u: f64 = self.rng.random();
+                let e = -(1.0 - u).ln();
+                let dt = e * self.rate.dt;
+                if self.clocks.time + dt > self.t_limit {
+                    return Exit::Done(true);
+                }
+                self.clocks.time += dt;
+                self.clocks.reduced_time += e * self.rate.ds;
+                self.clocks.candidates += 1;
+            } else {
+                if self.k == self.k_max {
+                    return self.stop_at_limit();
+                }
+                self.k += 1;
+            }
+            if let Some(t) = self.tr.as_mut() {
+                if self.rng.random::<f64>() * self.rate.total >= self.rate.bulk {
+                    // a tracer candidate; only the tracers can change
+                    let vth2 = 2.0 * *self.sum_w2 / self.nd;
+                    let b1 = self.majorant.b1();
+                    if t.hs_candidate(self.w, b1, vth2, self.restitution, &mut *self.rng) {
+                        if !poisson {
+                            self.clocks.commit(
+                                self.t_c,
+                                self.s_c,
+                                self.k,
+                                self.rate.dt,
+                                self.rate.ds,
+                            );
+                        }
+                        self.rates();
+                        self.restart(1.0);
+                    }
+                    continue;
+                }
+            }
+            self.sel.ensure(2 * AHEAD + 1);
+            let c = self.sel.take();
+            let h = self.sel.peek(AHEAD - 1);
+            let (hi, hj) = match self.lv.as_ref() {
+                Some(lv) if TWO => {
+                    // (the level byte twice as far ahead, for the hint and the test)
+                    prefetch(lv.bytes(), self.sel.peek(2 * AHEAD - 1).i as usize);
+                    if lv.first_hint(h.i as usize, h.x) {
+                        (h.i as usize, h.j as usize)
+                    } else {
+                        (0, 0)
+                    }
+                }
+                _ => (h.i as usize, h.j as usize),
+            };
+            prefetch(self.w, hi);
+            prefetch(self.w, hj);
+            if let Some(lv) = self.lv.as_ref() {
+                if TWO && !lv.first(c.i as usize, c.x, c.y, &mut *self.rng) {
+                    continue;
+                }
+            }
+            match self.accept::<TWO>(&c) {
+                None | Some(Exit::Done(false)) => {}
+                Some(e) => return e,
+            }
+        }
+        // the loop only ends right after an accepted collision (k = 0)
+        Exit::Done(false)
     }
 }
 
@@ -899,5 +1247,94 @@ impl<const D: usize> SnapshotView<D> {
             mean_sq: self.mean_sq,
             tracers,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observe::Trace;
+    use granular_kinetics::GasProperties;
+
+    fn config(r: f64, drive: Drive, n: usize, seed: u64) -> Config {
+        let gas = GasProperties::dilute(3, 1.0, 1.0, 1.0).unwrap();
+        let init = Init::Maxwell { temperature: 1.0 };
+        Config::new(
+            gas,
+            r,
+            Kernel::HardSphere,
+            drive,
+            init,
+            n,
+            Clock::Mean,
+            seed,
+        )
+        .unwrap()
+    }
+
+    /// The two-stage thinning (forced at a small N) keeps the elastic
+    /// Maxwellian at the exact collision frequency ω0 and its energy, with
+    /// no majorant violation; the scaled HCS cools at a rate close to the
+    /// one-stage chain's (both exact: same law).
+    #[test]
+    fn two_stage_chain_is_exact() {
+        let run = |two: bool, r: f64, drive: Drive, seed: u64| {
+            let cfg = config(r, drive, 20_000, seed);
+            let mut sim = Simulation::<3>::new(&cfg, 0).unwrap();
+            if two {
+                sim.levels = Some(SpeedLevels::new(&sim.w));
+            }
+            let mut tr = Trace::default();
+            let pts: Vec<f64> = (0..=10).map(|k| 2.0 + 2.0 * k as f64).collect();
+            sim.run(Axis::CollisionsPerParticle, &pts, &mut tr);
+            assert_eq!(sim.clocks().majorant_violations, 0);
+            assert_eq!(sim.levels.is_some(), two);
+            let s = &tr.samples;
+            (s[0], s[s.len() - 1])
+        };
+        let gas = GasProperties::dilute(3, 1.0, 1.0, 1.0).unwrap();
+        let w0 = theory::omega0(&gas, 1.0);
+        let mut rates = Vec::new();
+        for seed in 0..4 {
+            let (a, b) = run(true, 1.0, Drive::Free, seed);
+            assert!((b.temperature / a.temperature - 1.0).abs() < 1e-9);
+            let rate = (b.collisions_per_particle - a.collisions_per_particle) / (b.time - a.time);
+            rates.push(rate / w0);
+        }
+        let mean = rates.iter().sum::<f64>() / rates.len() as f64;
+        assert!((mean - 1.0).abs() < 0.005, "{rates:?}");
+        // scaled HCS, r = 0.9: ln T per unit of reduced time, both ways
+        let slope = |two: bool| {
+            (0..4)
+                .map(|seed| {
+                    let (a, b) = run(two, 0.9, Drive::Scaled, 10 + seed);
+                    (b.ln_temperature - a.ln_temperature) / (b.reduced_time - a.reduced_time)
+                })
+                .sum::<f64>()
+                / 4.0
+        };
+        let (one, two) = (slope(false), slope(true));
+        assert!((two / one - 1.0).abs() < 0.01, "{one} {two}");
+    }
+
+    /// Above 8 MiB of velocities the chain has levels, and a state taken
+    /// between runs continues bit for bit.
+    #[test]
+    fn two_stage_state_resumes_bit_for_bit() {
+        let cfg = config(0.9, Drive::Scaled, 400_000, 3);
+        assert!(Simulation::<3>::two_stage(&cfg));
+        let mut sim = Simulation::<3>::new(&cfg, 0).unwrap();
+        sim.advance(Axis::CollisionsPerParticle, 0.5);
+        let st = sim.state();
+        assert!(st.levels.is_some());
+        let text = serde_json::to_string(&st).unwrap();
+        let back: EngineState<3> = serde_json::from_str(&text).unwrap();
+        let mut resumed =
+            Simulation::<3>::from_state(&cfg, cfg.restitution, back, sim.held_temperature())
+                .unwrap();
+        sim.advance(Axis::CollisionsPerParticle, 1.0);
+        resumed.advance(Axis::CollisionsPerParticle, 1.0);
+        assert_eq!(sim.clocks(), resumed.clocks());
+        assert!(sim.w.iter().zip(resumed.w.iter()).all(|(a, b)| a == b));
     }
 }

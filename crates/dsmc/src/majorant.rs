@@ -1,8 +1,9 @@
-//! The majorant of the exact hard-sphere jump chain, and the candidate
-//! selector with look-ahead prefetching.
+//! The majorant of the exact hard-sphere jump chain (the bounds of the
+//! largest speeds), and the candidate selector: uniform pairs from a
+//! SIMD-stepped stream, read ahead to prefetch.
 
 use granular_kinetics::vector::norm2;
-use rand::{Rng, RngExt};
+use rand::Rng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
@@ -13,7 +14,10 @@ use serde::{Deserialize, Serialize};
 /// at every instant, provided every new speed is passed to
 /// [`Majorant::include`] (the bounds only grow) — the invariant the exact
 /// thinning needs. The engine recomputes it exactly every N/2 collisions to
-/// keep it tight while the gas cools.
+/// keep it tight while the gas cools (in the two-stage thinning, which
+/// uses per-particle bounds ([`crate::levels`]), only while tracers are
+/// attached: b1 bounds their partners, see [`crate::tracers`]), and after
+/// every rescaling and white-noise kick.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Majorant {
     b1: f64,
@@ -45,10 +49,12 @@ impl Majorant {
         }
     }
 
-    /// Accounts for a particle whose squared speed became `s`.
+    /// Accounts for a particle whose squared speed became `s`; true if a
+    /// bound grew.
     #[inline(always)]
-    pub fn include(&mut self, s: f64) {
-        if s > self.b2_sq {
+    pub fn include(&mut self, s: f64) -> bool {
+        let grew = s > self.b2_sq;
+        if grew {
             if s > self.b1_sq {
                 self.b2 = self.b1;
                 self.b2_sq = self.b1_sq;
@@ -59,6 +65,7 @@ impl Majorant {
                 self.b2 = s.sqrt();
             }
         }
+        grew
     }
 
     /// b1, the bound of the largest speed.
@@ -80,108 +87,289 @@ impl Majorant {
     }
 }
 
-/// Look-ahead depth of the selector (a power of two).
-const AHEAD: usize = 16;
+/// Interleaved lanes of the candidate stream (see [`Selector`]); part of
+/// the definition of the stream, the same on every machine.
+pub const LANES: usize = 8;
 
-/// Draws uniform candidate pairs (i ≠ j) and the acceptance uniform from its
-/// own stream, `AHEAD` candidates in advance, and prefetches their
-/// velocities, so that the memory latency of random access overlaps with
-/// the work on earlier candidates. The sequence of candidates is a function
-/// of the stream alone, hence exactly reproducible.
+/// Candidates in the selector's ring (a power of two).
+const RING: usize = 64;
+
+/// Candidates produced per refill (a divisor of `RING`): three words each.
+const CHUNK: usize = 2 * LANES;
+
+/// A candidate of the hard-sphere chain (and a pair of the Maxwell chain).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// The first particle.
+    pub i: u32,
+    /// The second (≠ i).
+    pub j: u32,
+    /// 32 random bits for the first thinning stage.
+    pub x: u32,
+    /// 32 more (a rejection of x).
+    pub y: u32,
+    /// A uniform number in [0, 1) (53 bits) for the second stage.
+    pub u: f64,
+}
+
+/// The candidates of a replica: uniform ordered pairs (i, j), i ≠ j, each
+/// with 64 random bits (x, y) for its first thinning stage and a uniform u
+/// for its second ([`Candidate`]), drawn from
+/// xoshiro256++ (Blackman & Vigna 2021) in [`LANES`] interleaved lanes and
+/// buffered in a ring, so that a candidate can be read ahead of its turn
+/// (to prefetch its velocities) and a refill steps all lanes at once in
+/// SIMD registers.
 ///
-/// Indices are exactly uniform: both come from one 64-bit draw split into two
-/// 32-bit halves, each mapped by Lemire's multiply–shift with rejection
-/// (exact; a rejection has probability < n/2³²). n must be below 2³².
+/// Lane l starts at the replica's engine stream advanced by (l + 1) long
+/// jumps of 2¹⁹² steps, the generator for rejections at l = LANES + 1;
+/// replica r's engine stream starts r jumps of 2¹²⁸ after the master
+/// state, so for fewer than 2⁶⁴ replicas every lane and every engine stream
+/// run in disjoint stretches of the one period. A refill takes 6 steps of
+/// the lanes (48 words, word k of a step from lane k): candidate c of the
+/// chunk has i from the low and j from the high half of word 3c, x and y
+/// from the halves of word 3c + 1, u from the 53 high bits of word 3c + 2.
+/// Indices are exactly uniform (Lemire's
+/// multiply–shift; a rejection, probability < n/2³², draws from the
+/// rejection generator), so the candidates are a function of the seed
+/// alone (bit-identical whatever SIMD width computes them).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Selector {
-    rng: Xoshiro256PlusPlus,
+    /// Lane states: `lanes[w][l]` is word w of lane l.
+    lanes: [[u64; LANES]; 4],
+    /// The rejection generator.
+    spare: Xoshiro256PlusPlus,
+    /// The buffered candidates, candidate k at `ring[k mod RING]`.
+    #[serde(with = "ring_serde")]
+    ring: Box<[Candidate; RING]>,
+    /// Candidates consumed so far.
+    pos: u64,
+    /// Candidates produced so far (a multiple of `CHUNK`).
+    filled: u64,
+    /// Particles.
     n: u32,
-    ring_i: [u32; AHEAD],
-    ring_j: [u32; AHEAD],
-    ring_u: [f64; AHEAD],
-    head: usize,
 }
 
 impl Selector {
-    /// A selector for `n` particles (2 ≤ n < 2³²) whose stream is `base`
-    /// advanced by a long jump (2¹⁹² steps: disjoint from the engine's own stream).
+    /// A selector for `n` particles (2 ≤ n < 2³²) whose lanes start at
+    /// `base` advanced by 1, 2, … long jumps (2¹⁹² steps each).
     pub fn new(base: &Xoshiro256PlusPlus, n: usize) -> Self {
         assert!(
             (2..1usize << 32).contains(&n),
             "selector needs 2 <= n < 2^32"
         );
         let mut rng = base.clone();
-        rng.long_jump();
-        let mut s = Self {
-            rng,
-            n: n as u32,
-            ring_i: [0; AHEAD],
-            ring_j: [0; AHEAD],
-            ring_u: [0.0; AHEAD],
-            head: 0,
-        };
-        for k in 0..AHEAD {
-            s.fill(k);
-        }
-        s
-    }
-
-    /// Exact uniform index in [0, m) from 32 random bits `x`, drawing fresh
-    /// bits from the stream on the (rare) rejection (Lemire 2019).
-    #[inline(always)]
-    fn index(&mut self, mut x: u32, m: u32) -> u32 {
-        let mut prod = x as u64 * m as u64;
-        if (prod as u32) < m {
-            let threshold = m.wrapping_neg() % m;
-            while (prod as u32) < threshold {
-                x = self.rng.next_u32();
-                prod = x as u64 * m as u64;
+        let mut lanes = [[0u64; LANES]; 4];
+        for l in 0..LANES {
+            rng.long_jump();
+            let st = rng.state();
+            for (w, lane) in lanes.iter_mut().enumerate() {
+                let mut b = [0u8; 8];
+                b.copy_from_slice(&st[8 * w..8 * w + 8]);
+                lane[l] = u64::from_le_bytes(b);
             }
         }
-        (prod >> 32) as u32
-    }
-
-    #[inline(always)]
-    fn fill(&mut self, k: usize) {
-        let r = self.rng.next_u64();
-        let n = self.n;
-        let i = self.index(r as u32, n);
-        let mut j = self.index((r >> 32) as u32, n - 1);
-        if j >= i {
-            j += 1;
+        rng.long_jump();
+        Self {
+            lanes,
+            spare: rng,
+            ring: Box::new([Candidate::default(); RING]),
+            pos: 0,
+            filled: 0,
+            n: n as u32,
         }
-        self.ring_i[k] = i;
-        self.ring_j[k] = j;
-        self.ring_u[k] = self.rng.random();
     }
 
-    /// The next candidate (i, j, u); refills its slot and prefetches the
-    /// velocities of the candidate `AHEAD` steps later.
+    /// Makes at least `k` (≤ `RING − CHUNK`) candidates available.
     #[inline(always)]
-    pub fn next<const D: usize>(&mut self, w: &[[f64; D]]) -> (usize, usize, f64) {
-        let k = self.head & (AHEAD - 1);
-        let out = (
-            self.ring_i[k] as usize,
-            self.ring_j[k] as usize,
-            self.ring_u[k],
-        );
-        self.fill(k);
-        prefetch(w, self.ring_i[k] as usize);
-        prefetch(w, self.ring_j[k] as usize);
-        self.head = (k + 1) & (AHEAD - 1);
-        out
+    pub fn ensure(&mut self, k: usize) {
+        debug_assert!(k <= RING - CHUNK);
+        if self.filled - self.pos < k as u64 {
+            self.refill();
+        }
     }
 
-    /// True if the selector was built for `n` particles.
+    /// Produces the next `CHUNK` candidates.
+    #[inline(never)]
+    fn refill(&mut self) {
+        let mut words = [0u64; 3 * CHUNK];
+        fill_lanes(&mut self.lanes, &mut words);
+        // `filled` is a multiple of CHUNK, and CHUNK divides RING: the chunk
+        // is contiguous in the ring; it overwrites only consumed candidates,
+        // as `ensure` refills while fewer than RING − CHUNK are pending
+        let at = (self.filled % RING as u64) as usize;
+        let n = self.n as u64;
+        // multiply–shift for all (vectorisable), then the rare rejections
+        let mut low = 0u32;
+        let chunk: &mut [Candidate; CHUNK] = (&mut self.ring[at..at + CHUNK]).try_into().unwrap();
+        for (c, out) in chunk.iter_mut().enumerate() {
+            let (r, t, v) = (words[3 * c], words[3 * c + 1], words[3 * c + 2]);
+            let pi = (r & 0xffff_ffff) * n;
+            let pj = (r >> 32) * (n - 1);
+            let (i, j) = ((pi >> 32) as u32, (pj >> 32) as u32);
+            *out = Candidate {
+                i,
+                j: j + (j >= i) as u32,
+                x: t as u32,
+                y: (t >> 32) as u32,
+                u: (v >> 11) as f64 * (1.0 / (1u64 << 53) as f64),
+            };
+            low |= (((pi as u32) < n as u32) | ((pj as u32) < (n - 1) as u32)) as u32;
+        }
+        if low != 0 {
+            for (c, out) in chunk.iter_mut().enumerate() {
+                let r = words[3 * c];
+                let i = lemire32(r as u32, n as u32, &mut self.spare);
+                let j = lemire32((r >> 32) as u32, n as u32 - 1, &mut self.spare);
+                out.i = i;
+                out.j = j + (j >= i) as u32;
+            }
+        }
+        self.filled += CHUNK as u64;
+    }
+
+    /// The next candidate (after [`Selector::ensure`]).
+    #[inline(always)]
+    pub fn take(&mut self) -> Candidate {
+        debug_assert!(self.pos < self.filled);
+        let c = self.ring[(self.pos as usize) % RING];
+        self.pos += 1;
+        c
+    }
+
+    /// Consumes `k` candidates (read with [`Selector::peek`]).
+    #[inline(always)]
+    pub fn skip(&mut self, k: usize) {
+        debug_assert!(self.pos + k as u64 <= self.filled);
+        self.pos += k as u64;
+    }
+
+    /// The candidate `ahead` places after the next one, without consuming
+    /// it (`ahead` below what [`Selector::ensure`] made available).
+    #[inline(always)]
+    pub fn peek(&self, ahead: usize) -> Candidate {
+        debug_assert!(self.pos + (ahead as u64) < self.filled);
+        self.ring[(self.pos as usize + ahead) % RING]
+    }
+
+    /// True if the selector was built for `n` particles and its buffer is
+    /// consistent.
     pub fn fits(&self, n: usize) -> bool {
         self.n as usize == n
-            && self.head < AHEAD
+            && self.pos <= self.filled
+            && self.filled - self.pos <= RING as u64
+            && self.filled % CHUNK as u64 == 0
             && self
-                .ring_i
+                .ring
                 .iter()
-                .zip(&self.ring_j)
-                .all(|(&i, &j)| i < self.n && j < self.n && i != j)
+                .all(|c| c.i < self.n && c.j < self.n && c.i != c.j && (0.0..1.0).contains(&c.u))
+            && self.lanes[0]
+                .iter()
+                .zip(&self.lanes[1])
+                .zip(self.lanes[2].iter().zip(&self.lanes[3]))
+                .all(|((a, b), (c, d))| (a | b | c | d) != 0)
     }
+}
+
+/// Serde of the ring as a sequence.
+mod ring_serde {
+    use super::{Candidate, RING};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(r: &[Candidate; RING], s: S) -> Result<S::Ok, S::Error> {
+        r.as_slice().serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Box<[Candidate; RING]>, D::Error> {
+        let v = Vec::<Candidate>::deserialize(d)?;
+        let b: Box<[Candidate]> = v.into_boxed_slice();
+        b.try_into()
+            .map_err(|_| serde::de::Error::custom("selector ring of the wrong length"))
+    }
+}
+
+/// An exactly uniform index in [0, m) (m ≥ 1) from 32 random bits `x`
+/// (Lemire 2019, multiply–shift with rejection); the rare rejection
+/// (probability < m/2³²) draws fresh bits from `rng`.
+#[inline(always)]
+pub fn lemire32<R: Rng + ?Sized>(mut x: u32, m: u32, rng: &mut R) -> u32 {
+    let mut prod = x as u64 * m as u64;
+    if (prod as u32) < m {
+        let threshold = m.wrapping_neg() % m;
+        while (prod as u32) < threshold {
+            x = rng.next_u32();
+            prod = x as u64 * m as u64;
+        }
+    }
+    (prod >> 32) as u32
+}
+
+/// One step of every lane: the outputs, in lane order.
+#[inline(always)]
+fn step(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
+    let mut out = [0u64; LANES];
+    for l in 0..LANES {
+        out[l] = s[0][l]
+            .wrapping_add(s[3][l])
+            .rotate_left(23)
+            .wrapping_add(s[0][l]);
+        let t = s[1][l] << 17;
+        s[2][l] ^= s[0][l];
+        s[3][l] ^= s[1][l];
+        s[1][l] ^= s[2][l];
+        s[0][l] ^= s[3][l];
+        s[2][l] ^= t;
+        s[3][l] = s[3][l].rotate_left(45);
+    }
+    out
+}
+
+/// Fills `out` (a multiple of `LANES` long) with the next outputs of the lanes.
+#[inline(always)]
+fn fill_generic(s: &mut [[u64; LANES]; 4], out: &mut [u64]) {
+    for c in out.chunks_exact_mut(LANES) {
+        c.copy_from_slice(&step(s));
+    }
+}
+
+/// [`fill_generic`] compiled for AVX-512 (one lane set per register, rotates
+/// in one instruction).
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn fill_avx512(s: &mut [[u64; LANES]; 4], out: &mut [u64]) {
+    fill_generic(s, out)
+}
+
+/// [`fill_generic`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fill_avx2(s: &mut [[u64; LANES]; 4], out: &mut [u64]) {
+    fill_generic(s, out)
+}
+
+/// [`fill_generic`] in the widest SIMD the CPU has (the same words).
+fn fill_lanes(s: &mut [[u64; LANES]; 4], out: &mut [u64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: AVX-512F is available (checked at run time just above).
+            unsafe { fill_avx512(s, out) };
+            return;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is available (checked at run time just above).
+            unsafe { fill_avx2(s, out) };
+            return;
+        }
+    }
+    fill_generic(s, out)
 }
 
 /// A uniform index in `[0, n)` from 64 random bits (multiply–shift; the
@@ -191,21 +379,33 @@ pub fn uniform_index(r: u64, n: usize) -> usize {
     ((r as u128 * n as u128) >> 64) as usize
 }
 
-/// A cache prefetch hint for `w[i]` (no effect on results).
+/// A cache prefetch hint for `w[i]` (no effect on results): the lines of
+/// its first and of its last byte.
 #[inline(always)]
-fn prefetch<T>(w: &[T], i: usize) {
+pub(crate) fn prefetch<T>(w: &[T], i: usize) {
+    prefetch_line(w.as_ptr().wrapping_add(i).cast::<u8>());
+    if std::mem::size_of::<T>() > 1 {
+        prefetch_line(
+            w.as_ptr()
+                .wrapping_add(i)
+                .cast::<u8>()
+                .wrapping_add(std::mem::size_of::<T>() - 1),
+        );
+    }
+}
+
+/// A cache prefetch hint for the line holding `p` (no effect on results).
+#[inline(always)]
+fn prefetch_line(p: *const u8) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: `_mm_prefetch` is a hint that never faults and does not access
     // memory architecturally; the address is computed with wrapping
     // arithmetic and never dereferenced.
     unsafe {
-        core::arch::x86_64::_mm_prefetch(
-            w.as_ptr().wrapping_add(i).cast::<i8>(),
-            core::arch::x86_64::_MM_HINT_T0,
-        );
+        core::arch::x86_64::_mm_prefetch(p.cast::<i8>(), core::arch::x86_64::_MM_HINT_T0);
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = (w, i);
+    let _ = p;
 }
 
 #[cfg(test)]
@@ -233,14 +433,23 @@ mod tests {
     fn selector_is_uniform_over_ordered_pairs() {
         use rand_xoshiro::rand_core::SeedableRng;
         let base = Xoshiro256PlusPlus::seed_from_u64(3);
-        let w = vec![[0.0f64; 3]; 5];
         let mut s = Selector::new(&base, 5);
         let mut counts = [[0u32; 5]; 5];
+        let mut xs = 0u64;
         let trials = 200_000;
-        for _ in 0..trials {
-            let (i, j, u) = s.next(&w);
-            assert!(i != j && (0.0..1.0).contains(&u));
-            counts[i][j] += 1;
+        for k in 0..trials {
+            s.ensure(4);
+            let ahead = s.peek(3);
+            let Candidate { i, j, x, .. } = s.take();
+            assert!(i != j && i < 5 && j < 5);
+            counts[i as usize][j as usize] += 1;
+            xs += (x >> 31) as u64;
+            if k % 7 == 0 {
+                let mut c = s.clone();
+                c.take();
+                c.take();
+                assert_eq!(c.take(), ahead);
+            }
         }
         let expect = trials as f64 / 20.0;
         for (i, row) in counts.iter().enumerate() {
@@ -253,5 +462,46 @@ mod tests {
                 }
             }
         }
+        assert!((xs as f64 / trials as f64 - 0.5).abs() < 0.01);
+    }
+
+    /// The lanes are xoshiro256++ started 1, 2, … long jumps after the
+    /// base, interleaved; the candidates follow from their words.
+    #[test]
+    fn lanes_are_long_jumped_xoshiro() {
+        use rand_xoshiro::rand_core::SeedableRng;
+        let base = Xoshiro256PlusPlus::seed_from_u64(77);
+        let mut lanes: Vec<Xoshiro256PlusPlus> = (0..LANES)
+            .scan(base.clone(), |r, _| {
+                r.long_jump();
+                Some(r.clone())
+            })
+            .collect();
+        // a power of two: no rejections, indices are the high bits
+        let n = 1u64 << 20;
+        let mut s = Selector::new(&base, n as usize);
+        for _ in 0..50 {
+            let words: Vec<u64> = (0..3 * CHUNK)
+                .map(|k| lanes[k % LANES].next_u64())
+                .collect();
+            s.ensure(CHUNK);
+            for c in 0..CHUNK {
+                let Candidate { i, j, x, y, u } = s.take();
+                let (r, t, v) = (words[3 * c], words[3 * c + 1], words[3 * c + 2]);
+                let jj = ((r >> 32) * (n - 1)) >> 32;
+                assert_eq!(i as u64, (r as u32 as u64 * n) >> 32);
+                assert_eq!(j as u64, jj + (jj >= i as u64) as u64);
+                assert_eq!((x, y), (t as u32, (t >> 32) as u32));
+                assert_eq!(u, (v >> 11) as f64 / (1u64 << 53) as f64);
+            }
+        }
+        // every SIMD width gives the same words
+        let mut a = [[1u64, 2, 3, 4, 5, 6, 7, 8]; 4];
+        a[1][3] = 99;
+        let mut b = a;
+        let (mut x, mut y) = ([0u64; 4 * LANES], [0u64; 4 * LANES]);
+        fill_lanes(&mut a, &mut x);
+        fill_generic(&mut b, &mut y);
+        assert_eq!((a, x), (b, y));
     }
 }

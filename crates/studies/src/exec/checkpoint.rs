@@ -3,7 +3,7 @@
 //! one continues bit for bit.
 //!
 //! Layout: one JSON header line
-//! `{"format": "granular-checkpoint", "format_version": 2, "version": "...",
+//! `{"format": "granular-checkpoint", "format_version": 3, "version": "...",
 //!   "command": "cool", "payload_bytes": n, "crc32": c}`
 //! followed by the payload (JSON, exactly `payload_bytes` bytes, CRC-32 `c`).
 //! A truncated, corrupted, foreign or incompatible file is refused with a
@@ -14,7 +14,11 @@
 //! stores every study's inputs as its spec; format 1 (granular 0.3.0 before
 //! the studies' specs moved into this library) stored `md` and `phase`
 //! inputs as the command's flags, which [`FormatVersion::V1`] payloads are
-//! read as (`cool` and `tail` payloads are the same in both).
+//! read as (`cool` and `tail` payloads are the same in both). Format 3 is
+//! format 2 after the DSMC engine's two-stage thinning (speed levels, a new
+//! candidate stream, tracer picks drawn ahead): `cool` and `tail`
+//! checkpoints of formats 1 and 2 cannot continue bit for bit and are
+//! refused; `md` and `phase` payloads are read as before.
 
 use super::ExecError;
 use crate::files::write_atomic;
@@ -23,14 +27,14 @@ use serde_json::{json, Value};
 use std::path::Path;
 
 /// The checkpoint format version this build writes.
-pub const FORMAT_VERSION: u64 = 2;
+pub const FORMAT_VERSION: u64 = 3;
 
 /// The format versions this build reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FormatVersion {
     /// Format 1: `md` and `phase` payloads hold the command's flags.
     V1,
-    /// Format 2: every payload holds the study's spec.
+    /// Formats 2 and 3: every payload holds the study's spec.
     V2,
 }
 
@@ -95,14 +99,22 @@ pub fn read(path: &Path) -> Result<Read, ExecError> {
     }
     let format = match header["format_version"].as_u64() {
         Some(1) => FormatVersion::V1,
-        Some(2) => FormatVersion::V2,
+        Some(2 | 3) => FormatVersion::V2,
         _ => {
             return Err(bad(&format!(
-                "format version {} is not supported (this build reads 1 and {FORMAT_VERSION})",
+                "format version {} is not supported (this build reads 1 to {FORMAT_VERSION})",
                 header["format_version"]
             )))
         }
     };
+    let dsmc = matches!(header["command"].as_str(), Some("cool" | "tail"));
+    if dsmc && header["format_version"].as_u64() != Some(FORMAT_VERSION) {
+        return Err(bad(&format!(
+            "format version {} of a DSMC run cannot resume here (this build's DSMC engine \
+             reads {FORMAT_VERSION}; a checkpoint of another build: start the run anew)",
+            header["format_version"]
+        )));
+    }
     if header["version"] != env!("CARGO_PKG_VERSION") {
         return Err(bad(&format!(
             "written by granular {} but this is {}: results would not be bit-identical",
