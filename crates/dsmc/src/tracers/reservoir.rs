@@ -1,0 +1,205 @@
+//! The frozen reservoir of tail partners: the tracers above z_p with their
+//! suffix sums, for the capture probability and the fast partners (see
+//! [`super`]).
+
+use super::*;
+
+/// The frozen reservoir of tail partners (see the module docs).
+#[derive(Debug, Clone, Default)]
+pub(super) struct Reservoir {
+    /// (c_s, w_s), ascending in c_s.
+    pub(super) members: Vec<(f64, f64)>,
+    pub(super) by_w: Option<WeightedAliasIndex<f64>>,
+    pub(super) by_wc: Option<WeightedAliasIndex<f64>>,
+    /// The total tracer weight W at the rebuild.
+    pub(super) total: f64,
+    /// W_p/W.
+    pub(super) frac_w: f64,
+    /// Σ w_s c_s / W.
+    pub(super) frac_wc: f64,
+    /// `entries[i]`: c_i (∞ for i = len) and the suffix sums over the
+    /// members k ≥ i, divided by W: Σ w_k, Σ w_k c_k, Σ w_k/c_k (for the
+    /// removal probabilities), side by side for the lookups.
+    pub(super) entries: Vec<Entry>,
+    /// d = 2: suffix sums Σ_{k≥i} w_k c_k^{1−2n}/W, n = 0 … DISK_TERMS − 1.
+    pub(super) above_disk: Vec<[f64; DISK_TERMS]>,
+    /// Index grid over c: `grid[k]` is the first member with c > k·h.
+    pub(super) grid: Vec<u32>,
+    /// Cell width h of the grid.
+    pub(super) grid_h: f64,
+    /// Tracers at least this fast (thermal units) have a removal
+    /// probability p < 2^−55 per candidate, so that 1 − p rounds to exactly
+    /// 1: the implicit capture is skipped for them (bit for bit the same).
+    /// Hard spheres: p ≤ (4/3)S1(x)/x, S1(x) = Σ_{c_k>x} w_k c_k/W (d = 3:
+    /// x²Σw_k/c_k ≤ S1; d = 2: ₂F₁ ≤ 1.07); `x_negligible_maxwell` for the
+    /// Maxwell model, p ≤ Σ_{c_k>x} w_k/W.
+    pub(super) x_negligible: f64,
+    /// The same for the Maxwell model.
+    pub(super) x_negligible_maxwell: f64,
+}
+
+/// A reservoir member's speed and the suffix sums from it on (see
+/// [`Reservoir`]), in one record of half a cache line.
+#[derive(Debug, Clone, Copy)]
+#[repr(align(32))]
+pub(super) struct Entry {
+    pub(super) c: f64,
+    pub(super) above: [f64; 3],
+}
+
+/// Terms of the series of the isotropic mean |v − u| in d = 2 for
+/// |u| ≥ 2|v| (see [`Tracers::capture`]): the remainder is below 10⁻¹⁶.
+pub(super) const DISK_TERMS: usize = 27;
+
+/// The coefficients a_n = [(−½)_n/n!]² of ₂F₁(−½, −½; 1; t²) = Σ a_n t^{2n},
+/// the isotropic mean of |v − u|/|u| in d = 2 with t = |v|/|u| ≤ 1.
+pub(super) fn disk_coefficients() -> [f64; DISK_TERMS] {
+    let mut a = [0.0; DISK_TERMS];
+    let mut b = 1.0;
+    for (n, x) in a.iter_mut().enumerate() {
+        if n > 0 {
+            b *= (n as f64 - 1.5) / n as f64;
+        }
+        *x = b * b;
+    }
+    a
+}
+
+impl Reservoir {
+    pub(super) fn new(mut members: Vec<(f64, f64)>, total_weight: f64) -> Self {
+        if members.is_empty() || total_weight.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
+            return Self::default();
+        }
+        members.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let w: Vec<f64> = members.iter().map(|m| m.1).collect();
+        let wc: Vec<f64> = members.iter().map(|m| m.0 * m.1).collect();
+        let frac_w = w.iter().sum::<f64>() / total_weight;
+        let frac_wc = wc.iter().sum::<f64>() / total_weight;
+        let mut above = vec![[0.0; 3]; members.len() + 1];
+        let mut above_disk = vec![[0.0; DISK_TERMS]; members.len() + 1];
+        for (i, &(c, w)) in members.iter().enumerate().rev() {
+            let a = above[i + 1];
+            above[i] = [
+                a[0] + w / total_weight,
+                a[1] + w * c / total_weight,
+                a[2] + w / (c * total_weight),
+            ];
+            let mut term = w * c / total_weight;
+            let inv2 = 1.0 / (c * c);
+            let next = above_disk[i + 1];
+            for (slot, prev) in above_disk[i].iter_mut().zip(next) {
+                *slot = prev + term;
+                term *= inv2;
+            }
+        }
+        // an index grid of about four cells per member over [0, c_max]
+        let c_max = members.last().map_or(1.0, |m| m.0).max(1e-300);
+        let cells = (4 * members.len()).clamp(16, 1 << 22);
+        let grid_h = c_max / cells as f64;
+        let grid = (0..=cells)
+            .map(|k| members.partition_point(|m| m.0 <= k as f64 * grid_h) as u32)
+            .collect();
+        // the smallest member speed from which the removal probability
+        // bounds stay below 2^−55 (they fall with x)
+        let eps = 2f64.powi(-55);
+        let negligible = |tiny: &dyn Fn(usize) -> bool| -> f64 {
+            let mut i = members.len();
+            while i > 1 && tiny(i - 1) {
+                i -= 1;
+            }
+            // tiny(i) holds: for x ≥ c_{i−1} the sums are those from i on
+            if tiny(i) {
+                members[i - 1].0
+            } else {
+                f64::INFINITY
+            }
+        };
+        let x_negligible = negligible(&|i| (4.0 / 3.0) * above[i][1] < eps * members[i - 1].0);
+        let x_negligible_maxwell = negligible(&|i| above[i][0] < eps);
+        let entries = members
+            .iter()
+            .map(|m| m.0)
+            .chain([f64::INFINITY])
+            .zip(above)
+            .map(|(c, above)| Entry { c, above })
+            .collect();
+        Self {
+            total: total_weight,
+            x_negligible,
+            x_negligible_maxwell,
+            by_w: WeightedAliasIndex::new(w).ok(),
+            by_wc: WeightedAliasIndex::new(wc).ok(),
+            members,
+            frac_w,
+            frac_wc,
+            entries,
+            above_disk,
+            grid,
+            grid_h,
+        }
+    }
+
+    /// Index of the first member with c > x (the grid's start, then a
+    /// short scan; exactly `partition_point`).
+    #[inline]
+    pub(super) fn first_above(&self, x: f64) -> usize {
+        let k = (x / self.grid_h) as usize;
+        let Some(&start) = self.grid.get(k) else {
+            return self.members.len();
+        };
+        let mut i = start as usize;
+        while i < self.members.len() && self.entries[i].c <= x {
+            i += 1;
+        }
+        i
+    }
+
+    /// [`Self::first_above`], tried first at `hint` and the member after
+    /// it (the index found for a slightly smaller x), else the grid.
+    #[inline]
+    pub(super) fn first_above_from(&self, x: f64, hint: u32) -> usize {
+        let n = self.members.len();
+        let i = hint as usize;
+        if i <= n && (i == 0 || self.entries[i - 1].c <= x) {
+            // (entries[n].c = ∞)
+            if self.entries[i].c > x {
+                return i;
+            }
+            if i < n && self.entries[i + 1].c > x {
+                return i + 1;
+            }
+        }
+        self.first_above(x)
+    }
+
+    /// The suffix sums over the members faster than x (thermal units) and
+    /// the index of the first of them, searched from `hint`.
+    #[inline]
+    pub(super) fn faster_than(&self, x: f64, hint: u32) -> ([f64; 3], u32) {
+        let i = self.first_above_from(x, hint);
+        (self.entries[i].above, i as u32)
+    }
+
+    /// d = 2: Σ_{c_k > 2x} (w_k/W) c_k ₂F₁(−½, −½; 1; (x/c_k)²), the
+    /// isotropic mean of |v − u| over the members more than twice as fast
+    /// as x, in thermal units (series to machine precision, as x/c_k < ½),
+    /// and the index of the first of them, searched from `hint`.
+    pub(super) fn disk_mean_far(&self, x: f64, hint: u32) -> (f64, u32) {
+        let i = self.first_above_from(2.0 * x, hint);
+        let s = &self.above_disk[i];
+        let a = disk_coefficients();
+        let x2 = x * x;
+        let mut xp = 1.0;
+        let mut sum = 0.0;
+        for n in 0..DISK_TERMS {
+            sum += a[n] * xp * s[n];
+            xp *= x2;
+        }
+        (sum, i as u32)
+    }
+
+    pub(super) fn is_active(&self) -> bool {
+        self.by_w.is_some() && self.by_wc.is_some()
+    }
+}
