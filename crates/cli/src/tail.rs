@@ -489,17 +489,23 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
     match &r.tail {
         Some(tf) => {
             if s.model == Model::Maxwell {
+                // the window fit is a local value on a still curved
+                // approach, with its statistical error only: compared in
+                // relative terms, never in σ (issue 23: 7.086 ± 0.005 was
+                // printed 8.5σ from the exact 7.0433); the number to quote
+                // is the asymptote's, with its total error
                 say!(
-                    "  tail: f̃ ~ c^−(d+a) over z ∈ [{:.3}, {:.3}]: a = {}   ({}), χ²/dof = {:.2}",
+                    "  tail window fit (local, stat. error only; quote the asymptote below): f̃ ~ c^−(d+a) over z ∈ [{:.3}, {:.3}]: a = {}   (the exact asymptote {:.5}: {}), χ²/dof = {:.2}",
                     tf.fit.z_min,
                     tf.fit.z_max,
                     pm(tf.exponent),
-                    versus(tf.exponent, t.tail_exponent, true),
+                    t.tail_exponent,
+                    crate::common::rel_dev(tf.exponent.value, t.tail_exponent),
                     tf.fit.chi2_per_dof
                 );
             } else if white {
                 say!(
-                    "  tail: ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}, χ²/dof = {:.2}",
+                    "  tail window fit (local, stat. error only): ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}, χ²/dof = {:.2}",
                     tf.fit.z_min,
                     tf.fit.z_max,
                     pm(tf.slope),
@@ -514,7 +520,7 @@ fn print_summary(s: &HcsStudy, r: &HcsResult, wall: f64) {
                 );
             } else {
                 say!(
-                    "  tail: ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}   (approximate theory dβ1/μ2 {:.4} with the measured μ2: {}; {:.4} first order), χ²/dof = {:.2}",
+                    "  tail window fit (local, stat. error only; quote the asymptote below): ln f̃ ≈ c0 − β√z over z ∈ [{:.3}, {:.3}]: β = {}   (the asymptote's theory dβ1/μ2 {:.4} with the measured μ2: {}; {:.4} first order), χ²/dof = {:.2}",
                     tf.fit.z_min,
                     tf.fit.z_max,
                     pm(tf.slope),

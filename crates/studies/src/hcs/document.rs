@@ -197,11 +197,14 @@ pub enum TailDoc {
         chi2_per_dof: f64,
         /// c0.
         intercept: Estimate,
-        /// β (hard spheres).
+        /// β (hard spheres) of the window fit: a local value of the still
+        /// curved approach with its statistical error only — the result to
+        /// quote is `asymptote`, with its total error.
         slope: Estimate,
-        /// a (Maxwell model).
+        /// a (Maxwell model) of the window fit (local, statistical error
+        /// only; quote `asymptote`).
         exponent: Estimate,
-        /// β' (white noise).
+        /// β' (white noise) of the window fit (local, statistical error only).
         slope_3_2: Estimate,
         /// The asymptote.
         asymptote: AsymptoteDoc,
