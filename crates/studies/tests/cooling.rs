@@ -19,7 +19,17 @@ fn haff(d: usize, r: f64, eta: f64) {
     s.seed = 17;
     let res = s.run().unwrap();
     let a = res.fit.a;
-    let th = res.theory.haff_a;
+    // the theory from the independent closed forms (docs/CONVENTIONS.md),
+    // not the engine's code path: n = η/v_d (σ = 1), χ of Henderson (d = 2)
+    // or Carnahan–Starling (d = 3), A = c_d (1 − r²) nχ (1 + 3a2/16 +
+    // a3/64) with c_2 = √π, c_3 = 4√π/3 (m = 1)
+    let (a2m, a3m) = (res.fit.a2_window.value, res.fit.a3_window.value);
+    let th = independent_haff_a(d, r, eta, a2m, if a3m.is_finite() { a3m } else { 0.0 });
+    assert!(
+        (th / res.theory.haff_a - 1.0).abs() < 1e-12,
+        "the library's A {} vs the closed form {th}",
+        res.theory.haff_a
+    );
     // the theory value carries the errors of the measured a2 and a3:
     // ∂A/∂a2 ≈ A·3/16, ∂A/∂a3 ≈ A/64
     let da = th * (3.0 / 16.0 * res.fit.a2_window.stderr).hypot(res.fit.a3_window.stderr / 64.0);
@@ -48,6 +58,47 @@ fn haff(d: usize, r: f64, eta: f64) {
     // a deliberately wrong input must fail: the r = 0.8 theory is far outside
     let wrong = granular_kinetics::theory::haff_a(&s.gas, r - 0.1, res.fit.a2_window.value);
     assert!((a.value - wrong).abs() > 10.0 * sigma);
+    if eta > 0.0 {
+        // and so must the dilute χ = 1 and the other dimension's χ formula
+        // at the same η (a rate with the wrong contact value)
+        let chi = chi_closed_form(d, eta);
+        for wrong_chi in [1.0, chi_closed_form(5 - d, eta)] {
+            let wrong = th * wrong_chi / chi;
+            assert!(
+                (a.value - wrong).abs() > 10.0 * sigma,
+                "d = {d}: χ = {wrong_chi} instead of {chi} not rejected"
+            );
+        }
+    }
+}
+
+/// χ at contact from its closed form: Henderson (d = 2), Carnahan–Starling
+/// (d = 3); 1 at η = 0 (docs/CONVENTIONS.md).
+fn chi_closed_form(d: usize, eta: f64) -> f64 {
+    if eta == 0.0 {
+        return 1.0;
+    }
+    match d {
+        2 => (1.0 - 7.0 * eta / 16.0) / (1.0 - eta).powi(2),
+        _ => (1.0 - eta / 2.0) / (1.0 - eta).powi(3),
+    }
+}
+
+/// Haff's A for σ = m = 1 at packing fraction η (0: the dilute gas at n = 1)
+/// from docs/CONVENTIONS.md, with the (1 + 3a2/16 + a3/64) correction.
+fn independent_haff_a(d: usize, r: f64, eta: f64, a2: f64, a3: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    let n = match (d, eta) {
+        (_, 0.0) => 1.0,
+        (2, _) => eta / (pi / 4.0),
+        _ => eta / (pi / 6.0),
+    };
+    let c = if d == 2 {
+        pi.sqrt()
+    } else {
+        4.0 * pi.sqrt() / 3.0
+    };
+    c * (1.0 - r * r) * n * chi_closed_form(d, eta) * (1.0 + 3.0 * a2 / 16.0 + a3 / 64.0)
 }
 
 #[test]

@@ -5,6 +5,7 @@
 
 use granular_kinetics::theory;
 use granular_similarity::tail::chi2_vs_maxwellian;
+use granular_similarity::Estimate;
 use granular_studies::cooling::Model;
 use granular_studies::hcs::{estimate, HcsDrive, HcsResult, HcsStudy, Precision};
 
@@ -355,6 +356,38 @@ fn white_noise_energy_balance_and_a2() {
     assert!((res.temperature.value - 1.0).abs() < 0.05);
     let (sonine, _) = theory::a2_a3_white_noise_sonine(3, 0.9).unwrap();
     assert!((res.a2.value - sonine).abs() < 0.05 * sonine.abs() + 3.0 * res.a2.stderr);
+}
+
+/// The energy balance of the white-noise steady state holds for any kernel:
+/// ζT from the measured dissipation equals the injection m ξ0² within 3σ
+/// for the inelastic Maxwell model too (d = 2, 3; r = 0.5), and rejects a
+/// dissipation counted with the wrong loss per collision, (1 − r)/2 of
+/// m g_n² instead of (1 − r²)/4 — 2/(1 + r) = 4/3 times the measured ζT.
+#[test]
+fn white_noise_energy_balance_any_kernel() {
+    for d in [2, 3] {
+        let mut s = study(
+            d,
+            0.5,
+            Model::Maxwell,
+            HcsDrive::white_noise(),
+            10_000,
+            4,
+            200.0,
+        );
+        s.seed = 53;
+        s.warmup = 20.0;
+        let res = run(&s);
+        let xi = res.xi0_sq;
+        println!(
+            "white noise, Maxwell model d = {d}: ζT {:?} vs m ξ0² {xi:.5} ({:.2}σ)",
+            res.zeta_t,
+            res.zeta_t.sigmas_from(xi)
+        );
+        assert!(res.zeta_t.sigmas_from(xi) < 3.0, "d = {d}");
+        let wrong = Estimate::new(res.zeta_t.value * 2.0 / 1.5, res.zeta_t.stderr * 2.0 / 1.5);
+        assert!(wrong.sigmas_from(xi) > 5.0, "d = {d}: {wrong:?}");
+    }
 }
 
 /// The white-noise a2 against the (a2, a3) Sonine solution of the driven
