@@ -25,6 +25,8 @@ fn md_rejects_bad_input() {
             "container-radius",
         ),
         (&["--radius", "0"], "radius"),
+        // once refused as the derived `box-side = inf`
+        (&["--radius", "1e200"], "radius"),
         (&["--tc", "-1"], "tc"),
         (
             &["--wall", "thermal", "--wall-temperature", "0"],
@@ -33,6 +35,8 @@ fn md_rejects_bad_input() {
         (&["--t-end", "-1"], "t-end"),
         (&["--collisions", "0"], "collisions"),
         (&["--samples", "0"], "samples"),
+        // once allocated up front (16 TB: an abort)
+        (&["--samples", "1000000000000"], "samples"),
         (&["--dim", "4"], "dim"),
         (&["--snapshot", "x.gif"], "snapshot"),
         (&["--top-fraction", "2"], "top-fraction"),

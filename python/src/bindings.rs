@@ -18,9 +18,9 @@ use granular_studies::md::{MdJob, MdSpec};
 use granular_studies::phase::report::SweepOptions;
 use granular_studies::phase::sweep::{SweepCheckpoint, SweepJob};
 use numpy::IntoPyArray;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyInt, PyList};
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -35,8 +35,32 @@ fn py_err(e: ExecError) -> PyErr {
     }
 }
 
-/// A Python object (numbers, strings, lists, tuples, dicts, None) as JSON.
-fn to_json(v: &Bound<'_, PyAny>) -> PyResult<Value> {
+/// The longest sequence an input takes (an endless iterator is refused,
+/// not consumed).
+const MAX_ITEMS: usize = 100_000;
+
+/// A wrong input named: `invalid NAME = REPR: WHY`, a `TypeError` for a
+/// value of the wrong type, else a `ValueError`.
+fn refused(
+    type_error: bool,
+    name: &str,
+    v: &Bound<'_, PyAny>,
+    why: impl std::fmt::Display,
+) -> PyErr {
+    let shown = v.repr().map_or_else(|_| "?".to_string(), |r| r.to_string());
+    let msg = format!("invalid {name} = {shown}: {why}");
+    if type_error {
+        PyTypeError::new_err(msg)
+    } else {
+        PyValueError::new_err(msg)
+    }
+}
+
+/// The input `name` (numbers, strings, lists, tuples, dicts, None) as
+/// JSON. JSON has no NaN or infinity, so a non-finite number is refused
+/// here (the study would otherwise read it as null, its default); so are
+/// other types, and dict keys that are not strings.
+fn to_json(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
     if v.is_none() {
         return Ok(Value::Null);
     }
@@ -50,7 +74,12 @@ fn to_json(v: &Bound<'_, PyAny>) -> PyResult<Value> {
         return Ok(u.into());
     }
     if let Ok(x) = v.extract::<f64>() {
-        return Ok(serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number));
+        return serde_json::Number::from_f64(x)
+            .map(Value::Number)
+            .ok_or_else(|| refused(false, name, v, "must be a finite number"));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return Err(refused(false, name, v, "out of range"));
     }
     if let Ok(s) = v.extract::<String>() {
         return Ok(Value::String(s));
@@ -58,19 +87,86 @@ fn to_json(v: &Bound<'_, PyAny>) -> PyResult<Value> {
     if let Ok(d) = v.cast::<PyDict>() {
         let mut m = serde_json::Map::new();
         for (k, x) in d.iter() {
-            m.insert(k.extract::<String>()?, to_json(&x)?);
+            let k = k
+                .extract::<String>()
+                .map_err(|_| refused(true, name, v, "its keys must be str"))?;
+            let x = to_json(&format!("{name}[{k:?}]"), &x)?;
+            m.insert(k, x);
         }
         return Ok(Value::Object(m));
     }
     if let Ok(items) = v.try_iter() {
-        return Ok(Value::Array(
-            items.map(|x| to_json(&x?)).collect::<PyResult<Vec<_>>>()?,
-        ));
+        let mut out = Vec::new();
+        for (n, x) in items.enumerate() {
+            if n == MAX_ITEMS {
+                return Err(refused(
+                    false,
+                    name,
+                    v,
+                    format!("more than {MAX_ITEMS} items"),
+                ));
+            }
+            out.push(to_json(&format!("{name}[{n}]"), &x?)?);
+        }
+        return Ok(Value::Array(out));
     }
-    Err(PyValueError::new_err(format!(
-        "cannot use {} as an input",
-        v.repr()?
-    )))
+    Err(refused(
+        true,
+        name,
+        v,
+        "must be a number, str, bool, None, sequence or dict",
+    ))
+}
+
+/// An argument of a function itself (not of a study's spec) as `T`: a value
+/// of the wrong type (`TypeError`) or outside `T`'s range (`ValueError`,
+/// e.g. a negative count) is refused naming the argument and `expected`.
+fn arg<'py, T>(
+    name: &str,
+    v: Option<&Bound<'py, PyAny>>,
+    expected: &str,
+    extract: impl Fn(&Bound<'py, PyAny>) -> PyResult<T>,
+) -> PyResult<Option<T>> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(None);
+    };
+    extract(v).map(Some).map_err(|e| {
+        let type_error = e.is_instance_of::<PyTypeError>(v.py());
+        refused(type_error, name, v, format!("must be {expected}"))
+    })
+}
+
+/// A checkpoint file given as `name`, its folder checked up front (as the
+/// command checks `--checkpoint`).
+fn checkpoint_file(name: &str, v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<PathBuf>> {
+    let path = arg(name, v, "a str or os.PathLike", |v| v.extract::<PathBuf>())?;
+    if let Some(p) = &path {
+        granular_studies::files::check_writable(name, p).map_err(PyValueError::new_err)?;
+    }
+    Ok(path)
+}
+
+/// The run-control arguments every study takes: the checkpoint file and
+/// the seconds between checkpoints.
+fn run_args(
+    checkpoint: Option<&Bound<'_, PyAny>>,
+    every: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(Option<PathBuf>, Option<f64>)> {
+    let path = checkpoint_file("checkpoint", checkpoint)?;
+    let every = arg("checkpoint_every", every, "a number of seconds", |v| {
+        v.extract::<f64>()
+    })?;
+    Ok((path, every))
+}
+
+/// The `threads` argument of `phase` and `resume` (the other studies take
+/// it in their spec), in [1, 1024] or None (all cores).
+fn threads_arg(threads: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    let t = arg("threads", threads, "an int in [1, 1024] or None", |v| {
+        v.extract::<usize>()
+    })?;
+    granular_studies::exec::resources::threads(t)
+        .map_err(|e| py_err(granular_studies::StudyError::from(e).into()))
 }
 
 /// JSON as Python objects.
@@ -102,11 +198,16 @@ fn to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
 }
 
 /// The spec `base` (a study's defaults as JSON) with the keyword arguments
-/// `kwargs` in place of its fields; a value the spec refuses is named.
+/// `kwargs` in place of its fields; a value the spec refuses is named (a
+/// `TypeError` for a value of the wrong type, else a `ValueError`).
 fn spec_of<T: DeserializeOwned>(mut base: Value, kwargs: &Bound<'_, PyDict>) -> PyResult<T> {
     let given: Vec<(String, Value)> = kwargs
         .iter()
-        .map(|(k, v)| Ok((k.extract::<String>()?, to_json(&v)?)))
+        .map(|(k, v)| {
+            let k = k.extract::<String>()?;
+            let v = to_json(&k, &v)?;
+            Ok((k, v))
+        })
         .collect::<PyResult<_>>()?;
     let defaults = base.clone();
     for (k, v) in &given {
@@ -119,11 +220,18 @@ fn spec_of<T: DeserializeOwned>(mut base: Value, kwargs: &Bound<'_, PyDict>) -> 
             one[k.as_str()] = v.clone();
             if let Err(e) = serde_json::from_value::<T>(one) {
                 let e = e.to_string();
-                return PyValueError::new_err(if e.starts_with("invalid ") && e.contains(" = ") {
+                // serde's message of a value of the wrong type
+                let wrong_type = e.starts_with("invalid type: ");
+                let msg = if e.starts_with("invalid ") && e.contains(" = ") {
                     e
                 } else {
                     format!("invalid {k} = {v}: {e}")
-                });
+                };
+                return if wrong_type {
+                    PyTypeError::new_err(msg)
+                } else {
+                    PyValueError::new_err(msg)
+                };
             }
         }
         PyValueError::new_err(whole.to_string())
@@ -241,11 +349,15 @@ fn hcs_result<'py>(py: Python<'py>, f: &HcsFinished) -> PyResult<Bound<'py, PyAn
 fn estimate<'py>(
     py: Python<'py>,
     spec: &Bound<'py, PyDict>,
-    precision: Option<&str>,
-    checkpoint: Option<PathBuf>,
-    checkpoint_every: Option<f64>,
+    precision: Option<Bound<'py, PyAny>>,
+    checkpoint: Option<Bound<'py, PyAny>>,
+    checkpoint_every: Option<Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let (checkpoint, checkpoint_every) = run_args(checkpoint.as_ref(), checkpoint_every.as_ref())?;
+    let precision = arg("precision", precision.as_ref(), "a str", |v| {
+        v.extract::<String>()
+    })?;
     let mut base = json(&TailSpec::DEFAULT);
     if let Some(p) = precision {
         let sizes = p
@@ -270,10 +382,11 @@ fn estimate<'py>(
 fn cool<'py>(
     py: Python<'py>,
     spec: &Bound<'py, PyDict>,
-    checkpoint: Option<PathBuf>,
-    checkpoint_every: Option<f64>,
+    checkpoint: Option<Bound<'py, PyAny>>,
+    checkpoint_every: Option<Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let (checkpoint, checkpoint_every) = run_args(checkpoint.as_ref(), checkpoint_every.as_ref())?;
     let spec: CoolSpec = spec_of(json(&CoolSpec::DEFAULT), spec)?;
     let study = spec.study().map_err(|e| py_err(e.into()))?;
     let mut job = CoolJob::start(&study, Value::Null, Solo).map_err(py_err)?;
@@ -297,10 +410,11 @@ fn cool_result<'py>(py: Python<'py>, job: CoolJob<Solo>) -> PyResult<Bound<'py, 
 fn md<'py>(
     py: Python<'py>,
     spec: &Bound<'py, PyDict>,
-    checkpoint: Option<PathBuf>,
-    checkpoint_every: Option<f64>,
+    checkpoint: Option<Bound<'py, PyAny>>,
+    checkpoint_every: Option<Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let (checkpoint, checkpoint_every) = run_args(checkpoint.as_ref(), checkpoint_every.as_ref())?;
     let spec: MdSpec = spec_of(json(&MdSpec::DEFAULT), spec)?;
     fn go<'py, const D: usize>(
         py: Python<'py>,
@@ -342,15 +456,15 @@ fn md_result<'py, const D: usize>(py: Python<'py>, job: &MdJob<D>) -> PyResult<B
 fn phase<'py>(
     py: Python<'py>,
     spec: &Bound<'py, PyDict>,
-    threads: Option<usize>,
-    checkpoint: Option<PathBuf>,
-    checkpoint_every: Option<f64>,
+    threads: Option<Bound<'py, PyAny>>,
+    checkpoint: Option<Bound<'py, PyAny>>,
+    checkpoint_every: Option<Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let (checkpoint, checkpoint_every) = run_args(checkpoint.as_ref(), checkpoint_every.as_ref())?;
+    let n = threads_arg(threads.as_ref())?;
     let options: SweepOptions = spec_of(json(&SweepOptions::DEFAULT), spec)?;
     let grid = options.grid().map_err(|e| py_err(e.into()))?;
-    let n = granular_studies::exec::resources::threads(threads)
-        .map_err(|e| py_err(granular_studies::StudyError::from(e).into()))?;
     let mut job = SweepJob::start(options, grid, Value::Null, n, Solo).map_err(py_err)?;
     run(py, &mut job, checkpoint, checkpoint_every, progress)?;
     phase_result(py, job)
@@ -397,14 +511,16 @@ fn phase_result<'py>(py: Python<'py>, job: SweepJob<Solo>) -> PyResult<Bound<'py
 #[pyo3(signature = (path, *, threads=None, checkpoint_every=None, progress=None))]
 fn resume<'py>(
     py: Python<'py>,
-    path: PathBuf,
-    threads: Option<usize>,
-    checkpoint_every: Option<f64>,
+    path: Bound<'py, PyAny>,
+    threads: Option<Bound<'py, PyAny>>,
+    checkpoint_every: Option<Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<(String, Bound<'py, PyAny>)> {
+    let path = checkpoint_file("path", Some(&path))?
+        .ok_or_else(|| PyTypeError::new_err("invalid path = None: must be a str or os.PathLike"))?;
+    let (_, checkpoint_every) = run_args(None, checkpoint_every.as_ref())?;
+    let threads = threads_arg(threads.as_ref())?;
     let read = checkpoint::read(&path).map_err(py_err)?;
-    let threads = granular_studies::exec::resources::threads(threads)
-        .map_err(|e| py_err(granular_studies::StudyError::from(e).into()))?;
     let ck = Some(path.clone());
     let body = read.payload.as_slice();
     let result = match read.command.as_str() {
@@ -464,8 +580,9 @@ fn resume<'py>(
 /// The defaults of a study's inputs (`"estimate"`, `"cool"`, `"md"`,
 /// `"phase"`): the library's, which the command's flags show too.
 #[pyfunction]
-fn defaults<'py>(py: Python<'py>, study: &str) -> PyResult<Bound<'py, PyAny>> {
-    let v = match study {
+fn defaults<'py>(py: Python<'py>, study: Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    let study = arg("study", Some(&study), "a str", |v| v.extract::<String>())?.unwrap_or_default();
+    let v = match study.as_str() {
         "estimate" | "tail" => json(&TailSpec::DEFAULT),
         "cool" => json(&CoolSpec::DEFAULT),
         "md" => json(&MdSpec::DEFAULT),

@@ -32,6 +32,17 @@ CASES = [
     (lambda: granular.phase(bootstrap=5), ["phase", "--bootstrap", "5"]),
     (lambda: granular.phase(collisions=50, windows=[10, 40]), ["phase", "--collisions", "50", "--windows", "10,40"]),
     (lambda: granular.phase(packing_fraction=0.9), ["phase", "--packing-fraction", "0.9"]),
+    # found by test_fuzz.py: 16 TB of sample times allocated (an abort); a radius
+    # refused as the derived box-side = inf; 200 000 threads started (minutes);
+    # a box with too many cells refused only after minutes of placing its
+    # particles, a box too small only when its run began
+    (lambda: granular.md(samples=10**12), ["md", "--samples", "1000000000000"]),
+    (lambda: granular.md(radius=1e200), ["md", "--radius", "1e200"]),
+    (lambda: granular.phase(threads=200_000), ["phase", "--threads", "200000"]),
+    (lambda: granular.phase(points=1, control_range=(1000, 2000)),
+     ["phase", "--points", "1", "--control-range", "1000,2000"]),
+    (lambda: granular.phase(points=1, control_range=(1e-9, 1e-8), packing_fraction=0.7),
+     ["phase", "--points", "1", "--control-range", "1e-9,1e-8", "--packing-fraction", "0.7"]),
 ]
 
 

@@ -10,30 +10,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
 }
 
 /// Checks before a long run that `path` can be written: its directory exists
-/// and is writable. `flag` names the option for the error message.
+/// and is writable ([`granular_studies::files::check_writable`]). `flag`
+/// names the option for the error message.
 pub fn check_writable(flag: &str, path: &Path) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if path.is_dir() {
-        return Err(usage(format!(
-            "--{flag} {}: is a directory",
-            path.display()
-        )));
-    }
-    if !dir.is_dir() {
-        return Err(usage(format!(
-            "--{flag} {}: directory {} does not exist",
-            path.display(),
-            dir.display()
-        )));
-    }
-    tempfile::Builder::new()
-        .prefix(".granular-check-")
-        .tempfile_in(dir)
-        .map(drop)
-        .map_err(|e| usage(format!("--{flag} {}: not writable ({e})", path.display())))
+    granular_studies::files::check_writable(&format!("--{flag}"), path).map_err(usage)
 }
 
 /// Serialises `value` as pretty JSON and writes it atomically.

@@ -59,3 +59,51 @@ pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), WriteErr
     s.push('\n');
     write_atomic(path, s.as_bytes())
 }
+
+/// Checks before a long run that `path` can be written: it is not a
+/// directory, its directory exists and a file can be created there. The
+/// message of a refusal begins with `what` (the option as the front end
+/// spells it, e.g. `--checkpoint` or `checkpoint`) and the path.
+pub fn check_writable(what: &str, path: &Path) -> Result<(), String> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if path.is_dir() {
+        return Err(format!("{what} {}: is a directory", path.display()));
+    }
+    if !dir.is_dir() {
+        return Err(format!(
+            "{what} {}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        ));
+    }
+    tempfile::Builder::new()
+        .prefix(".granular-check-")
+        .tempfile_in(dir)
+        .map(drop)
+        .map_err(|e| format!("{what} {}: not writable ({e})", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_writable;
+
+    #[test]
+    fn unwritable_paths_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(check_writable("--json", &dir.path().join("x.json")), Ok(()));
+        let missing = dir.path().join("no").join("x.json");
+        let e = check_writable("checkpoint", &missing).unwrap_err();
+        assert!(
+            e.starts_with("checkpoint ") && e.ends_with("does not exist"),
+            "{e}"
+        );
+        let e = check_writable("--csv", dir.path()).unwrap_err();
+        assert!(
+            e.starts_with("--csv ") && e.ends_with("is a directory"),
+            "{e}"
+        );
+    }
+}

@@ -284,6 +284,27 @@ pub fn classify(order: &Order, collapsed: bool, th: &Thresholds) -> Phase {
     }
 }
 
+/// The engine configuration of a run: its particles in the periodic box at
+/// its packing fraction, a Maxwellian start at T = 1.
+fn config<const D: usize>(spec: &RunSpec) -> Result<MdConfig<D>, StudyError> {
+    let container =
+        Container::<D>::box_for_packing(spec.particles, spec.radius, spec.packing_fraction)?;
+    Ok(MdConfig::<D>::new(spec.particles, spec.radius, container)
+        .with_tc(spec.tc)
+        .with_velocities(InitialVelocities::Maxwell { temperature: 1.0 })
+        .with_seed(spec.seed))
+}
+
+/// Checks the engine configuration of a run (the box, its cells, the
+/// particle number) without starting it.
+pub fn check_run(spec: &RunSpec) -> Result<(), StudyError> {
+    match spec.dim {
+        2 => Ok(config::<2>(spec)?.validate()?),
+        3 => Ok(config::<3>(spec)?.validate()?),
+        d => Err(ParameterError::out_of_range("dim", d, "2 or 3").into()),
+    }
+}
+
 /// Runs one cooling system and classifies its windows.
 pub fn run(spec: &RunSpec, th: &Thresholds) -> Result<RunResult, StudyError> {
     match spec.dim {
@@ -313,16 +334,11 @@ fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult,
         )
         .into());
     }
-    let container =
-        Container::<D>::box_for_packing(spec.particles, spec.radius, spec.packing_fraction)?;
-    let side = match container {
+    let cfg = config::<D>(spec)?;
+    let side = match cfg.container {
         Container::PeriodicBox { side } => side,
         Container::Sphere { .. } => unreachable!(),
     };
-    let cfg = MdConfig::<D>::new(spec.particles, spec.radius, container)
-        .with_tc(spec.tc)
-        .with_velocities(InitialVelocities::Maxwell { temperature: 1.0 })
-        .with_seed(spec.seed);
     let mut sim =
         Simulation::new(cfg, ConstantRestitution::new(spec.restitution)?).map_err(md_error)?;
     let n = spec.particles as f64;
@@ -576,7 +592,30 @@ impl Grid {
         if !(self.tc.is_finite() && self.tc >= 0.0) {
             return Err(ParameterError::out_of_range("tc", self.tc, "finite and >= 0").into());
         }
+        // every run's box, before any starts: the smallest and the largest
+        // control bound the particle numbers (a box too small for its cells,
+        // one with more cells or particles than the engine takes)
+        let lo = self.controls.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = self.controls.iter().copied().fold(0.0, f64::max);
+        for x in [lo, hi] {
+            check_run(&self.run_spec(self.restitutions[0], x, self.seed))?;
+        }
         Ok(())
+    }
+
+    /// The run at restitution `r` and control `x` with seed `seed`.
+    fn run_spec(&self, r: f64, x: f64, seed: u64) -> RunSpec {
+        RunSpec {
+            dim: self.dim,
+            restitution: r,
+            particles: particles_for_control(self.dim, x, self.packing_fraction),
+            packing_fraction: self.packing_fraction,
+            radius: self.radius,
+            tc: self.tc,
+            windows: self.windows.clone(),
+            samples_per_collision: self.samples_per_collision,
+            seed,
+        }
     }
 
     /// All runs, in a fixed order (restitution, control, replica; the
@@ -591,17 +630,7 @@ impl Grid {
         for &r in &rs {
             for &x in &self.controls {
                 for _ in 0..self.replicas {
-                    out.push(RunSpec {
-                        dim: self.dim,
-                        restitution: r,
-                        particles: particles_for_control(self.dim, x, self.packing_fraction),
-                        packing_fraction: self.packing_fraction,
-                        radius: self.radius,
-                        tc: self.tc,
-                        windows: self.windows.clone(),
-                        samples_per_collision: self.samples_per_collision,
-                        seed: self.seed.wrapping_add(out.len() as u64),
-                    });
+                    out.push(self.run_spec(r, x, self.seed.wrapping_add(out.len() as u64)));
                 }
             }
         }

@@ -1,5 +1,6 @@
 //! The configuration of an MD system, validated before a run.
 
+use super::cells::{grid, HYSTERESIS};
 use crate::container::{Container, Wall};
 use crate::init::InitialVelocities;
 use granular_kinetics::error::check;
@@ -122,6 +123,7 @@ impl<const D: usize> MdConfig<D> {
                 )?;
             }
         }
+        self.cell_grid()?;
         let eta = self.container.packing_fraction(self.particles, a);
         let limit = if D == 2 { 0.78 } else { 0.52 };
         if eta >= limit {
@@ -133,4 +135,49 @@ impl<const D: usize> MdConfig<D> {
         }
         Ok(())
     }
+
+    /// The cell grid of the container (cells of side ≥ σ plus the
+    /// hysteresis margin): (cells per dimension, cell side, margin, number of
+    /// cells), the container's extent from `origin`. More than 2^28 cells
+    /// (a container far larger than its particles) is refused, before any
+    /// particle is placed.
+    pub(super) fn cell_grid(&self) -> Result<CellGrid, ParameterError> {
+        let sigma = 2.0 * self.radius;
+        let (origin, extent) = match self.container {
+            Container::PeriodicBox { side } => (0.0, side),
+            Container::Sphere { radius } => (-radius, 2.0 * radius),
+        };
+        let (nc, w, hyst) = grid(extent, sigma, self.container.is_periodic(), HYSTERESIS[D]);
+        let cells = nc
+            .checked_pow(D as u32)
+            .filter(|&c| c <= 1 << 28)
+            .ok_or_else(|| {
+                ParameterError::out_of_range(
+                    "container",
+                    format!("{nc}^{D} cells"),
+                    "at most 2^28 cells of side σ",
+                )
+            })?;
+        Ok(CellGrid {
+            nc,
+            w,
+            hyst,
+            cells,
+            origin,
+        })
+    }
+}
+
+/// The cell grid of a container ([`MdConfig::cell_grid`]).
+pub(super) struct CellGrid {
+    /// Cells per dimension.
+    pub nc: usize,
+    /// Cell side.
+    pub w: f64,
+    /// Hysteresis margin δ.
+    pub hyst: f64,
+    /// Number of cells, nc^d.
+    pub cells: usize,
+    /// Lower corner of the grid in every coordinate.
+    pub origin: f64,
 }

@@ -48,7 +48,7 @@ use crate::container::Container;
 use crate::error::MdError;
 use crate::init::{initial_velocities, random_positions};
 use crate::queue::EventTree;
-use cells::{cell_capacity, grid, stencils, CHUNK, HYSTERESIS, PRIMARY};
+use cells::{cell_capacity, stencils, CHUNK, PRIMARY};
 use granular_kinetics::error::check;
 use granular_kinetics::memory::{self, HugeVec};
 use granular_kinetics::vector::{norm2, Vector};
@@ -312,22 +312,18 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     ) -> Result<Self, MdError> {
         let n = cfg.particles;
         let sigma = 2.0 * cfg.radius;
-        let (side, wall_r, origin, extent) = match cfg.container {
-            Container::PeriodicBox { side } => (side, 0.0, 0.0, side),
-            Container::Sphere { radius } => (0.0, radius - cfg.radius, -radius, 2.0 * radius),
+        let (side, wall_r) = match cfg.container {
+            Container::PeriodicBox { side } => (side, 0.0),
+            Container::Sphere { radius } => (0.0, radius - cfg.radius),
         };
         let periodic = cfg.container.is_periodic();
-        let (nc, w, hyst) = grid(extent, sigma, periodic, HYSTERESIS[D]);
-        let ncells = nc
-            .checked_pow(D as u32)
-            .filter(|&c| c <= 1 << 28)
-            .ok_or_else(|| {
-                ParameterError::out_of_range(
-                    "container",
-                    format!("{nc}^{D} cells"),
-                    "at most 2^28 cells of side σ",
-                )
-            })?;
+        let config::CellGrid {
+            nc,
+            w,
+            hyst,
+            cells: ncells,
+            origin,
+        } = cfg.cell_grid()?;
         // (the bound for the widened cell, which holds the assigned centres;
         // w + 2δ < 2σ: at most 4^3 = 64 slots, counted in a u8)
         let cap = cell_capacity(D, (w + 2.0 * hyst) / sigma);

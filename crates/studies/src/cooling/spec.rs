@@ -127,13 +127,7 @@ impl CoolingStudy {
                 "in [1, 4096]",
             ));
         }
-        if self.threads == 0 || self.threads > 1024 {
-            return Err(ParameterError::out_of_range(
-                "threads",
-                self.threads,
-                "in [1, 1024]",
-            ));
-        }
+        crate::exec::resources::threads(Some(self.threads))?;
         if !(2..=1_000_000).contains(&self.samples) {
             return Err(ParameterError::out_of_range(
                 "samples",

@@ -65,14 +65,41 @@ pub fn check_dsmc_memory_block(
     )
 }
 
-/// The worker threads of a run: `threads` (≥ 1), or all available cores.
-/// The thread count never changes a result.
+/// The most worker threads a run takes (more would only cost memory and
+/// thread start-up: every study's work comes in far fewer pieces).
+pub const MAX_THREADS: usize = 1024;
+
+/// The worker threads of a run: `threads` (in [1, [`MAX_THREADS`]]), or all
+/// available cores (at most [`MAX_THREADS`]). The thread count never changes
+/// a result.
 pub fn threads(threads: Option<usize>) -> Result<usize, granular_kinetics::ParameterError> {
     match threads {
-        Some(0) => Err(granular_kinetics::ParameterError::out_of_range(
-            "threads", 0, ">= 1",
-        )),
+        Some(k) if !(1..=MAX_THREADS).contains(&k) => {
+            Err(granular_kinetics::ParameterError::out_of_range(
+                "threads",
+                k,
+                format!("in [1, {MAX_THREADS}]"),
+            ))
+        }
         Some(k) => Ok(k),
-        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get().min(MAX_THREADS))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{threads, MAX_THREADS};
+
+    #[test]
+    fn threads_are_bounded() {
+        assert_eq!(threads(Some(1)).unwrap(), 1);
+        assert_eq!(threads(Some(MAX_THREADS)).unwrap(), MAX_THREADS);
+        let all = threads(None).unwrap();
+        assert!((1..=MAX_THREADS).contains(&all));
+        // `phase --threads 200000` once started 200 000 threads (minutes)
+        for k in [0, MAX_THREADS + 1, 200_000, usize::MAX] {
+            let e = threads(Some(k)).unwrap_err().to_string();
+            assert_eq!(e, format!("invalid threads = {k}: must be in [1, 1024]"));
+        }
     }
 }

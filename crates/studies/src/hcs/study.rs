@@ -285,13 +285,7 @@ impl HcsStudy {
                 "in [1, 4096]",
             ));
         }
-        if self.threads == 0 || self.threads > 1024 {
-            return Err(ParameterError::out_of_range(
-                "threads",
-                self.threads,
-                "in [1, 1024]",
-            ));
-        }
+        crate::exec::resources::threads(Some(self.threads))?;
         check(
             "warmup",
             self.warmup,

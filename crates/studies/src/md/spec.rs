@@ -69,7 +69,7 @@ pub struct MdSpec {
     pub packing_fraction: Option<f64>,
     /// Radius R of the circle/sphere (instead of the packing fraction).
     pub container_radius: Option<f64>,
-    /// Particle radius a.
+    /// Particle radius a, in [1e-100, 1e100].
     pub radius: f64,
     /// Restitution coefficient r in (0, 1].
     pub restitution: f64,
@@ -83,7 +83,8 @@ pub struct MdSpec {
     pub t_end: Option<f64>,
     /// Collisions per particle: alone the end of the run, with `t_end` a cap.
     pub collisions: Option<f64>,
-    /// Samples of T(t) besides t = 0 (None: see [`MdSpec::sample_count`]).
+    /// Samples of T(t) besides t = 0, in [1, [`MAX_SAMPLES`]] (None: see
+    /// [`MdSpec::sample_count`]).
     pub samples: Option<usize>,
     /// Collisions per particle skipped by the Haff fit at the start.
     pub fit_transient: f64,
@@ -136,6 +137,9 @@ impl MdSpec {
     };
 }
 
+/// The most samples of T(t) a run takes (the plan holds them all in memory).
+pub const MAX_SAMPLES: usize = 1_000_000;
+
 fn positive(name: &'static str, x: f64) -> Result<f64, ParameterError> {
     check(name, x, |x| x > 0.0, "finite and > 0")
 }
@@ -176,8 +180,12 @@ impl MdSpec {
         if let Some(c) = self.collisions {
             positive("collisions", c)?;
         }
-        if self.samples == Some(0) {
-            return Err(ParameterError::out_of_range("samples", 0, ">= 1"));
+        if let Some(k) = self.samples.filter(|k| !(1..=MAX_SAMPLES).contains(k)) {
+            return Err(ParameterError::out_of_range(
+                "samples",
+                k,
+                format!("in [1, {MAX_SAMPLES}]"),
+            ));
         }
         check(
             "fit-transient",
@@ -215,7 +223,13 @@ impl MdSpec {
             ))
             .into());
         }
-        let a = positive("radius", self.radius)?;
+        // a^d stays finite: the container's size follows from it
+        let a = check(
+            "radius",
+            self.radius,
+            |x| (1e-100..=1e100).contains(&x),
+            "in [1e-100, 1e100]",
+        )?;
         let container = match self.container {
             MdContainer::Circle => match (self.container_radius, self.packing_fraction) {
                 (Some(r), _) => Container::sphere(positive("container-radius", r)?)?,

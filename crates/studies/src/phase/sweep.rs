@@ -302,6 +302,14 @@ impl<G: Group> SweepJob<G> {
             .filter(|&i| finished[i])
             .map(|i| cost_units(&jobs[i]) as f64)
             .sum();
+        // the memory of the runs in flight at once: this rank's largest
+        let mut sizes: Vec<f64> = mine.iter().map(|&i| jobs[i].particles as f64).collect();
+        sizes.sort_by(|a, b| b.total_cmp(a));
+        let peak: f64 = sizes.iter().take(nthreads).sum();
+        crate::exec::resources::check_memory(
+            peak * crate::md::run::BYTES_PER_PARTICLE,
+            "lower --control-range or --threads, or raise --packing-fraction",
+        )?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(nthreads)
             .build()
