@@ -2,6 +2,7 @@
 granular/__init__.py for the conventions: T = m<|v-u|^2>/d, z = E/T,
 phi the probability density of z with integral 1, k_B = m = sigma = 1)."""
 
+import os
 from typing import Any, Callable, ClassVar, Dict, Iterator, KeysView, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -12,6 +13,7 @@ __version__: str
 F64 = npt.NDArray[np.float64]
 U64 = npt.NDArray[np.uint64]
 Progress = Union[None, bool, Callable[[float], Any]]
+PathLike = Union[str, os.PathLike[str]]
 
 class Estimate:
     """A value with its standard error (one sigma); NaN where none exists."""
@@ -240,7 +242,7 @@ def estimate(
     xi0_squared: Optional[float] = None,
     kick_interval: Optional[float] = None,
     deep: Union[None, bool, Dict[str, Any]] = None,
-    checkpoint: Optional[str] = None,
+    checkpoint: Optional[PathLike] = None,
     checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> HcsResult: ...
@@ -266,7 +268,7 @@ def cool(
     seed: Optional[int] = None,
     threads: Optional[int] = None,
     clock: Optional[str] = None,
-    checkpoint: Optional[str] = None,
+    checkpoint: Optional[PathLike] = None,
     checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> CoolResult: ...
@@ -294,7 +296,7 @@ def md(
     profile_bins: Optional[int] = None,
     collapse_threshold: Optional[float] = None,
     seed: Optional[int] = None,
-    checkpoint: Optional[str] = None,
+    checkpoint: Optional[PathLike] = None,
     checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> MdResult: ...
@@ -314,12 +316,12 @@ def phase(
     elastic_controls: Optional[bool] = None,
     seed: Optional[int] = None,
     threads: Optional[int] = None,
-    checkpoint: Optional[str] = None,
+    checkpoint: Optional[PathLike] = None,
     checkpoint_every: Optional[float] = None,
     progress: Progress = None,
 ) -> PhaseResult: ...
 def resume(
-    path: str,
+    path: PathLike,
     *,
     threads: Optional[int] = None,
     checkpoint_every: Optional[float] = None,
