@@ -1138,9 +1138,9 @@ def md(
         Collisions per particle, finite and > 0: alone the end of the run
         (samples equally spaced in collisions), with ``t_end`` a cap.
     samples : int or None, default None
-        Samples of T(t) besides t = 0, >= 1. None: 100 with ``t_end``;
-        with ``collisions`` alone 2 per collision per particle, within
-        [100, 2000].
+        Samples of T(t) besides t = 0, in [1, 1000000]. None: 100 with
+        ``t_end``; with ``collisions`` alone 2 per collision per particle,
+        within [100, 2000].
     fit_transient : float, default 5.0
         Collisions per particle skipped by the Haff fit at the start,
         finite and >= 0.

@@ -35,7 +35,8 @@ CASES = [
     # found by test_fuzz.py: 16 TB of sample times allocated (an abort); a radius
     # refused as the derived box-side = inf; 200 000 threads started (minutes);
     # a box with too many cells refused only after minutes of placing its
-    # particles, a box too small only when its run began
+    # particles, a box too small only when its run began, one of more
+    # particles than the engine takes with a saturated count
     (lambda: granular.md(samples=10**12), ["md", "--samples", "1000000000000"]),
     (lambda: granular.md(radius=1e200), ["md", "--radius", "1e200"]),
     (lambda: granular.phase(threads=200_000), ["phase", "--threads", "200000"]),
@@ -43,6 +44,9 @@ CASES = [
      ["phase", "--points", "1", "--control-range", "1000,2000"]),
     (lambda: granular.phase(points=1, control_range=(1e-9, 1e-8), packing_fraction=0.7),
      ["phase", "--points", "1", "--control-range", "1e-9,1e-8", "--packing-fraction", "0.7"]),
+    # (refused as "invalid particles = 18446744073709551615")
+    (lambda: granular.phase(points=1, packing_fraction=1e-57),
+     ["phase", "--points", "1", "--packing-fraction", "1e-57"]),
 ]
 
 

@@ -15,8 +15,11 @@ of each such parameter is named in COSTLY. Defects this test found, each
 fixed and kept as a regression test below or in test_errors.py: NaN and
 infinity taken as "not given" (the default) by every optional number
 (JSON has no NaN); md(samples=10**12) aborting the interpreter (16 TB
-allocated); phase(threads=200000) starting 200 000 threads; phase boxes
-with too many cells refused only after minutes of placing particles;
+allocated); md(radius=1e200) refused as the derived "box-side = inf";
+phase(threads=200000) starting 200 000 threads; phase boxes
+with too many cells refused only after minutes of placing particles,
+boxes of more particles than the engine takes refused as "particles =
+18446744073709551615" (found by the long run, GRANULAR_FUZZ_EXAMPLES=5000);
 phase(threads=-1) raising OverflowError; a checkpoint in a missing folder
 accepted; wrong types named in no message (windows, deep's keys, precision,
 checkpoint, the study of defaults).
@@ -24,6 +27,7 @@ checkpoint, the study of defaults).
 
 import inspect
 import math
+import os
 import signal
 import tempfile
 
@@ -50,8 +54,7 @@ INF = math.inf
 DSMC = {"particles": (400, 2**32), "replicas": (4, 4096), "threads": (8, 1024),
         "collisions": (20, 1e9), "warmup": (20, 1e9)}
 COSTLY = {
-    "estimate": {**DSMC, "kick_interval": (0, 0.002), "tracers": (20, 400),
-                 "pilot": (20, 1e6)},
+    "estimate": {**DSMC, "kick_interval": (0, 0.002)},
     "cool": {**DSMC, "t_end": (50, INF), "samples": (1000, 1e6)},
     "md": {"particles": (60, 2**32), "collisions": (20, INF), "t_end": (50, INF),
            "samples": (2000, 1e6), "container_radius": (50, 2e4),
@@ -60,6 +63,9 @@ COSTLY = {
               "collisions": (20, INF), "windows": (20, INF), "bootstrap": (400, 5000),
               "control_range": (15, 1e5), "packing_fraction": (1e-9, 0.02)},
 }
+# the same for the options of `deep` (a dict)
+COSTLY_DEEP = {"tracers": (20, 100), "pilot": (20, 1e6), "warmup": (20, 1e9)}
+
 WORDS = {
     "model": ["hard-sphere", "maxwell"], "drive": ["none", "scaled", "white-noise"],
     "precision": ["quick", "standard", "deep"], "clock": ["mean", "poisson"],
@@ -86,10 +92,17 @@ def numbers_in(value):
     return [x for x in items if isinstance(x, (int, float)) and not isinstance(x, bool)]
 
 
+def costly(value, band):
+    lo, hi = band
+    return any(lo < x <= hi for x in numbers_in(value))
+
+
 def cheap(name, study):
-    lo, hi = COSTLY[study].get(name, (INF, INF))
-    return lambda v: (v is not None or hi == INF and lo == INF) and not any(
-        lo < x <= hi for x in numbers_in(v))
+    band = COSTLY[study].get(name)
+    if name == "deep":
+        return lambda v: not isinstance(v, dict) or not any(
+            costly(x, COSTLY_DEEP[k]) for k, x in v.items() if k in COSTLY_DEEP)
+    return lambda v: band is None or (v is not None and not costly(v, band))
 
 
 def not_finite(v):
@@ -182,7 +195,9 @@ def check(study, changed):
     return "accepted"
 
 
-SETTINGS = settings(max_examples=400, derandomize=True, deadline=None, database=None,
+# GRANULAR_FUZZ_EXAMPLES=5000 for a long run (not in the test command)
+EXAMPLES = int(os.environ.get("GRANULAR_FUZZ_EXAMPLES", "400"))
+SETTINGS = settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 SEEN = {}
 
@@ -200,7 +215,7 @@ def test_fuzzed_keywords_are_accepted_or_refused_by_name(study):
     SEEN[study] = outcomes
     print(study, outcomes)
     # the draws reach both sides of the validation
-    assert outcomes["accepted"] >= 20 and outcomes["refused"] >= 100, outcomes
+    assert outcomes["accepted"] >= EXAMPLES // 40 and outcomes["refused"] >= EXAMPLES // 4, outcomes
 
 
 def test_the_tiny_runs_are_valid():

@@ -163,13 +163,17 @@ pub fn control_parameter(dim: usize, particles: usize, side: f64, radius: f64) -
 /// The number of particles whose box at packing fraction η has control
 /// parameter ≈ X (d = 2: N = πX²/η; d = 3: N = (4π/3)² X³/η²), at least 8.
 pub fn particles_for_control(dim: usize, control: f64, packing_fraction: f64) -> usize {
-    let n = if dim == 2 {
+    (particle_number(dim, control, packing_fraction).round() as usize).max(8)
+}
+
+/// N of [`particles_for_control`] before rounding.
+fn particle_number(dim: usize, control: f64, packing_fraction: f64) -> f64 {
+    if dim == 2 {
         std::f64::consts::PI * control * control / packing_fraction
     } else {
         (4.0 * std::f64::consts::PI / 3.0).powi(2) * control.powi(3)
             / (packing_fraction * packing_fraction)
-    };
-    (n.round() as usize).max(8)
+    }
 }
 
 /// Summary of the order parameters in one window.
@@ -598,7 +602,22 @@ impl Grid {
         let lo = self.controls.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = self.controls.iter().copied().fold(0.0, f64::max);
         for x in [lo, hi] {
-            check_run(&self.run_spec(self.restitutions[0], x, self.seed))?;
+            let n = particle_number(self.dim, x, self.packing_fraction);
+            // (the engine's own message would show N saturated to usize::MAX)
+            let why = if n > u32::MAX as f64 {
+                "more than the engine takes".to_string()
+            } else {
+                match check_run(&self.run_spec(self.restitutions[0], x, self.seed)) {
+                    Ok(()) => continue,
+                    Err(e) => e.to_string(),
+                }
+            };
+            return Err(ParameterError::Inconsistent(format!(
+                "control-range and packing-fraction: the runs at X = {x} and packing fraction {} \
+                 have {n:.4e} particles: {why}",
+                self.packing_fraction
+            ))
+            .into());
         }
         Ok(())
     }
