@@ -182,35 +182,40 @@ fn start<const D: usize>(spec: &MdSpec, outputs: RunOutputs) -> anyhow::Result<(
     finish(MdJob::<D>::start(spec, outputs.to_value())?, outputs)
 }
 
-/// Continues an `md` run from its checkpoint payload (`quiet`: no progress bar).
-pub fn resume(
+/// Restores an `md` run from its checkpoint payload, with the outputs it
+/// writes.
+pub fn restore(
     path: &Path,
     format: FormatVersion,
     body: &[u8],
     over: &crate::driver::ResumeOverrides,
-) -> anyhow::Result<()> {
-    fn go<const D: usize>(
-        path: &Path,
-        format: FormatVersion,
-        body: &[u8],
-        over: &crate::driver::ResumeOverrides,
-    ) -> anyhow::Result<()> {
-        let job = MdJob::<D>::resume(path, format, body)?;
-        let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
-        finish(job, outputs)
-    }
-    match granular_studies::md::run::payload_dim(path, body)? {
-        2 => go::<2>(path, format, body, over),
-        3 => go::<3>(path, format, body, over),
-        d => Err(usage(format!(
-            "checkpoint {} refused: dimension {d} is not 2 or 3",
-            path.display()
-        ))),
-    }
+) -> anyhow::Result<(crate::resume::Restored<'static>, RunOutputs)> {
+    use crate::resume::{refused, Restored};
+    let outputs = |o: &Value| RunOutputs::resumed(o, path, over);
+    Ok(
+        match granular_studies::md::run::payload_dim(path, body).map_err(|e| refused(path, e))? {
+            2 => {
+                let job = MdJob::<2>::resume(path, format, body).map_err(|e| refused(path, e))?;
+                let o = outputs(job.outputs())?;
+                (Restored::Md2(job), o)
+            }
+            3 => {
+                let job = MdJob::<3>::resume(path, format, body).map_err(|e| refused(path, e))?;
+                let o = outputs(job.outputs())?;
+                (Restored::Md3(job), o)
+            }
+            d => {
+                return Err(usage(format!(
+                    "checkpoint {} refused: dimension {d} is not 2 or 3",
+                    path.display()
+                )))
+            }
+        },
+    )
 }
 
 /// Runs to the end (checkpointing, interruptible), then writes the outputs.
-fn finish<const D: usize>(mut job: MdJob<D>, outputs: RunOutputs) -> anyhow::Result<()> {
+pub(crate) fn finish<const D: usize>(mut job: MdJob<D>, outputs: RunOutputs) -> anyhow::Result<()> {
     driver::drive(&mut job, &outputs)?;
     let doc = job.document();
     let run = job.run();

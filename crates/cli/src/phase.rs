@@ -177,26 +177,30 @@ pub fn run_cli(args: PhaseArgs, g: &dyn Group) -> anyhow::Result<()> {
     finish(job, outputs, g)
 }
 
-/// Continues a `phase` sweep from its checkpoint (read by rank 0:
-/// `payload` in `format`) with `nthreads` threads per rank (`quiet`: no
-/// progress bar), with any number of ranks: the runs left are assigned
+/// Restores a `phase` sweep from its checkpoint (read by rank 0:
+/// `payload` in `format`) with `nthreads` threads per rank, with the
+/// outputs it writes, for any number of ranks: the runs left are assigned
 /// anew.
-pub fn resume(
+pub fn restore<'g>(
     path: &Path,
     payload: Option<(FormatVersion, &[u8])>,
     nthreads: usize,
     over: &crate::driver::ResumeOverrides,
-    g: &dyn Group,
-) -> anyhow::Result<()> {
+    g: &'g dyn Group,
+) -> anyhow::Result<(SweepJob<&'g dyn Group>, RunOutputs)> {
     let read = payload.map(|(f, b)| SweepCheckpoint::decode(path, f, b));
-    let job = SweepJob::resume(read, nthreads, g)?;
+    let job = SweepJob::resume(read, nthreads, g).map_err(|e| crate::resume::refused(path, e))?;
     let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
-    finish(job, outputs, g)
+    Ok((job, outputs))
 }
 
 /// Runs the sweep to the end (checkpointing, interruptible), then rank 0
 /// writes the outputs.
-fn finish(mut job: SweepJob<&dyn Group>, out: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
+pub(crate) fn finish(
+    mut job: SweepJob<&dyn Group>,
+    out: RunOutputs,
+    g: &dyn Group,
+) -> anyhow::Result<()> {
     driver::drive(&mut job, &out)?;
     let done = job.finish()?;
     let written = done.map_or(Ok(()), |f| -> anyhow::Result<()> {

@@ -237,26 +237,30 @@ pub fn run(args: TailArgs, g: &dyn Group) -> anyhow::Result<()> {
     finish(job, outputs, g)
 }
 
-/// Continues a `tail` run from its checkpoint (read by rank 0: `payload`)
-/// on `threads` threads per rank (`quiet`: no progress bar); in an MPI job
-/// rank 0 shares the replicas out in blocks over the ranks, whatever their
-/// number when the checkpoint was written.
-pub fn resume(
+/// Restores a `tail` run from its checkpoint (read by rank 0: `payload`)
+/// on `threads` threads per rank, with the outputs it writes; in an MPI
+/// job rank 0 shares the replicas out in blocks over the ranks, whatever
+/// their number when the checkpoint was written.
+pub fn restore<'g>(
     path: &Path,
     payload: Option<&[u8]>,
     threads: usize,
     over: &crate::driver::ResumeOverrides,
-    g: &dyn Group,
-) -> anyhow::Result<()> {
+    g: &'g dyn Group,
+) -> anyhow::Result<(HcsJob<&'g dyn Group>, RunOutputs)> {
     let read = payload.map(|b| checkpoint::decode::<RunCheckpoint<_>>(path, b));
-    let job = HcsJob::resume(read, threads, g)?;
+    let job = HcsJob::resume(read, threads, g).map_err(|e| crate::resume::refused(path, e))?;
     let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
-    finish(job, outputs, g)
+    Ok((job, outputs))
 }
 
 /// Runs to the end (checkpointing, interruptible), then rank 0 writes the
 /// outputs.
-fn finish(mut job: HcsJob<&dyn Group>, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
+pub(crate) fn finish(
+    mut job: HcsJob<&dyn Group>,
+    outputs: RunOutputs,
+    g: &dyn Group,
+) -> anyhow::Result<()> {
     driver::drive(&mut job, &outputs)?;
     let done = job.finish()?;
     let written = done.map_or(Ok(()), |f| write_results(f, &outputs));

@@ -36,7 +36,12 @@ pub fn chi(d: usize, eta: f64) -> f64 {
 
 /// Validated properties of a homogeneous gas of identical smooth hard
 /// disks/spheres: the inputs of every collision rate.
+///
+/// Deserialised (from a checkpoint) only if it is one of the gases that
+/// [`GasProperties::dilute`] or [`GasProperties::enskog`] give: its
+/// packing fraction, density and χ those of its other inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "StoredGas")]
 pub struct GasProperties {
     dim: usize,
     density: f64,
@@ -44,6 +49,35 @@ pub struct GasProperties {
     mass: f64,
     packing_fraction: f64,
     chi: f64,
+}
+
+/// The fields of a [`GasProperties`] as stored, before they are checked.
+#[derive(Deserialize)]
+struct StoredGas {
+    dim: usize,
+    density: f64,
+    diameter: f64,
+    mass: f64,
+    packing_fraction: f64,
+    chi: f64,
+}
+
+impl TryFrom<StoredGas> for GasProperties {
+    type Error = ParameterError;
+    fn try_from(s: StoredGas) -> Result<Self, ParameterError> {
+        let g = if s.chi == 1.0 {
+            Self::dilute(s.dim, s.density, s.diameter, s.mass)?
+        } else {
+            Self::enskog(s.dim, s.packing_fraction, s.diameter, s.mass)?
+        };
+        if (g.density, g.packing_fraction, g.chi) != (s.density, s.packing_fraction, s.chi) {
+            return Err(ParameterError::Inconsistent(format!(
+                "gas of density {}, packing fraction {} and χ = {}: not those of its diameter {} (density {}, packing fraction {}, χ = {})",
+                s.density, s.packing_fraction, s.chi, s.diameter, g.density, g.packing_fraction, g.chi
+            )));
+        }
+        Ok(g)
+    }
 }
 
 /// The range of a dimensional input (density, diameter, mass): far from

@@ -161,6 +161,45 @@ impl Runner {
         }
     }
 
+    /// Checks a runner read from a checkpoint against the simulation's
+    /// `collisions` so far: a checkpoint spacing of at least one collision,
+    /// a target index within the plan (the last one reached only when the
+    /// run is done), and a next checkpoint observation ahead of the
+    /// simulation by at most one spacing — the invariants [`Runner::step`]
+    /// relies on to make progress (a spacing of 0, say, would observe the
+    /// same point for ever). Returns what is wrong.
+    pub fn check(&self, collisions: u64) -> Result<(), String> {
+        let n = self.plan.targets.len();
+        if self.chk_step == Some(0) {
+            return Err("checkpoint spacing of 0 collisions".into());
+        }
+        if self.target > n || (!self.done && self.target == n) {
+            return Err(format!("target {} of a plan of {n}", self.target));
+        }
+        if self.samples > self.target + 1 {
+            return Err(format!(
+                "{} samples at target {}",
+                self.samples, self.target
+            ));
+        }
+        match self.chk_step {
+            Some(step) if !self.done => {
+                let ahead = self.next_chk.checked_sub(collisions);
+                if !ahead.is_some_and(|a| a > 0 && a <= step) {
+                    return Err(format!(
+                        "next checkpoint at {} collisions, spacing {step}, simulation at {collisions}",
+                        self.next_chk
+                    ));
+                }
+            }
+            None if self.next_chk != u64::MAX => {
+                return Err("a next checkpoint without a spacing".into());
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
     /// The plan.
     pub fn plan(&self) -> &RunPlan {
         &self.plan

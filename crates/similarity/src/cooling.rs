@@ -101,6 +101,19 @@ impl CoolingAccumulator {
         })
     }
 
+    /// Checks an accumulator read back (from a checkpoint) that should be
+    /// of `particles` particles in dimension `dim`: those, and the
+    /// invariants of [`CoolingAccumulator::new`].
+    pub fn check(&self, dim: usize, particles: usize) -> Result<()> {
+        if (self.dim, self.particles) != (dim, particles) {
+            return Err(invalid(format!(
+                "cooling accumulator for (d, N) = ({}, {}), not ({dim}, {particles})",
+                self.dim, self.particles
+            )));
+        }
+        Self::new(self.dim, self.particles, self.collisions_per_block).map(|_| ())
+    }
+
     /// Records an interval: Δln T from the collisions (≤ 0), √T Δt and the
     /// number of collisions. Closes the block when it is full.
     pub fn record_interval(

@@ -255,6 +255,22 @@ impl ScaledDistribution {
         Ok(self)
     }
 
+    /// Checks the invariants of an accumulator read back (from a
+    /// checkpoint) that should be of dimension `dim`: that dimension,
+    /// blocks of 1 to 2³² snapshots, an even maximum of at least 4 blocks
+    /// and fewer closed blocks than it, a finite largest z — what adding
+    /// and merging rely on (a maximum of 0 blocks, say, would merge for
+    /// ever).
+    pub fn check(&self, dim: usize) -> Result<()> {
+        check_blocking(
+            (self.dim, dim),
+            self.snapshots_per_block,
+            self.max_blocks,
+            self.blocks.len(),
+            self.z_max,
+        )
+    }
+
     /// Spatial dimension.
     pub fn dim(&self) -> usize {
         self.dim
@@ -745,6 +761,35 @@ impl WeightedDistribution {
         })
     }
 
+    /// Checks the invariants of an accumulator read back that should be
+    /// of dimension `dim`: those of [`ScaledDistribution::check`], and
+    /// blocks of as many weights as counts, the weights finite and ≥ 0 and
+    /// summing to the block's total.
+    pub fn check(&self, dim: usize) -> Result<()> {
+        check_blocking(
+            (self.dim, dim),
+            self.snapshots_per_block,
+            self.max_blocks,
+            self.blocks.len(),
+            self.z_max,
+        )?;
+        for b in self.blocks.iter().chain(std::iter::once(&self.current)) {
+            let sum: f64 = b.weights.iter().sum();
+            if b.weights.len() != b.counts.len()
+                || b.weights.iter().any(|w| !(w.is_finite() && *w >= 0.0))
+                || !(b.total.is_finite() && (b.total - sum).abs() <= 1e-9 * b.total.abs().max(sum))
+            {
+                return Err(invalid(
+                    "a weighted block whose weights do not match its counts or its total",
+                ));
+            }
+        }
+        if self.z_sum.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+            return Err(invalid("a weighted Σ w z that is not finite and ≥ 0"));
+        }
+        Ok(())
+    }
+
     /// Bin specification.
     pub fn spec(&self) -> &BinSpec {
         &self.spec
@@ -873,6 +918,37 @@ impl Absorb for WeightedBlock {
     fn absorb(&mut self, o: &WeightedBlock) {
         WeightedBlock::absorb(self, o)
     }
+}
+
+/// The invariants of a blocked accumulator (see
+/// [`ScaledDistribution::check`]).
+fn check_blocking(
+    (dim, want): (usize, usize),
+    snapshots_per_block: usize,
+    max_blocks: usize,
+    blocks: usize,
+    z_max: f64,
+) -> Result<()> {
+    if dim != want {
+        return Err(invalid(format!("dimension {dim}, not {want}")));
+    }
+    granular_kinetics::error::check_dim(dim)?;
+    if !(1..=1 << 32).contains(&snapshots_per_block) {
+        return Err(invalid(format!(
+            "snapshots per block = {snapshots_per_block} must be in [1, 2^32]"
+        )));
+    }
+    if max_blocks < 4 || max_blocks % 2 != 0 || blocks >= max_blocks {
+        return Err(invalid(format!(
+            "{blocks} closed blocks of at most {max_blocks}: need an even maximum ≥ 4, not reached"
+        )));
+    }
+    if !(z_max.is_finite() && z_max >= 0.0) {
+        return Err(invalid(format!(
+            "largest z = {z_max} must be finite and ≥ 0"
+        )));
+    }
+    Ok(())
 }
 
 /// While `blocks` holds ≥ `max_blocks`, merges neighbours in pairs and

@@ -103,6 +103,42 @@ impl<const D: usize> Observer<D> for ReplicaAcc {
 }
 
 impl ReplicaAcc {
+    /// Checks an accumulator read from a checkpoint against its study:
+    /// dimension, drive, particles and bins the study's, and the
+    /// invariants of its histograms and cooling blocks
+    /// ([`ScaledDistribution::check`], [`CoolingAccumulator::check`]).
+    pub(super) fn check(&self, s: &HcsStudy) -> Result<(), String> {
+        if self.dim != s.gas.dim()
+            || self.scaled != (s.drive == HcsDrive::Scaled)
+            || self.particles != s.particles
+            || self.snaps_per_block == 0
+        {
+            return Err("dimension, drive, particles or block length not the study's".into());
+        }
+        let bins = std::iter::once(self.hist.spec())
+            .chain(self.pilot.iter().map(|p| p.spec()))
+            .chain(
+                self.deep
+                    .iter()
+                    .flat_map(|d| d.halves.iter().map(|h| h.spec())),
+            );
+        if bins.into_iter().any(|b| *b != s.bins) {
+            return Err("histogram bins not the study's".into());
+        }
+        let d = s.gas.dim();
+        let histograms = self
+            .pilot
+            .iter()
+            .chain(self.deep.iter().flat_map(|x| x.halves.iter()))
+            .map(|h| h.check(d));
+        std::iter::once(self.hist.check(d))
+            .chain(std::iter::once(self.cool.check(d, s.particles)))
+            .chain(histograms)
+            .collect::<Result<Vec<()>, _>>()
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+
     pub(super) fn new(s: &HcsStudy, snaps_per_block: usize) -> Result<Self, SimilarityError> {
         let d = s.gas.dim();
         let coll_per_block = ((snaps_per_block as f64 * s.snapshot_interval * s.particles as f64

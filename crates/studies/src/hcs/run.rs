@@ -140,6 +140,13 @@ impl HcsRun {
         if !ok {
             return Err(bad());
         }
+        for acc in &cp.accs {
+            acc.check(&study).map_err(|e| {
+                StudyError::Parameter(ParameterError::Inconsistent(format!(
+                    "checkpoint is inconsistent: accumulator: {e}"
+                )))
+            })?;
+        }
         Ok(Self {
             study: study.clone(),
             phase: cp.phase,

@@ -240,12 +240,26 @@ impl<const D: usize> MdRun<D> {
     pub fn resume(path: &Path, cp: MdCheckpoint<D>) -> Result<Self, ExecError> {
         let restitution = cp.spec.restitution_model().map_err(StudyError::from)?;
         let at = cp.at;
-        let sim = Simulation::from_state_record(at.sim.clone(), restitution).map_err(|e| {
+        let refused = |why: String| {
             ExecError::Refused(format!(
-                "checkpoint {} refused: inconsistent MD state ({e})",
+                "checkpoint {} refused: inconsistent MD state ({why})",
                 path.display()
             ))
-        })?;
+        };
+        let sim = Simulation::from_state_record(at.sim.clone(), restitution)
+            .map_err(|e| refused(e.to_string()))?;
+        // the state must be the spec's run: its configuration and plan
+        // (what the steps and the document read from the spec)
+        let cfg = cp.spec.config::<D>()?;
+        if cfg != *sim.config() {
+            return Err(refused("the engine configuration is not the spec's".into()));
+        }
+        if *at.runner.plan() != cp.spec.plan() {
+            return Err(refused("the run plan is not the spec's".into()));
+        }
+        at.runner
+            .check(sim.counters().collisions)
+            .map_err(|e| refused(format!("run plan: {e}")))?;
         Ok(Self {
             cfg: *sim.config(),
             synced_collisions: sim.counters().collisions,

@@ -280,7 +280,13 @@ impl<G: Group> SweepJob<G> {
         }
         let mut results: Vec<Option<RunResult>> = vec![None; jobs.len()];
         for (i, r) in held {
-            if i >= jobs.len() || r.spec != jobs[i] || !finished[i] {
+            // (a finished run holds one result per window of its spec)
+            let windows = r.windows.iter().map(|w| w.window);
+            if i >= jobs.len()
+                || r.spec != jobs[i]
+                || !finished[i]
+                || !windows.eq(r.spec.windows.iter().copied())
+            {
                 return Err(refused());
             }
             results[i] = Some(r);
