@@ -154,6 +154,13 @@ fn every_command_refuses_bad_input() {
         (a("md --dim 7"), "dim"),
         (a("md --particles 0"), "particles"),
         (a("md --particles 1"), "particles"),
+        // a run larger than the machine is refused up front with its
+        // estimate (never swapping): md, and the phase sweep's runs
+        (a("md --particles 1000000000"), "memory"),
+        (
+            a("md --dim 3 --particles 1000000000 --container box"),
+            "memory",
+        ),
         (a("md --radius 0"), "radius"),
         (a("md --radius nan"), "radius"),
         (a("md --container-radius -5"), "container-radius"),

@@ -718,3 +718,27 @@ fn a_moved_checkpoint_resumes_from_its_new_place() {
         "the resumed run did not checkpoint to the file it was resumed from"
     );
 }
+
+/// Every output is attempted whatever became of the others (issue 24): a
+/// CSV whose folder is gone by the end of the run fails the run (exit code
+/// 1, naming the file), but the JSON, on a healthy disk, is written — the
+/// uninterrupted run's.
+#[test]
+fn an_output_that_cannot_be_written_does_not_lose_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let expected = reference(dir.path(), tail_args);
+    let (json, folder) = (dir.path().join("run.json"), dir.path().join("tables"));
+    std::fs::create_dir(&folder).unwrap();
+    let ck = dir.path().join("run.ck");
+    let mut a = tail_args(&json);
+    a.extend(["--csv".into(), folder.join("run.csv").display().to_string()]);
+    let mut child = spawn_with_checkpoint(a, &ck);
+    assert!(wait_for(&ck, &mut child), "no first checkpoint");
+    std::fs::remove_dir_all(&folder).unwrap();
+    std::fs::write(&folder, b"not a folder").unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("run.csv"), "{err}");
+    assert_eq!(doc(&json), expected);
+}

@@ -182,15 +182,18 @@ fn write_results(f: CoolFinished, outputs: &RunOutputs) -> anyhow::Result<()> {
     print_summary(&f.study, &f.trace, f.analysis.as_ref(), f.wall);
     driver::print_traffic(f.traffic.as_ref());
     let doc = f.document();
-    outputs.write_json(&doc)?;
-    outputs.write_csv(&doc, || Ok(document::csv(&f.trace)?))?;
-    outputs.write_npz(|| granular_studies::arrays::cooling_trace(&f.trace.trace))?;
-    if let Some(p) = &outputs.plot {
-        granular_plot::write_figure(
-            p,
-            &granular_plot::cooling::figure(&f.study, &f.trace, f.analysis.as_ref().ok()),
-        )?;
-    }
+    driver::all_written([
+        outputs.write_json(&doc),
+        outputs.write_csv(&doc, || Ok(document::csv(&f.trace)?)),
+        outputs.write_npz(|| granular_studies::arrays::cooling_trace(&f.trace.trace)),
+        outputs.plot.as_ref().map_or(Ok(()), |p| {
+            granular_plot::write_figure(
+                p,
+                &granular_plot::cooling::figure(&f.study, &f.trace, f.analysis.as_ref().ok()),
+            )
+            .map_err(Into::into)
+        }),
+    ])?;
     match f.analysis {
         Ok(_) => Ok(()),
         Err(reason) => Err(anyhow::Error::new(crate::error::AnalysisFailed(format!(

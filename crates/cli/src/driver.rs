@@ -208,6 +208,23 @@ impl RunOutputs {
     }
 }
 
+/// The outcome of writing a run's outputs, each attempted whatever became
+/// of the others (an unwritable CSV must not lose the JSON): Ok if all
+/// were written, else the first failure, the others reported on stderr.
+pub fn all_written(results: impl IntoIterator<Item = anyhow::Result<()>>) -> anyhow::Result<()> {
+    let mut first = None;
+    for r in results {
+        if let Err(e) = r {
+            if first.is_none() {
+                first = Some(e);
+            } else {
+                eprintln!("error: {e:#}");
+            }
+        }
+    }
+    first.map_or(Ok(()), Err)
+}
+
 /// Registers the partial document of a run that is interrupted while it is
 /// being set up (nothing simulated yet): the command, the parameters and
 /// why there are no results.

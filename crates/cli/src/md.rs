@@ -220,48 +220,51 @@ pub(crate) fn finish<const D: usize>(mut job: MdJob<D>, outputs: RunOutputs) -> 
     let doc = job.document();
     let run = job.run();
     let (_, window_counts) = run.concentration();
-    if let Some(p) = &outputs.plot {
-        let weights: Vec<f64> = match &window_counts {
-            Some(c) => c.iter().map(|&x| x as f64).collect(),
-            None => vec![0.0; run.spec().particles],
-        };
-        write_snapshot(&job, p, &weights, &doc)?;
-    }
-    if let Some(p) = &outputs.trace_plot {
-        let inp = FitInputs::of(run);
-        let title = format!(
-            "md: d = {D}, N = {}, r = {}, η = {:.4}: T(t)",
-            run.spec().particles,
-            run.spec().restitution,
-            run.config()
-                .container
-                .packing_fraction(run.spec().particles, run.config().radius)
-        );
-        let fit = inp.analyse();
-        let fig = granular_plot::md::figure(inp.trace, fit.as_ref().ok(), inp.enskog_a, &title);
-        granular_plot::write_figure(p, &fig)?;
-    }
     print_summary(&doc);
-    outputs.write_json(&doc)?;
-    outputs.write_csv(&doc, || Ok(document::csv(run.trace())?))?;
-    outputs.write_npz(|| {
-        let sim = run.sim();
-        let mut a = granular_studies::arrays::md_trace(run.trace());
-        a.extend_prefixed(
-            "",
-            granular_studies::arrays::md_state(
-                &sim.positions(),
-                &sim.velocities(),
-                sim.particle_collisions(),
-                window_counts,
-            ),
-        );
-        a
-    })?;
+    // the JSON first, then every other output, each whatever became of the others
+    let written = driver::all_written([
+        outputs.write_json(&doc),
+        outputs.write_csv(&doc, || Ok(document::csv(run.trace())?)),
+        outputs.write_npz(|| {
+            let sim = run.sim();
+            let mut a = granular_studies::arrays::md_trace(run.trace());
+            a.extend_prefixed(
+                "",
+                granular_studies::arrays::md_state(
+                    &sim.positions(),
+                    &sim.velocities(),
+                    sim.particle_collisions(),
+                    window_counts.clone(),
+                ),
+            );
+            a
+        }),
+        outputs.plot.as_ref().map_or(Ok(()), |p| {
+            let weights: Vec<f64> = match &window_counts {
+                Some(c) => c.iter().map(|&x| x as f64).collect(),
+                None => vec![0.0; run.spec().particles],
+            };
+            write_snapshot(&job, p, &weights, &doc)
+        }),
+        outputs.trace_plot.as_ref().map_or(Ok(()), |p| {
+            let inp = FitInputs::of(run);
+            let title = format!(
+                "md: d = {D}, N = {}, r = {}, η = {:.4}: T(t)",
+                run.spec().particles,
+                run.spec().restitution,
+                run.config()
+                    .container
+                    .packing_fraction(run.spec().particles, run.config().radius)
+            );
+            let fit = inp.analyse();
+            let fig = granular_plot::md::figure(inp.trace, fit.as_ref().ok(), inp.enskog_a, &title);
+            granular_plot::write_figure(p, &fig).map_err(Into::into)
+        }),
+    ]);
     if let Some(e) = &run.outcome().collapse {
         eprintln!("warning: {e}");
     }
-    Ok(())
+    written
 }
 
 /// The snapshot figure: particles gray-coded by their collisions in the

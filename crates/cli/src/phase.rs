@@ -207,14 +207,16 @@ pub(crate) fn finish(
         let doc = f.document();
         print_summary(&doc);
         driver::print_traffic(f.traffic.as_ref());
-        out.write_json(&doc)?;
-        out.write_csv(&doc, || csv(&doc))?;
-        if let Some(p) = &out.plot {
-            let points = summarise_points(&f.results);
-            let bounds = fit_boundaries(&f.results, f.options.bootstrap, f.grid.seed);
-            granular_plot::phase::write_phase_diagram(p, &f.grid, &points, &bounds)?;
-        }
-        Ok(())
+        driver::all_written([
+            out.write_json(&doc),
+            out.write_csv(&doc, || csv(&doc)),
+            out.plot.as_ref().map_or(Ok(()), |p| {
+                let points = summarise_points(&f.results);
+                let bounds = fit_boundaries(&f.results, f.options.bootstrap, f.grid.seed);
+                granular_plot::phase::write_phase_diagram(p, &f.grid, &points, &bounds)
+                    .map_err(Into::into)
+            }),
+        ])
     });
     agree(g, written)
 }

@@ -61,6 +61,7 @@ fn cpu_seconds() -> f64 {
     // SAFETY: getrusage writes into the zero-initialised struct it is given
     // and reads nothing else; RUSAGE_SELF is a valid `who`.
     let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `u` is a valid, writable rusage for the call's duration.
     let ok = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } == 0;
     if !ok {
         return f64::NAN;

@@ -272,13 +272,14 @@ fn write_results(f: HcsFinished, outputs: &RunOutputs) -> anyhow::Result<()> {
     print_summary(&f.study, &f.result, f.wall);
     driver::print_traffic(f.traffic.as_ref());
     let doc = f.document();
-    outputs.write_json(&doc)?;
-    outputs.write_csv(&doc, || Ok(document::csv(&f.result)?))?;
-    outputs.write_npz(|| granular_studies::arrays::hcs(&f.result))?;
-    if let Some(p) = &outputs.plot {
-        granular_plot::tail::write_tail(p, &f.study, &f.result)?;
-    }
-    Ok(())
+    driver::all_written([
+        outputs.write_json(&doc),
+        outputs.write_csv(&doc, || Ok(document::csv(&f.result)?)),
+        outputs.write_npz(|| granular_studies::arrays::hcs(&f.result)),
+        outputs.plot.as_ref().map_or(Ok(()), |p| {
+            granular_plot::tail::write_tail(p, &f.study, &f.result).map_err(Into::into)
+        }),
+    ])
 }
 
 fn pm(e: granular_similarity::Estimate) -> String {

@@ -205,9 +205,11 @@ impl EventTree {
         const NB: usize = std::mem::size_of::<Node>();
         let base = self.node.as_mut_ptr() as *mut u8;
         let mut off = p * NB;
+        debug_assert!(base as usize % NB == 0, "Node alignment");
         // SAFETY: p < node.len() (asserted above); `Node` is 16-aligned.
         unsafe { *(base.add(off) as *mut Node) = Node { ord: o, idx } };
         while off >= 2 * NB {
+            debug_assert!((off ^ NB) / NB < self.node.len(), "sibling in range");
             // SAFETY: node p = off / 16 with 2 ≤ p < node.len(), so its
             // sibling p ^ 1 is in range too.
             let sib = unsafe { *(base.add(off ^ NB) as *const Node) };
@@ -217,6 +219,10 @@ impl EventTree {
             let left = ((off / NB) & 1) as u64;
             (o, idx) = select_less(sib.ord, sib.idx, o, idx, o + left);
             off = (off >> 1) & !(NB - 1);
+            debug_assert!(
+                off / NB >= 1 && off / NB < self.node.len(),
+                "parent in range"
+            );
             // SAFETY: the parent, 1 ≤ p / 2 < size.
             unsafe { *(base.add(off) as *mut Node) = Node { ord: o, idx } };
         }

@@ -75,6 +75,12 @@ pub(super) struct CellSlots {
 }
 
 impl CellSlots {
+    /// The spill slots per cell (a copy writes at most `PRIMARY` + this).
+    #[inline(always)]
+    pub(super) fn spill_cap(self) -> usize {
+        self.spill_cap
+    }
+
     /// Copies the particles of cell `l` to `dst` and returns their number;
     /// writes `PRIMARY` entries, or `PRIMARY + spill_cap` = cap if the cell
     /// holds more than `PRIMARY` (entries beyond the count are garbage).

@@ -3,7 +3,7 @@
 //! tests of [`super::pairs`]), and the next cell crossing; every prediction
 //! ends in the event tree.
 
-use super::cells::{stencil_bounds, CHUNK, HYSTERESIS};
+use super::cells::{stencil_bounds, CHUNK, HYSTERESIS, PRIMARY};
 use super::pairs::pair_tests;
 use super::{prefetch, Particle, Predicted, Simulation, NONE};
 use granular_kinetics::Restitution;
@@ -119,16 +119,23 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     ) -> (usize, bool) {
         let ci = self.hot[i].cell;
         let nc = self.nc;
+        let n_cells = nc.pow(D as u32);
         let interior = ci.iter().all(|&c| c >= 1 && c as usize + 2 <= nc);
         let cells = self.cell_slots();
         let sc = &mut self.scratch[buf];
         let cand = sc.cand.as_mut_ptr();
+        let cand_len = sc.cand.len();
         let mut w = 0usize;
         if interior {
             // The common case: precomputed offsets, one fixed-size copy per cell.
             let l0 = self.lin(&ci);
             for &off in &self.stencils[which] {
                 let l = l0.wrapping_add_signed(off);
+                debug_assert!(l < n_cells, "interior stencil left the grid");
+                debug_assert!(
+                    w + PRIMARY + cells.spill_cap() <= cand_len,
+                    "candidate buffer"
+                );
                 // SAFETY: an interior cell has all 3^d neighbours inside the
                 // grid, so l < nc^D; w ≤ 26 cap before the last cell, which
                 // writes at most cap.max(PRIMARY) ≤ cap + CHUNK entries, and
@@ -187,6 +194,11 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             for m in 0..cnt[last] {
                 shift[last] = sh[last][m] - pi.pos[last];
                 let l = base + idx[last][m];
+                debug_assert!(l < n_cells, "boundary stencil left the grid");
+                debug_assert!(
+                    w + PRIMARY + cells.spill_cap() <= cand_len,
+                    "candidate buffer"
+                );
                 sc.shift[ncell][..D].copy_from_slice(&shift);
                 // SAFETY: l < nc^D by construction of idx; the buffers as
                 // in the interior path.
