@@ -2,37 +2,23 @@
 //! code 2 and a message naming the parameter (or the file), never panic
 //! (exit 101), never hang. Plus a property test over numeric arguments.
 
+mod common;
+
 use proptest::prelude::*;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Runs the binary with a time limit; returns (exit code, stderr).
 fn run(args: &[&str]) -> (Option<i32>, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_granular"))
+    let child = Command::new(env!("CARGO_BIN_EXE_granular"))
         .args(args)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .expect("run granular");
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            let mut err = String::new();
-            use std::io::Read;
-            child
-                .stderr
-                .take()
-                .unwrap()
-                .read_to_string(&mut err)
-                .unwrap();
-            return (status.code(), err);
-        }
-        if start.elapsed() > Duration::from_secs(30) {
-            child.kill().unwrap();
-            panic!("{args:?}: still running after 30 s (bad input must be refused up front)");
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    common::wait_at_most(child, Duration::from_secs(30)).unwrap_or_else(|| {
+        panic!("{args:?}: still running after 30 s (bad input must be refused up front)")
+    })
 }
 
 #[test]

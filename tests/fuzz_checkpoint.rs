@@ -35,6 +35,8 @@
 //! 100 000 (`GRANULAR_FUZZ_CASES=N` for another number, `GRANULAR_FUZZ_SEED`
 //! for another seed); both print the outcomes per checkpoint.
 
+mod common;
+
 use granular::studies::exec::group::Solo;
 use granular::studies::exec::{ExecError, Job};
 use granular_cli::common::OutputArgs;
@@ -975,18 +977,23 @@ fn run_restored(r: Restored<'_>, budget: Duration) -> Result<(bool, Value), Exec
 fn case(bytes: &[u8], k: usize, budget: Duration) -> Outcome {
     let dir = scratch().join("cases");
     std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join(format!("case-{}.ck", k % 64));
+    // a file of its own (the tests run in parallel), removed after the case
+    static FILES: AtomicUsize = AtomicUsize::new(0);
+    let file = dir.join(format!(
+        "case-{k}-{}.ck",
+        FILES.fetch_add(1, Ordering::Relaxed)
+    ));
     std::fs::write(&file, bytes).unwrap();
     let args = ResumeArgs {
         file: file.clone(),
         threads: Some(1),
         outputs: OutputArgs {
-            json: Some(dir.join("out.json")),
-            csv: Some(dir.join("out.csv")),
+            json: Some(file.with_extension("json")),
+            csv: Some(file.with_extension("csv")),
             npz: None,
             quiet: true,
         },
-        checkpoint: Some(dir.join("later.ck")),
+        checkpoint: Some(file.with_extension("later")),
         checkpoint_every: None,
     };
     let ran = std::panic::catch_unwind(|| match restore(&args, &Solo) {
@@ -1014,6 +1021,7 @@ fn case(bytes: &[u8], k: usize, budget: Duration) -> Outcome {
             )),
         },
     });
+    let _ = std::fs::remove_file(&file);
     ran.unwrap_or_else(|p| {
         let msg = p
             .downcast_ref::<String>()
@@ -1267,7 +1275,7 @@ fn another_command_or_an_older_format_is_refused() {
 /// `granular resume FILE` under a 4 GiB address-space limit, killed after
 /// `limit`: its exit code (None: killed) and stderr.
 fn resume_cli(file: &Path, json: &Path, limit: Duration) -> (Option<i32>, String) {
-    let mut child = Command::new("sh")
+    let child = Command::new("sh")
         .args([
             "-c",
             "ulimit -v 4194304; exec \"$0\" resume \"$1\" --quiet --threads 1 --json \"$2\" --checkpoint \"$3\"",
@@ -1280,26 +1288,7 @@ fn resume_cli(file: &Path, json: &Path, limit: Duration) -> (Option<i32>, String
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let start = Instant::now();
-    loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            let mut err = String::new();
-            use std::io::Read as _;
-            child
-                .stderr
-                .take()
-                .unwrap()
-                .read_to_string(&mut err)
-                .unwrap();
-            return (st.code(), err);
-        }
-        if start.elapsed() > limit {
-            child.kill().unwrap();
-            child.wait().unwrap();
-            return (None, String::new());
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    common::wait_at_most(child, limit).unwrap_or((None, String::new()))
 }
 
 #[test]
@@ -1449,7 +1438,7 @@ fn found_defects_are_refused() {
             Outcome::Refused(m) => {
                 assert!(m.contains(word), "{prefix}: {m:?} lacks {word:?}");
                 assert!(
-                    m.contains("case-0.ck"),
+                    m.contains("cases/case-0-"),
                     "{prefix}: {m:?} does not name the file"
                 );
             }
