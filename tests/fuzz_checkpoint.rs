@@ -1421,6 +1421,11 @@ fn found_defects_are_refused() {
             "/run/accs/0/cool/particles",
             |t| t["run"]["accs"][0]["cool"]["particles"] = json!(301),
         ),
+        // a count of snapshots taken past the study's (an overflow in the
+        // checked build)
+        ("tail", "snapshots", "/run/accs/0/sampled", |t| {
+            t["run"]["accs"][0]["sampled"] = json!(u64::MAX)
+        }),
         // a parameter out of range: refused without naming the checkpoint
         ("tail", "warmup", "/run/study/warmup", |t| {
             t["run"]["study"]["warmup"] = json!(-2.0)

@@ -112,8 +112,11 @@ impl ReplicaAcc {
             || self.scaled != (s.drive == HcsDrive::Scaled)
             || self.particles != s.particles
             || self.snaps_per_block == 0
+            || self.sampled > s.snapshots_per_replica() as u64
         {
-            return Err("dimension, drive, particles or block length not the study's".into());
+            return Err(
+                "dimension, drive, particles, block length or snapshots not the study's".into(),
+            );
         }
         let bins = std::iter::once(self.hist.spec())
             .chain(self.pilot.iter().map(|p| p.spec()))
@@ -187,7 +190,12 @@ impl ReplicaAcc {
         }
         self.hist.end_snapshot();
         if let Some(p) = self.prev {
-            let dc = s.collisions - p.collisions;
+            // (a previous sample ahead of this one: an inconsistent checkpoint)
+            let dc = s.collisions.checked_sub(p.collisions).ok_or_else(|| {
+                SimilarityError::InvalidInput(
+                    "checkpoint is inconsistent: its previous sample is ahead of the run".into(),
+                )
+            })?;
             let dt = s.time - p.time;
             if self.scaled {
                 self.cool.record_interval(
