@@ -147,26 +147,30 @@ pub fn run(args: CoolArgs, g: &dyn Group) -> anyhow::Result<()> {
     finish(job, outputs, g)
 }
 
-/// Continues a `cool` run from its checkpoint (read by rank 0: `payload`)
-/// on `threads` threads per rank (`quiet`: no progress bar); in an MPI job
-/// rank 0 shares the replicas out in blocks over the ranks, whatever their
-/// number when it was written.
-pub fn resume(
+/// Restores a `cool` run from its checkpoint (read by rank 0: `payload`)
+/// on `threads` threads per rank, with the outputs it writes; in an MPI
+/// job rank 0 shares the replicas out in blocks over the ranks, whatever
+/// their number when it was written.
+pub fn restore<'g>(
     path: &Path,
     payload: Option<&[u8]>,
     threads: usize,
     over: &crate::driver::ResumeOverrides,
-    g: &dyn Group,
-) -> anyhow::Result<()> {
+    g: &'g dyn Group,
+) -> anyhow::Result<(CoolJob<&'g dyn Group>, RunOutputs)> {
     let read = payload.map(|b| checkpoint::decode::<RunCheckpoint<_>>(path, b));
-    let job = CoolJob::resume(read, threads, g)?;
+    let job = CoolJob::resume(read, threads, g).map_err(|e| crate::resume::refused(path, e))?;
     let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
-    finish(job, outputs, g)
+    Ok((job, outputs))
 }
 
 /// Runs to the end (checkpointing, interruptible), then rank 0 writes the
 /// outputs; a failed analysis keeps the trace (exit code 3).
-fn finish(mut job: CoolJob<&dyn Group>, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
+pub(crate) fn finish(
+    mut job: CoolJob<&dyn Group>,
+    outputs: RunOutputs,
+    g: &dyn Group,
+) -> anyhow::Result<()> {
     driver::drive(&mut job, &outputs)?;
     let done = job.finish()?;
     let written = done.map_or(Ok(()), |f| write_results(f, &outputs));
@@ -178,15 +182,18 @@ fn write_results(f: CoolFinished, outputs: &RunOutputs) -> anyhow::Result<()> {
     print_summary(&f.study, &f.trace, f.analysis.as_ref(), f.wall);
     driver::print_traffic(f.traffic.as_ref());
     let doc = f.document();
-    outputs.write_json(&doc)?;
-    outputs.write_csv(&doc, || Ok(document::csv(&f.trace)?))?;
-    outputs.write_npz(|| granular_studies::arrays::cooling_trace(&f.trace.trace))?;
-    if let Some(p) = &outputs.plot {
-        granular_plot::write_figure(
-            p,
-            &granular_plot::cooling::figure(&f.study, &f.trace, f.analysis.as_ref().ok()),
-        )?;
-    }
+    driver::all_written([
+        outputs.write_json(&doc),
+        outputs.write_csv(&doc, || Ok(document::csv(&f.trace)?)),
+        outputs.write_npz(|| granular_studies::arrays::cooling_trace(&f.trace.trace)),
+        outputs.plot.as_ref().map_or(Ok(()), |p| {
+            granular_plot::write_figure(
+                p,
+                &granular_plot::cooling::figure(&f.study, &f.trace, f.analysis.as_ref().ok()),
+            )
+            .map_err(Into::into)
+        }),
+    ])?;
     match f.analysis {
         Ok(_) => Ok(()),
         Err(reason) => Err(anyhow::Error::new(crate::error::AnalysisFailed(format!(

@@ -182,81 +182,89 @@ fn start<const D: usize>(spec: &MdSpec, outputs: RunOutputs) -> anyhow::Result<(
     finish(MdJob::<D>::start(spec, outputs.to_value())?, outputs)
 }
 
-/// Continues an `md` run from its checkpoint payload (`quiet`: no progress bar).
-pub fn resume(
+/// Restores an `md` run from its checkpoint payload, with the outputs it
+/// writes.
+pub fn restore(
     path: &Path,
     format: FormatVersion,
     body: &[u8],
     over: &crate::driver::ResumeOverrides,
-) -> anyhow::Result<()> {
-    fn go<const D: usize>(
-        path: &Path,
-        format: FormatVersion,
-        body: &[u8],
-        over: &crate::driver::ResumeOverrides,
-    ) -> anyhow::Result<()> {
-        let job = MdJob::<D>::resume(path, format, body)?;
-        let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
-        finish(job, outputs)
-    }
-    match granular_studies::md::run::payload_dim(path, body)? {
-        2 => go::<2>(path, format, body, over),
-        3 => go::<3>(path, format, body, over),
-        d => Err(usage(format!(
-            "checkpoint {} refused: dimension {d} is not 2 or 3",
-            path.display()
-        ))),
-    }
+) -> anyhow::Result<(crate::resume::Restored<'static>, RunOutputs)> {
+    use crate::resume::{refused, Restored};
+    let outputs = |o: &Value| RunOutputs::resumed(o, path, over);
+    Ok(
+        match granular_studies::md::run::payload_dim(path, body).map_err(|e| refused(path, e))? {
+            2 => {
+                let job = MdJob::<2>::resume(path, format, body).map_err(|e| refused(path, e))?;
+                let o = outputs(job.outputs())?;
+                (Restored::Md2(job), o)
+            }
+            3 => {
+                let job = MdJob::<3>::resume(path, format, body).map_err(|e| refused(path, e))?;
+                let o = outputs(job.outputs())?;
+                (Restored::Md3(job), o)
+            }
+            d => {
+                return Err(usage(format!(
+                    "checkpoint {} refused: dimension {d} is not 2 or 3",
+                    path.display()
+                )))
+            }
+        },
+    )
 }
 
 /// Runs to the end (checkpointing, interruptible), then writes the outputs.
-fn finish<const D: usize>(mut job: MdJob<D>, outputs: RunOutputs) -> anyhow::Result<()> {
+pub(crate) fn finish<const D: usize>(mut job: MdJob<D>, outputs: RunOutputs) -> anyhow::Result<()> {
     driver::drive(&mut job, &outputs)?;
     let doc = job.document();
     let run = job.run();
     let (_, window_counts) = run.concentration();
-    if let Some(p) = &outputs.plot {
-        let weights: Vec<f64> = match &window_counts {
-            Some(c) => c.iter().map(|&x| x as f64).collect(),
-            None => vec![0.0; run.spec().particles],
-        };
-        write_snapshot(&job, p, &weights, &doc)?;
-    }
-    if let Some(p) = &outputs.trace_plot {
-        let inp = FitInputs::of(run);
-        let title = format!(
-            "md: d = {D}, N = {}, r = {}, η = {:.4}: T(t)",
-            run.spec().particles,
-            run.spec().restitution,
-            run.config()
-                .container
-                .packing_fraction(run.spec().particles, run.config().radius)
-        );
-        let fit = inp.analyse();
-        let fig = granular_plot::md::figure(inp.trace, fit.as_ref().ok(), inp.enskog_a, &title);
-        granular_plot::write_figure(p, &fig)?;
-    }
     print_summary(&doc);
-    outputs.write_json(&doc)?;
-    outputs.write_csv(&doc, || Ok(document::csv(run.trace())?))?;
-    outputs.write_npz(|| {
-        let sim = run.sim();
-        let mut a = granular_studies::arrays::md_trace(run.trace());
-        a.extend_prefixed(
-            "",
-            granular_studies::arrays::md_state(
-                &sim.positions(),
-                &sim.velocities(),
-                sim.particle_collisions(),
-                window_counts,
-            ),
-        );
-        a
-    })?;
+    // the JSON first, then every other output, each whatever became of the others
+    let written = driver::all_written([
+        outputs.write_json(&doc),
+        outputs.write_csv(&doc, || Ok(document::csv(run.trace())?)),
+        outputs.write_npz(|| {
+            let sim = run.sim();
+            let mut a = granular_studies::arrays::md_trace(run.trace());
+            a.extend_prefixed(
+                "",
+                granular_studies::arrays::md_state(
+                    &sim.positions(),
+                    &sim.velocities(),
+                    sim.particle_collisions(),
+                    window_counts.clone(),
+                ),
+            );
+            a
+        }),
+        outputs.plot.as_ref().map_or(Ok(()), |p| {
+            let weights: Vec<f64> = match &window_counts {
+                Some(c) => c.iter().map(|&x| x as f64).collect(),
+                None => vec![0.0; run.spec().particles],
+            };
+            write_snapshot(&job, p, &weights, &doc)
+        }),
+        outputs.trace_plot.as_ref().map_or(Ok(()), |p| {
+            let inp = FitInputs::of(run);
+            let title = format!(
+                "md: d = {D}, N = {}, r = {}, η = {:.4}: T(t)",
+                run.spec().particles,
+                run.spec().restitution,
+                run.config()
+                    .container
+                    .packing_fraction(run.spec().particles, run.config().radius)
+            );
+            let fit = inp.analyse();
+            let fig = granular_plot::md::figure(inp.trace, fit.as_ref().ok(), inp.enskog_a, &title);
+            granular_plot::write_figure(p, &fig).map_err(Into::into)
+        }),
+    ]);
     if let Some(e) = &run.outcome().collapse {
         eprintln!("warning: {e}");
     }
-    Ok(())
+    written
 }
 
 /// The snapshot figure: particles gray-coded by their collisions in the

@@ -177,40 +177,46 @@ pub fn run_cli(args: PhaseArgs, g: &dyn Group) -> anyhow::Result<()> {
     finish(job, outputs, g)
 }
 
-/// Continues a `phase` sweep from its checkpoint (read by rank 0:
-/// `payload` in `format`) with `nthreads` threads per rank (`quiet`: no
-/// progress bar), with any number of ranks: the runs left are assigned
+/// Restores a `phase` sweep from its checkpoint (read by rank 0:
+/// `payload` in `format`) with `nthreads` threads per rank, with the
+/// outputs it writes, for any number of ranks: the runs left are assigned
 /// anew.
-pub fn resume(
+pub fn restore<'g>(
     path: &Path,
     payload: Option<(FormatVersion, &[u8])>,
     nthreads: usize,
     over: &crate::driver::ResumeOverrides,
-    g: &dyn Group,
-) -> anyhow::Result<()> {
+    g: &'g dyn Group,
+) -> anyhow::Result<(SweepJob<&'g dyn Group>, RunOutputs)> {
     let read = payload.map(|(f, b)| SweepCheckpoint::decode(path, f, b));
-    let job = SweepJob::resume(read, nthreads, g)?;
+    let job = SweepJob::resume(read, nthreads, g).map_err(|e| crate::resume::refused(path, e))?;
     let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
-    finish(job, outputs, g)
+    Ok((job, outputs))
 }
 
 /// Runs the sweep to the end (checkpointing, interruptible), then rank 0
 /// writes the outputs.
-fn finish(mut job: SweepJob<&dyn Group>, out: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
+pub(crate) fn finish(
+    mut job: SweepJob<&dyn Group>,
+    out: RunOutputs,
+    g: &dyn Group,
+) -> anyhow::Result<()> {
     driver::drive(&mut job, &out)?;
     let done = job.finish()?;
     let written = done.map_or(Ok(()), |f| -> anyhow::Result<()> {
         let doc = f.document();
         print_summary(&doc);
         driver::print_traffic(f.traffic.as_ref());
-        out.write_json(&doc)?;
-        out.write_csv(&doc, || csv(&doc))?;
-        if let Some(p) = &out.plot {
-            let points = summarise_points(&f.results);
-            let bounds = fit_boundaries(&f.results, f.options.bootstrap, f.grid.seed);
-            granular_plot::phase::write_phase_diagram(p, &f.grid, &points, &bounds)?;
-        }
-        Ok(())
+        driver::all_written([
+            out.write_json(&doc),
+            out.write_csv(&doc, || csv(&doc)),
+            out.plot.as_ref().map_or(Ok(()), |p| {
+                let points = summarise_points(&f.results);
+                let bounds = fit_boundaries(&f.results, f.options.bootstrap, f.grid.seed);
+                granular_plot::phase::write_phase_diagram(p, &f.grid, &points, &bounds)
+                    .map_err(Into::into)
+            }),
+        ])
     });
     agree(g, written)
 }

@@ -242,26 +242,30 @@ pub fn run(args: TailArgs, g: &dyn Group) -> anyhow::Result<()> {
     finish(job, outputs, g)
 }
 
-/// Continues a `tail` run from its checkpoint (read by rank 0: `payload`)
-/// on `threads` threads per rank (`quiet`: no progress bar); in an MPI job
-/// rank 0 shares the replicas out in blocks over the ranks, whatever their
-/// number when the checkpoint was written.
-pub fn resume(
+/// Restores a `tail` run from its checkpoint (read by rank 0: `payload`)
+/// on `threads` threads per rank, with the outputs it writes; in an MPI
+/// job rank 0 shares the replicas out in blocks over the ranks, whatever
+/// their number when the checkpoint was written.
+pub fn restore<'g>(
     path: &Path,
     payload: Option<&[u8]>,
     threads: usize,
     over: &crate::driver::ResumeOverrides,
-    g: &dyn Group,
-) -> anyhow::Result<()> {
+    g: &'g dyn Group,
+) -> anyhow::Result<(HcsJob<&'g dyn Group>, RunOutputs)> {
     let read = payload.map(|b| checkpoint::decode::<RunCheckpoint<_>>(path, b));
-    let job = HcsJob::resume(read, threads, g)?;
+    let job = HcsJob::resume(read, threads, g).map_err(|e| crate::resume::refused(path, e))?;
     let outputs = RunOutputs::resumed(job.outputs(), path, over)?;
-    finish(job, outputs, g)
+    Ok((job, outputs))
 }
 
 /// Runs to the end (checkpointing, interruptible), then rank 0 writes the
 /// outputs.
-fn finish(mut job: HcsJob<&dyn Group>, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
+pub(crate) fn finish(
+    mut job: HcsJob<&dyn Group>,
+    outputs: RunOutputs,
+    g: &dyn Group,
+) -> anyhow::Result<()> {
     driver::drive(&mut job, &outputs)?;
     let done = job.finish()?;
     let written = done.map_or(Ok(()), |f| write_results(f, &outputs));
@@ -273,13 +277,14 @@ fn write_results(f: HcsFinished, outputs: &RunOutputs) -> anyhow::Result<()> {
     print_summary(&f.study, &f.result, f.wall);
     driver::print_traffic(f.traffic.as_ref());
     let doc = f.document();
-    outputs.write_json(&doc)?;
-    outputs.write_csv(&doc, || Ok(document::csv(&f.result)?))?;
-    outputs.write_npz(|| granular_studies::arrays::hcs(&f.result))?;
-    if let Some(p) = &outputs.plot {
-        granular_plot::tail::write_tail(p, &f.study, &f.result)?;
-    }
-    Ok(())
+    driver::all_written([
+        outputs.write_json(&doc),
+        outputs.write_csv(&doc, || Ok(document::csv(&f.result)?)),
+        outputs.write_npz(|| granular_studies::arrays::hcs(&f.result)),
+        outputs.plot.as_ref().map_or(Ok(()), |p| {
+            granular_plot::tail::write_tail(p, &f.study, &f.result).map_err(Into::into)
+        }),
+    ])
 }
 
 fn pm(e: granular_similarity::Estimate) -> String {
