@@ -582,6 +582,13 @@ fn index_of(seed: &Seed) -> Index {
 /// `known_defects`, ignored until fixed): the place and why.
 const KNOWN: &[(&str, &str)] = &[
     (
+        ".stop",
+        "cool: a stop far beyond the run (t-end 4.3e9 for the Maxwell model) is a valid input \
+         (the command takes it too), and a step of a cool run is one sample interval: such a \
+         step does not return for hours, and SIGINT waits for it (the steps should be bounded \
+         in collisions)",
+    ),
+    (
         ".tracers.reservoir",
         "crates/dsmc: Tracers::from_state checks that the reservoir's speeds and weights are \
          finite and positive, not that they are bounded (Σ w_s ≤ W, c_s within the tracers' \

@@ -170,6 +170,25 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         if !finite(&state.positions) || !finite(&state.velocities) || !state.now.is_finite() {
             return Err(inconsistent("non-finite position, velocity or time"));
         }
+        // no particle 10⁸ times faster than the median one: such a state is
+        // not one of this gas (a velocity of 1e308 was finite, and the run
+        // crossed its cells in steps of 1e-308 for ever — found by the
+        // checkpoint fuzz)
+        let mut speeds: Vec<f64> = state
+            .velocities
+            .chunks_exact(D)
+            .map(|v| v.iter().map(|x| x * x).sum::<f64>())
+            .collect();
+        if !speeds.is_empty() {
+            let max = speeds.iter().copied().fold(0.0, f64::max);
+            let mid = speeds.len() / 2;
+            let median = *speeds.select_nth_unstable_by(mid, f64::total_cmp).1;
+            if !max.is_finite() || (median > 0.0 && max > 1e16 * median) {
+                return Err(inconsistent(format!(
+                    "a squared speed of {max:e} against the median {median:e}"
+                )));
+            }
+        }
         let mut seen = vec![false; n];
         for &e in &state.ids {
             let e = e as usize;

@@ -137,6 +137,19 @@ impl HcsRun {
                 next <= study.snapshots_per_replica() && (study.deep.is_none() || cp.deep.is_some())
             }
         };
+        // the clocks of the phases: finite, not before the start and not
+        // beyond any run's length (collisions ≤ 1e9 per particle per stage;
+        // a phase start of −9.2·10¹⁸ was accepted and the run failed at
+        // its end with "no blocks", found by the checkpoint fuzz)
+        let clock_ok = |t: f64| t.is_finite() && (0.0..=1e10).contains(&t);
+        if !clock_ok(cp.sampling_start)
+            || cp.deep.as_ref().is_some_and(|d| !clock_ok(d.phase_start))
+        {
+            return Err(StudyError::Parameter(ParameterError::Inconsistent(
+                "checkpoint is inconsistent: a phase starts outside [0, 1e10] collisions per particle"
+                    .into(),
+            )));
+        }
         if !ok {
             return Err(bad());
         }
