@@ -170,22 +170,26 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         if !finite(&state.positions) || !finite(&state.velocities) || !state.now.is_finite() {
             return Err(inconsistent("non-finite position, velocity or time"));
         }
-        // no particle 10⁸ times faster than the median one: such a state is
-        // not one of this gas (a velocity of 1e308 was finite, and the run
-        // crossed its cells in steps of 1e-308 for ever — found by the
-        // checkpoint fuzz)
-        let mut speeds: Vec<f64> = state
+        // no particle holding 10¹⁶ times the mean energy of all the others:
+        // such a state is not one of this gas (a velocity of 1e308 is
+        // finite, and the run crossed its cells in steps of 1e-308 for ever
+        // — found by the checkpoint fuzz). Against the others' mean, not
+        // the median: in a collapsing gas most particles may nearly stop.
+        let speeds: Vec<f64> = state
             .velocities
             .chunks_exact(D)
             .map(|v| v.iter().map(|x| x * x).sum::<f64>())
             .collect();
-        if !speeds.is_empty() {
-            let max = speeds.iter().copied().fold(0.0, f64::max);
-            let mid = speeds.len() / 2;
-            let median = *speeds.select_nth_unstable_by(mid, f64::total_cmp).1;
-            if !max.is_finite() || (median > 0.0 && max > 1e16 * median) {
+        let max = speeds.iter().copied().fold(0.0, f64::max);
+        let sum: f64 = speeds.iter().sum();
+        if !sum.is_finite() {
+            return Err(inconsistent("the kinetic energy overflows"));
+        }
+        if speeds.len() > 1 {
+            let others = (sum - max) / (speeds.len() - 1) as f64;
+            if others > 0.0 && max > 1e16 * others {
                 return Err(inconsistent(format!(
-                    "a squared speed of {max:e} against the median {median:e}"
+                    "a squared speed of {max:e} against the others' mean {others:e}"
                 )));
             }
         }
