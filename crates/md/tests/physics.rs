@@ -371,3 +371,38 @@ fn invalid_parameters() {
     assert!((paper.packing_fraction(5000, 1.0) - 50.0 / 169.0).abs() < 1e-12);
     let _ = PI;
 }
+
+/// `rescale_peculiar_velocities` removes the mean velocity and scales the
+/// rest: an artificial drift of 10 thermal speeds added to a gas is gone
+/// (to rounding) and the peculiar temperature scales by the factor²; the
+/// run goes on colliding. Rejects a rescaling that keeps the drift (the
+/// stalled phase-diagram runs: the drift, amplified by each rescaling,
+/// made the gas stream together).
+#[test]
+fn peculiar_rescaling_removes_the_drift() {
+    let mut sim = boxed::<2>(200, 0.1, 1.0, 3);
+    sim.advance_collisions(2000).unwrap();
+    let t0 = sim.temperature();
+    let v: Vec<[f64; 2]> = sim
+        .velocities()
+        .iter()
+        .map(|v| [v[0] + 10.0 * t0.sqrt(), v[1]])
+        .collect();
+    let mut drifting = Simulation::from_positions_velocities(
+        sim.config().clone(),
+        sim.restitution().clone(),
+        sim.positions(),
+        v,
+    )
+    .unwrap();
+    let mean = drifting.rescale_peculiar_velocities(2.0).unwrap();
+    assert!((mean[0] / t0.sqrt() - 10.0).abs() < 1e-9, "{mean:?}");
+    let p = drifting.momentum();
+    assert!(norm2(&p).sqrt() < 1e-12 * 200.0 * t0.sqrt(), "{p:?}");
+    let t1 = drifting.temperature();
+    assert!((t1 / (4.0 * t0) - 1.0).abs() < 1e-9, "{t1} vs 4 × {t0}");
+    assert!(drifting.rescale_peculiar_velocities(-1.0).is_err());
+    let c = drifting.counters().collisions;
+    drifting.advance_collisions(c + 1000).unwrap();
+    drifting.check_invariants().unwrap();
+}

@@ -295,7 +295,12 @@ pub fn run(spec: &RunSpec, th: &Thresholds) -> Result<RunResult, StudyError> {
 
 /// Rescale the velocities to T = 1 when T falls below this (an exact
 /// symmetry of hard spheres without the TC model; it keeps the numbers of
-/// order one over hundreds of decades of cooling).
+/// order one over hundreds of decades of cooling). The mean velocity is
+/// removed at each rescaling ([`Simulation::rescale_peculiar_velocities`]):
+/// the rounding-level drift of the total momentum, amplified by every
+/// rescaling, made 31 of the 216 runs of the committed `--full` sweep of
+/// version 0.3 stream together and stop colliding after ≈ 10⁻³⁷ of cooling
+/// in T (N ≤ 219, the stalls of [`RunResult::stalled_at`]).
 const RESCALE_BELOW: f64 = 1e-6;
 
 fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult, StudyError> {
@@ -375,7 +380,10 @@ fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult,
         let tsim = sim.temperature();
         if spec.tc == 0.0 && tsim > 0.0 && tsim < RESCALE_BELOW {
             let f = tsim.sqrt().recip();
-            sim.rescale_velocities(f)?;
+            // without the drift: the rounding-level mean flow would be
+            // amplified by every rescaling until the gas streams together
+            // (the stalled runs of earlier versions)
+            sim.rescale_peculiar_velocities(f)?;
             // after v → f v the simulation runs f times faster than the
             // physical system: with scale = v_sim/v_phys, t_phys = t_offset +
             // scale·(t_sim − t_sim0) and T_phys = T_sim/scale²
@@ -883,6 +891,30 @@ mod tests {
         let back: RunResult = serde_json::from_str(&text).unwrap();
         assert_eq!(serde_json::to_string(&back).unwrap(), text);
         assert_eq!(back.windows.len(), 2);
+    }
+
+    /// A strongly inelastic small gas (r = 0.3, N = 31, X ≈ 1) cools by
+    /// ≈ 10⁻¹⁵⁰ in T over 800 collisions per particle, with rescalings: it
+    /// collides to the end. Rejects rescaling without removing the drift
+    /// of the total momentum (this run stalled at 190 collisions per
+    /// particle: the gas streamed together, 200 events per collision).
+    #[test]
+    fn a_long_strongly_inelastic_run_does_not_stall() {
+        let spec = RunSpec {
+            dim: 2,
+            restitution: 0.3,
+            particles: 31,
+            packing_fraction: 0.1,
+            radius: 0.5,
+            tc: 0.0,
+            windows: vec![50.0, 200.0, 800.0],
+            samples_per_collision: 2.0,
+            seed: 1,
+        };
+        let r = run(&spec, &Thresholds::default()).unwrap();
+        assert_eq!(r.stalled_at, None);
+        assert_eq!(r.collisions, 31 * 800 / 2);
+        assert!(r.windows.iter().all(|w| !w.stalled));
     }
 
     #[test]

@@ -576,4 +576,36 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
         }
         Ok(())
     }
+
+    /// Subtracts the mean velocity ū = Σv/N from every particle, then
+    /// scales by `factor` > 0 (v → factor·(v − ū)), and re-predicts all
+    /// events; returns ū.
+    ///
+    /// Collisions conserve momentum only to rounding: the total momentum of
+    /// a cooling gas is a random walk of relative size 10⁻¹⁶ that the
+    /// thermal speed, decaying, overtakes after ≈ 10³² of cooling in T. A
+    /// long cooling run that rescales with [`Self::rescale_velocities`]
+    /// amplifies that drift with every rescaling until the whole gas
+    /// streams together and hardly collides; rescaling with this method
+    /// instead keeps the drift at rounding level. In a periodic box the
+    /// shift is a Galilean transformation (exact); with walls it is not.
+    pub fn rescale_peculiar_velocities(
+        &mut self,
+        factor: f64,
+    ) -> Result<Vector<D>, ParameterError> {
+        check("factor", factor, |x| x > 0.0, "finite and > 0")?;
+        let n = self.p.len().max(1) as f64;
+        let mean = self.momentum().map(|m| m / n);
+        for i in 0..self.p.len() {
+            self.advance(i);
+            for (v, u) in self.p[i].vel.iter_mut().zip(&mean) {
+                *v = factor * (*v - u);
+            }
+            self.p[i].changes += 1;
+        }
+        for i in 0..self.p.len() {
+            self.predict(i);
+        }
+        Ok(mean)
+    }
 }
