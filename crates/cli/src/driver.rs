@@ -26,7 +26,7 @@ pub struct RunOutputs {
     /// The figure (`tail --plot`, `cool --plot`, `md --snapshot`, `phase --plot`).
     #[serde(default)]
     pub plot: Option<PathBuf>,
-    /// The second figure (`md --plot`: T(t)).
+    /// The second figure (`md --plot`: T(t); `phase --exponent-plot`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trace_plot: Option<PathBuf>,
     /// No progress bar.

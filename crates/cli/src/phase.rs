@@ -25,7 +25,7 @@ const D: SweepOptions = SweepOptions::DEFAULT;
 /// Flags of `granular phase` (those of [`SweepOptions`]).
 #[derive(Debug, Clone, Args)]
 pub struct PhaseArgs {
-    /// The CI grid (default): 4 × 4 points, 2 replicas, windows 25 and 100 collisions per particle.
+    /// The CI grid: 4 × 4 points, 2 replicas, windows 25 and 100 collisions per particle (seconds). Without --quick or --full: the standard preset, a 6 × 5 grid then two adaptive rounds of points along both boundaries (minutes).
     #[arg(long, conflicts_with = "full")]
     quick: bool,
     /// The committed diagram: 8 × 8 points, 3 replicas, windows 50, 200 and 800 collisions per particle.
@@ -67,6 +67,19 @@ pub struct PhaseArgs {
     /// Random seed (run k uses seed + k).
     #[arg(long, default_value_t = D.seed)]
     seed: u64,
+    /// Adaptive rounds after the grid: points placed along both fitted boundaries of the last window (default: 2 for the standard preset, 0 for --quick and --full).
+    #[arg(long = "adaptive-rounds", value_name = "K")]
+    adaptive_rounds: Option<usize>,
+    /// The windows whose boundaries the adaptive rounds target, e.g. "200,800,3200" (default: the last window).
+    #[arg(
+        long = "adaptive-windows",
+        value_delimiter = ',',
+        value_name = "W1,W2,…"
+    )]
+    adaptive_windows: Option<Vec<f64>>,
+    /// The boundary exponents against the observation time with their long-time extrapolation (PNG or SVG).
+    #[arg(long = "exponent-plot", value_name = "FILE")]
+    exponent_plot: Option<PathBuf>,
     /// Worker threads (default: all cores). Does not change the result.
     #[arg(long)]
     threads: Option<usize>,
@@ -113,8 +126,10 @@ impl PhaseArgs {
         Ok(SweepOptions {
             preset: if self.full {
                 Preset::Full
-            } else {
+            } else if self.quick {
                 Preset::Quick
+            } else {
+                Preset::Standard
             },
             dim: self.dim.map(usize::from),
             restitution_range: pair("restitution-range", &self.restitution_range)?,
@@ -128,6 +143,8 @@ impl PhaseArgs {
             bootstrap: self.bootstrap,
             elastic_controls: !self.no_controls,
             seed: self.seed,
+            adaptive_rounds: self.adaptive_rounds,
+            adaptive_windows: self.adaptive_windows.clone(),
         })
     }
 
@@ -142,6 +159,9 @@ impl PhaseArgs {
         if let Some(p) = &self.plot {
             crate::output::check_path(p)?;
         }
+        if let Some(p) = &self.exponent_plot {
+            crate::output::check_figure_path("exponent-plot", p)?;
+        }
         if let Some(p) = &self.checkpoint {
             check_writable("checkpoint", p)?;
         }
@@ -150,7 +170,7 @@ impl PhaseArgs {
             csv: self.csv.clone(),
             npz: None,
             plot: self.plot.clone(),
-            trace_plot: None,
+            trace_plot: self.exponent_plot.clone(),
             quiet: self.quiet,
             checkpoint: self.checkpoint.clone(),
             checkpoint_every: granular_studies::exec::period(
@@ -205,10 +225,15 @@ fn finish(mut job: SweepJob<&dyn Group>, out: RunOutputs, g: &dyn Group) -> anyh
         driver::print_traffic(f.traffic.as_ref());
         out.write_json(&doc)?;
         out.write_csv(&doc, || csv(&doc))?;
-        if let Some(p) = &out.plot {
-            let points = summarise_points(&f.results);
+        if out.plot.is_some() || out.trace_plot.is_some() {
             let bounds = fit_boundaries(&f.results, f.options.bootstrap, f.grid.seed);
-            granular_plot::phase::write_phase_diagram(p, &f.grid, &points, &bounds)?;
+            if let Some(p) = &out.plot {
+                let points = summarise_points(&f.results);
+                granular_plot::phase::write_phase_diagram(p, &f.grid, &points, &bounds)?;
+            }
+            if let Some(p) = &out.trace_plot {
+                granular_plot::phase::write_exponents_vs_time(p, &f.grid, &bounds)?;
+            }
         }
         Ok(())
     });
@@ -271,13 +296,33 @@ fn csv(doc: &Value) -> anyhow::Result<String> {
 
 fn print_summary(doc: &Value) {
     let g = &doc["parameters"]["grid"];
+    let placed: Vec<usize> = g["placed"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|r| r.as_array().map_or(0, Vec::len))
+        .collect();
     say!(
-        "granular phase: d = {}, η = {}, {} × {} points × {} replicas, windows {} collisions per particle, {} runs, {} collisions, {:.1} s",
+        "granular phase ({}): d = {}, η = {}, {} × {} points × {} replicas{}, windows {} collisions per particle, {} runs, {} collisions, {:.1} s",
+        doc["parameters"]["preset"].as_str().unwrap_or("?"),
         g["dim"],
         g["packing_fraction"],
         g["restitutions"].as_array().map_or(0, Vec::len),
         g["controls"].as_array().map_or(0, Vec::len),
         g["replicas"],
+        if placed.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " + adaptive rounds of {} points × {} replicas",
+                placed
+                    .iter()
+                    .map(usize::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                g["adaptive"]["replicas"]
+            )
+        },
         g["windows"],
         doc["samples"]["runs"],
         doc["samples"]["collisions"],
@@ -287,66 +332,93 @@ fn print_summary(doc: &Value) {
     for b in doc["boundaries_by_window"].as_array().into_iter().flatten() {
         let line = |name: &str, x: &Value| {
             if x.is_null() {
-                format!("{name}: not fitted")
-            } else {
-                let (c, sc) = (f(&x["prefactor"]["value"]), f(&x["prefactor"]["stderr"]));
-                format!(
-                    "{name}: 1 − r = ({c:.3} ± {}) X^({:.2} ± {:.2}) (paper {}, {:+.1} σ)",
-                    if sc > c {
-                        "undetermined".to_string()
-                    } else {
-                        format!("{sc:.3}")
-                    },
-                    f(&x["exponent"]["value"]),
-                    f(&x["exponent"]["stderr"]),
-                    x["paper_exponent"],
-                    f(&x["sigmas_from_paper"]),
-                )
+                return format!("{name}: not fitted");
             }
+            let (p, stat) = (f(&x["exponent"]["value"]), f(&x["exponent"]["stderr"]));
+            let sys = &x["exponent_systematic"];
+            let total = f(&x["exponent_total_error"]);
+            let (lc, slc) = (
+                f(&x["log_prefactor"]["value"]),
+                f(&x["log_prefactor"]["stderr"]),
+            );
+            let exponent = if total.is_finite() && total <= 1.0 {
+                format!(
+                    "p = {p:.2} ± {stat:.2} (stat) ± {:.2} (sys: thresholds {:.2}, fit range {:.2})",
+                    f(&sys["total"]),
+                    f(&sys["thresholds"]),
+                    f(&sys["fit_range"]),
+                )
+            } else {
+                format!("p = {p:.2}, not determined (error {total:.2})")
+            };
+            format!(
+                "{name}: 1 − r = C X^p, {exponent}, C = {:.3} ×/÷ {:.2}; paper p = {}{}",
+                lc.exp(),
+                slc.exp(),
+                x["paper_exponent"],
+                if total.is_finite() {
+                    format!(" ({:+.1} σ)", f(&x["sigmas_from_paper"]))
+                } else {
+                    String::new()
+                },
+            )
         };
-        say!(
-            "  window τ = {}: {}; {}",
-            b["window"],
-            line("gas–cluster", &b["gas_cluster"]),
-            line("cluster–collapse", &b["cluster_collapse"])
-        );
+        say!("  window τ = {}:", b["window"]);
+        say!("    {}", line("gas–cluster", &b["gas_cluster"]));
+        say!("    {}", line("cluster–collapse", &b["cluster_collapse"]));
         for n in b["notes"].as_array().into_iter().flatten() {
             say!("    note: {}", n.as_str().unwrap_or(""));
         }
     }
-    // the spread of the exponents over the threshold variants
-    let variants = doc["threshold_sensitivity"]
-        .as_array()
-        .cloned()
-        .unwrap_or_default();
-    for (w, b) in doc["boundaries_by_window"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .enumerate()
-    {
-        let range = |key: &str| -> Option<(f64, f64)> {
-            let vals: Vec<f64> = variants
-                .iter()
-                .filter_map(|v| v["boundaries_by_window"][w][key]["exponent"]["value"].as_f64())
-                .chain(b[key]["exponent"]["value"].as_f64())
-                .collect();
-            (!vals.is_empty()).then(|| {
-                (
-                    vals.iter().cloned().fold(f64::INFINITY, f64::min),
-                    vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+    let stalled = &doc["stalled"];
+    if stalled["runs"].as_u64().unwrap_or(0) > 0 {
+        let w: Vec<String> = stalled["where"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|s| {
+                format!(
+                    "r = {:.3}, N = {} at τ = {:.0}",
+                    f(&s["restitution"]),
+                    s["particles"],
+                    f(&s["stalled_at"])
                 )
             })
-        };
-        let show = |r: Option<(f64, f64)>| {
-            r.map_or("–".to_string(), |(a, b)| format!("[{a:.2}, {b:.2}]"))
-        };
+            .collect();
         say!(
-            "  window τ = {}: exponents over the threshold variants: gas–cluster {}, cluster–collapse {}",
-            b["window"],
-            show(range("gas_cluster")),
-            show(range("cluster_collapse"))
+            "  stalled runs: {} ({}), left out of the fits from their stall on",
+            stalled["runs"],
+            w.join("; ")
         );
+    } else {
+        say!("  stalled runs: none");
+    }
+    // the long-time limit (with three or more windows)
+    if doc["boundaries_by_window"].as_array().map_or(0, Vec::len) >= 3 {
+        for (key, name) in [
+            ("gas_cluster", "gas–cluster"),
+            ("cluster_collapse", "cluster–collapse"),
+        ] {
+            let l = &doc["long_time"][key];
+            let reasons: Vec<&str> = l["reasons"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(Value::as_str)
+                .collect();
+            say!(
+                "  long-time limit, {name}: p∞ = {:.2} ± {:.2} (stat) ± {:.2} (sys) from p = p∞ + b/τ over τ = {}, {}",
+                f(&l["value"]),
+                f(&l["stat_err"]),
+                f(&l["sys_err"]),
+                l["windows"],
+                if l["converged"] == true {
+                    "converged".to_string()
+                } else {
+                    format!("not converged: {}", reasons.join("; "))
+                }
+            );
+        }
     }
     let elastic = doc["controls"]["elastic"]
         .as_array()

@@ -45,8 +45,8 @@ struct Diagram<'a> {
 
 impl Drawing for Diagram<'_> {
     fn size(&self) -> (u32, u32) {
-        let panels = self.grid.windows.len().max(1) as u32;
-        (600 * panels + 40, 760)
+        let (rows, cols) = layout(self.grid.windows.len());
+        (600 * cols + 40, 760 * rows)
     }
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> PlotResult
     where
@@ -54,6 +54,13 @@ impl Drawing for Diagram<'_> {
     {
         draw(root, self.grid, self.points, self.bounds)
     }
+}
+
+/// Rows × columns of the panels: at most 4 per row.
+fn layout(windows: usize) -> (u32, u32) {
+    let n = windows.max(1) as u32;
+    let cols = n.min(4);
+    (n.div_ceil(cols), cols)
 }
 
 fn draw<DB: DrawingBackend>(
@@ -84,8 +91,9 @@ where
         (ys.iter().cloned().fold(0.0, f64::max) * 1.5).min(1.0),
     );
     let data_lo = ys.iter().cloned().fold(f64::INFINITY, f64::min) / 1.5;
-    let panels = root.split_evenly((1, grid.windows.len().max(1)));
-    for (k, area) in panels.iter().enumerate() {
+    let (rows, cols) = layout(grid.windows.len());
+    let panels = root.split_evenly((rows as usize, cols as usize));
+    for (k, area) in panels.iter().enumerate().take(grid.windows.len()) {
         let w = grid.windows[k];
         let mut cb = ChartBuilder::on(area);
         cb.margin(12);
@@ -219,6 +227,231 @@ where
                 .draw()?;
         }
     }
+    root.present()?;
+    Ok(())
+}
+
+/// Draws the boundary exponents against the observation time to `path`
+/// (PNG or SVG by extension), atomically: left, p(τ) with total error
+/// bars on a log τ axis, the extrapolated p∞ (band: its total error) and
+/// the paper's −2 and −1; right, the same against 1/τ with the fitted
+/// lines p∞ + b/τ down to 1/τ = 0.
+pub fn write_exponents_vs_time(
+    path: &Path,
+    grid: &Grid,
+    bounds: &[Boundaries],
+) -> Result<(), PlotError> {
+    write_drawing(path, &Exponents { grid, bounds })
+}
+
+struct Exponents<'a> {
+    grid: &'a Grid,
+    bounds: &'a [Boundaries],
+}
+
+impl Drawing for Exponents<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1300, 620)
+    }
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> PlotResult
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_exponents(root, self.grid, self.bounds)
+    }
+}
+
+fn draw_exponents<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    grid: &Grid,
+    bounds: &[Boundaries],
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    use granular_studies::phase::report::{long_time, window_exponents};
+    root.fill(&WHITE)?;
+    let series = [
+        (true, LINE_GC, "gas–cluster", -2.0),
+        (false, LINE_CC, "cluster–collapse", -1.0),
+    ];
+    let data: Vec<_> = series
+        .iter()
+        .map(|&(gc, col, name, paper)| {
+            (
+                window_exponents(bounds, gc),
+                long_time(bounds, gc),
+                col,
+                name,
+                paper,
+            )
+        })
+        .collect();
+    let all: Vec<f64> = data
+        .iter()
+        .flat_map(|(w, l, _, _, p)| {
+            let mut v: Vec<f64> = w
+                .iter()
+                .flat_map(|e| [e.value - e.error, e.value + e.error])
+                .collect();
+            if l.value.is_finite() && l.total_err().is_finite() {
+                v.extend([l.value - l.total_err(), l.value + l.total_err()]);
+            }
+            v.push(*p);
+            v
+        })
+        .filter(|x| x.is_finite())
+        .collect();
+    let (ylo, yhi) = all
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let (ylo, yhi) = ((ylo - 0.2).max(-6.0), (yhi + 0.2).min(1.0));
+    let taus: Vec<f64> = grid.windows.clone();
+    let (tlo, thi) = (
+        taus.first().copied().unwrap_or(1.0) / 1.5,
+        taus.last().copied().unwrap_or(10.0) * 1.5,
+    );
+    let panels = root.split_evenly((1, 2));
+    // left: against τ
+    let mut chart = ChartBuilder::on(&panels[0])
+        .margin(14)
+        .caption(
+            format!(
+                "boundary exponents p against the observation time (d = {}, η = {})",
+                grid.dim, grid.packing_fraction
+            ),
+            ("sans-serif", 17),
+        )
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d((tlo..thi).log_scale(), ylo..yhi)?;
+    chart
+        .configure_mesh()
+        .x_desc("window τ (collisions per particle)")
+        .y_desc("exponent p of 1 − r = C X^p")
+        .label_style(("sans-serif", 13))
+        .x_label_formatter(&|v| format!("{v}"))
+        .draw()?;
+    for (w, l, col, name, paper) in &data {
+        let col = *col;
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(tlo, *paper), (thi, *paper)],
+                6,
+                4,
+                col.mix(0.6).stroke_width(1),
+            ))?
+            .label(format!("paper {name}: {paper}"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.mix(0.6)));
+        if l.value.is_finite() && l.total_err().is_finite() {
+            let (a, b) = (l.value - l.total_err(), l.value + l.total_err());
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(tlo, a), (thi, b)],
+                    col.mix(0.12).filled(),
+                )))?
+                .label(format!(
+                    "{name}: τ → ∞ {:.2} ± {:.2} ({})",
+                    l.value,
+                    l.total_err(),
+                    if l.converged {
+                        "converged"
+                    } else {
+                        "not converged"
+                    }
+                ))
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 18, y + 5)], col.mix(0.3).filled())
+                });
+        }
+        chart.draw_series(w.iter().map(|e| {
+            ErrorBar::new_vertical(
+                e.window,
+                e.value - e.error,
+                e.value,
+                e.value + e.error,
+                col.stroke_width(2),
+                8,
+            )
+        }))?;
+        chart
+            .draw_series(
+                w.iter()
+                    .map(|e| Circle::new((e.window, e.value), 5, col.filled())),
+            )?
+            .label(format!("{name}: p(τ), total error"))
+            .legend(move |(x, y)| Circle::new((x + 9, y), 5, col.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()?;
+    // right: against 1/τ, with the fitted lines
+    let gmax = 1.0 / taus.first().copied().unwrap_or(1.0) * 1.1;
+    let mut chart = ChartBuilder::on(&panels[1])
+        .margin(14)
+        .caption("extrapolation p(τ) = p∞ + b/τ", ("sans-serif", 17))
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..gmax, ylo..yhi)?;
+    chart
+        .configure_mesh()
+        .x_desc("1/τ")
+        .y_desc("exponent p")
+        .label_style(("sans-serif", 13))
+        .draw()?;
+    for (w, l, col, name, _) in &data {
+        let col = *col;
+        chart.draw_series(w.iter().map(|e| {
+            ErrorBar::new_vertical(
+                1.0 / e.window,
+                e.value - e.error,
+                e.value,
+                e.value + e.error,
+                col.stroke_width(2),
+                8,
+            )
+        }))?;
+        chart.draw_series(
+            w.iter()
+                .map(|e| Circle::new((1.0 / e.window, e.value), 5, col.filled())),
+        )?;
+        if l.slope.is_finite() {
+            let g1 = l.windows.first().map_or(gmax, |t| 1.0 / t);
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(0.0, l.value), (g1, l.value + l.slope * g1)],
+                    col.stroke_width(2),
+                ))?
+                .label(format!(
+                    "{name}: p∞ = {:.2} ± {:.2} (stat) ± {:.2} (sys)",
+                    l.value, l.stat_err, l.sys_err
+                ))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
+                });
+            chart.draw_series(std::iter::once(ErrorBar::new_vertical(
+                0.0,
+                l.value - l.total_err(),
+                l.value,
+                l.value + l.total_err(),
+                BLACK.stroke_width(2),
+                10,
+            )))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()?;
     root.present()?;
     Ok(())
 }

@@ -178,6 +178,9 @@ pub struct PowerLawBoundary {
     pub exponent: Estimate,
     /// The prefactor C = exp(−β0/β2) (bootstrap standard error).
     pub prefactor: Estimate,
+    /// ln C (bootstrap standard error of ln C: C is known to a factor
+    /// e^{±stderr}, also where the error of C exceeds C).
+    pub log_prefactor: Estimate,
     /// Observations used.
     pub observations: usize,
     /// Bootstrap resamples that gave a finite boundary.
@@ -231,9 +234,11 @@ pub fn power_law_boundary(
         let m = v.iter().sum::<f64>() / v.len() as f64;
         (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
     };
+    let log_cs: Vec<f64> = cs.iter().map(|c| c.ln()).collect();
     Ok(PowerLawBoundary {
         exponent: Estimate::new(p, sd(&ps)),
         prefactor: Estimate::new(c, sd(&cs)),
+        log_prefactor: Estimate::new(c.ln(), sd(&log_cs)),
         observations: obs.len(),
         resamples: ps.len(),
         beta,

@@ -36,11 +36,14 @@
 //! The default thresholds ([`Thresholds::default`]) are justified by
 //! measurements documented at each field.
 
+pub mod adaptive;
+pub mod long_time;
 pub mod report;
 pub mod sweep;
 
 use crate::md::haff::{haff_regime, MdHaffOptions};
 use crate::StudyError;
+use adaptive::{Adaptive, Line, Point};
 use granular_kinetics::{ConstantRestitution, ParameterError};
 use granular_md::observe::{self, ObservationKind};
 use granular_md::order::{ChainStats, OrderObserver, OrderSample, OrderSettings};
@@ -537,6 +540,14 @@ pub struct Grid {
     pub seed: u64,
     /// Also run the elastic (r = 1) control at every X.
     pub elastic_controls: bool,
+    /// The adaptive rounds after the grid (None: the grid alone; see
+    /// [`adaptive`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptive: Option<Adaptive>,
+    /// The points placed by the rounds done so far, one list per round
+    /// (their runs follow the grid's in [`Grid::jobs`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub placed: Vec<Vec<Point>>,
 }
 
 impl Grid {
@@ -584,11 +595,117 @@ impl Grid {
         if !(self.tc.is_finite() && self.tc >= 0.0) {
             return Err(ParameterError::out_of_range("tc", self.tc, "finite and >= 0").into());
         }
+        if let Some(a) = &self.adaptive {
+            if a.rounds > 8 {
+                return Err(
+                    ParameterError::out_of_range("adaptive-rounds", a.rounds, "in [0, 8]").into(),
+                );
+            }
+            if !(1..=64).contains(&a.controls) {
+                return Err(ParameterError::out_of_range(
+                    "adaptive controls",
+                    a.controls,
+                    "in [1, 64]",
+                )
+                .into());
+            }
+            if a.replicas == 0 || a.replicas > 1000 {
+                return Err(ParameterError::out_of_range(
+                    "adaptive replicas",
+                    a.replicas,
+                    "in [1, 1000]",
+                )
+                .into());
+            }
+            if a.offsets.is_empty() || a.offsets.iter().any(|o| !o.is_finite()) {
+                return Err(ParameterError::Inconsistent(
+                    "adaptive offsets must be finite and non-empty".into(),
+                )
+                .into());
+            }
+            if let Some(w) = a.windows.iter().find(|w| !self.windows.contains(w)) {
+                return Err(ParameterError::Inconsistent(format!(
+                    "adaptive window {w} is not one of the windows {:?}",
+                    self.windows
+                ))
+                .into());
+            }
+            if self.placed.len() > a.rounds {
+                return Err(ParameterError::Inconsistent(format!(
+                    "{} rounds placed, {} planned",
+                    self.placed.len(),
+                    a.rounds
+                ))
+                .into());
+            }
+        } else if !self.placed.is_empty() {
+            return Err(ParameterError::Inconsistent(
+                "placed points without adaptive rounds".into(),
+            )
+            .into());
+        }
         Ok(())
     }
 
+    /// True while adaptive rounds are left to place.
+    pub fn rounds_left(&self) -> bool {
+        self.adaptive
+            .as_ref()
+            .is_some_and(|a| self.placed.len() < a.rounds)
+    }
+
+    /// The spacing of ln(1 − r) of the grid's restitutions (its range for
+    /// one restitution, 1 for a single value).
+    fn spacing(&self) -> f64 {
+        let q: Vec<f64> = self.restitutions.iter().map(|r| (1.0 - r).ln()).collect();
+        let (lo, hi) = q
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        match q.len() {
+            0 | 1 => 1.0,
+            n => ((hi - lo) / (n - 1) as f64).max(1e-3),
+        }
+    }
+
+    /// The points of the next adaptive round, from the finished runs
+    /// `results` (all of the grid's jobs so far): along the boundaries of
+    /// every target window ([`adaptive::round_lines`]), within the grid's
+    /// ranges of X and 1 − r, at the offsets halved once per round done.
+    /// Empty when no round is left or no boundary could be fitted.
+    pub fn next_round(&self, results: &[RunResult]) -> Vec<Point> {
+        let Some(a) = self.adaptive.as_ref().filter(|_| self.rounds_left()) else {
+            return Vec::new();
+        };
+        let ext = |v: &[f64]| {
+            v.iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                    (lo.min(x), hi.max(x))
+                })
+        };
+        let (xlo, xhi) = ext(&self.controls);
+        let (rlo, rhi) = ext(&self.restitutions);
+        let lines: Vec<Line> = a
+            .windows
+            .iter()
+            .flat_map(|&w| adaptive::round_lines(results, w))
+            .flatten()
+            .collect();
+        let scale = 0.5f64.powi(self.placed.len() as i32);
+        adaptive::place(
+            &lines,
+            [xlo, xhi],
+            [1.0 - rhi, 1.0 - rlo],
+            a.controls,
+            &a.offsets,
+            scale * self.spacing(),
+        )
+    }
+
     /// All runs, in a fixed order (restitution, control, replica; the
-    /// elastic controls last). Run k has seed `seed + k` (a distinct stream
+    /// elastic controls; then the placed points of each adaptive round, in
+    /// order, with their replicas). Run k has seed `seed + k` (a distinct stream
     /// each), so the results do not depend on the order they are run in.
     pub fn jobs(&self) -> Vec<RunSpec> {
         let mut rs = self.restitutions.clone();
@@ -611,6 +728,22 @@ impl Grid {
                         seed: self.seed.wrapping_add(out.len() as u64),
                     });
                 }
+            }
+        }
+        let reps = self.adaptive.as_ref().map_or(0, |a| a.replicas);
+        for p in self.placed.iter().flatten() {
+            for _ in 0..reps {
+                out.push(RunSpec {
+                    dim: self.dim,
+                    restitution: p.restitution,
+                    particles: particles_for_control(self.dim, p.control, self.packing_fraction),
+                    packing_fraction: self.packing_fraction,
+                    radius: self.radius,
+                    tc: self.tc,
+                    windows: self.windows.clone(),
+                    samples_per_collision: self.samples_per_collision,
+                    seed: self.seed.wrapping_add(out.len() as u64),
+                });
             }
         }
         out
@@ -748,6 +881,29 @@ pub fn summarise_points(results: &[RunResult]) -> Vec<PointSummary> {
     out
 }
 
+/// The systematic error of a boundary exponent: how far it moves when the
+/// classification or the fitted range changes (each the largest shift of
+/// its variants, nothing rerun).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ExponentSystematics {
+    /// The largest shift over the threshold variants
+    /// ([`threshold_variants`]).
+    #[serde(deserialize_with = "granular_similarity::estimate::f64_or_nan")]
+    pub thresholds: f64,
+    /// The largest shift when the observations of the lowest or of the
+    /// highest fifth of the ln X range are left out (a boundary that is not
+    /// a power law over the range, or finite-size effects at small X).
+    #[serde(deserialize_with = "granular_similarity::estimate::f64_or_nan")]
+    pub fit_range: f64,
+}
+
+impl ExponentSystematics {
+    /// The two added in quadrature (NaN if either could not be measured).
+    pub fn total(&self) -> f64 {
+        self.thresholds.hypot(self.fit_range)
+    }
+}
+
 /// The fitted boundaries of one window.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Boundaries {
@@ -757,15 +913,101 @@ pub struct Boundaries {
     pub gas_cluster: Option<granular_similarity::logistic::PowerLawBoundary>,
     /// (gas or cluster) | collapse.
     pub cluster_collapse: Option<granular_similarity::logistic::PowerLawBoundary>,
-    /// Why a boundary is missing.
+    /// The systematic error of the gas–cluster exponent.
+    pub gas_cluster_systematics: Option<ExponentSystematics>,
+    /// The systematic error of the cluster–collapse exponent.
+    pub cluster_collapse_systematics: Option<ExponentSystematics>,
+    /// Windows left out of the fits because their run had stopped
+    /// colliding ([`RunResult::stalled_at`]).
+    pub stalled_excluded: usize,
+    /// Why a boundary is missing, and what was left out.
     pub notes: Vec<String>,
 }
 
+/// The threshold variants of the systematic error and of the document's
+/// `threshold_sensitivity`: the inhomogeneity thresholds (K⊥, S and the
+/// excess of D over 1) halved and doubled, the collision share at 0.4 and
+/// 0.6.
+pub fn threshold_variants() -> Vec<(Thresholds, &'static str)> {
+    let th = Thresholds::default();
+    let inhomogeneity = |f: f64| Thresholds {
+        transverse: f * th.transverse,
+        structure: f * th.structure,
+        dispersion: f * (th.dispersion - 1.0) + 1.0,
+        ..th
+    };
+    vec![
+        (
+            inhomogeneity(0.5),
+            "inhomogeneity thresholds halved (D: its excess over 1)",
+        ),
+        (inhomogeneity(2.0), "inhomogeneity thresholds doubled"),
+        (
+            Thresholds {
+                concentration: 0.4,
+                ..th
+            },
+            "collision share 0.4",
+        ),
+        (
+            Thresholds {
+                concentration: 0.6,
+                ..th
+            },
+            "collision share 0.6",
+        ),
+    ]
+}
+
+type Observation = granular_similarity::logistic::Observation;
+
+/// The observations of window `w` of the inelastic runs `inel` with the
+/// label `label` of their phase; stalled windows left out.
+fn observations(inel: &[&RunResult], w: usize, label: &dyn Fn(Phase) -> bool) -> Vec<Observation> {
+    inel.iter()
+        .filter(|r| !r.windows[w].stalled)
+        .map(|r| Observation {
+            u: r.control.ln(),
+            v: (1.0 - r.spec.restitution).ln(),
+            y: label(r.windows[w].phase),
+        })
+        .collect()
+}
+
+/// The exponent of the Firth fit (no bootstrap), None if it fails.
+fn point_exponent(obs: &[Observation]) -> Option<f64> {
+    granular_similarity::logistic::firth_logistic(obs)
+        .ok()
+        .as_ref()
+        .and_then(adaptive::Line::of_beta)
+        .map(|l| l.exponent)
+}
+
+/// The largest shift of the exponent `p` when the lowest or the highest
+/// fifth of the ln X range is left out (NaN if neither refit works).
+fn range_shift(obs: &[Observation], p: f64) -> f64 {
+    let (lo, hi) = obs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
+            (a.min(o.u), b.max(o.u))
+        });
+    let cut = 0.2 * (hi - lo);
+    let without = |keep: &dyn Fn(f64) -> bool| -> Option<f64> {
+        let sub: Vec<Observation> = obs.iter().filter(|o| keep(o.u)).copied().collect();
+        point_exponent(&sub).map(|q| (q - p).abs())
+    };
+    [without(&|u| u >= lo + cut), without(&|u| u <= hi - cut)]
+        .into_iter()
+        .flatten()
+        .fold(f64::NAN, f64::max)
+}
+
 /// Fits both boundaries of every window by Firth logistic regression in
-/// (ln X, ln(1 − r)) over the individual replicas (elastic controls
-/// excluded), with `resamples` bootstrap resamples.
+/// (ln X, ln(1 − r)) over the individual replicas (elastic controls and
+/// stalled windows excluded), with `resamples` bootstrap resamples, and
+/// their systematic errors ([`ExponentSystematics`]).
 pub fn fit_boundaries(results: &[RunResult], resamples: usize, seed: u64) -> Vec<Boundaries> {
-    use granular_similarity::logistic::{power_law_boundary, Observation};
+    use granular_similarity::logistic::power_law_boundary;
     let inel: Vec<&RunResult> = results
         .iter()
         .filter(|r| r.spec.restitution < 1.0)
@@ -773,43 +1015,66 @@ pub fn fit_boundaries(results: &[RunResult], resamples: usize, seed: u64) -> Vec
     let Some(first) = inel.first() else {
         return Vec::new();
     };
+    let variants: Vec<Vec<RunResult>> = threshold_variants()
+        .iter()
+        .map(|(t, _)| reclassify(results, t))
+        .collect();
+    let variant_inel: Vec<Vec<&RunResult>> = variants
+        .iter()
+        .map(|v| v.iter().filter(|r| r.spec.restitution < 1.0).collect())
+        .collect();
+    let gas_cluster = |p: Phase| p != Phase::Gas;
+    let cluster_collapse = |p: Phase| p == Phase::Collapse;
     first
         .spec
         .windows
         .iter()
         .enumerate()
         .map(|(w, &end)| {
-            let obs = |f: &dyn Fn(Phase) -> bool| -> Vec<Observation> {
-                inel.iter()
-                    .map(|r| Observation {
-                        u: r.control.ln(),
-                        v: (1.0 - r.spec.restitution).ln(),
-                        y: f(r.windows[w].phase),
-                    })
-                    .collect()
-            };
             let mut notes = Vec::new();
-            let mut fit = |name: &str, o: Vec<Observation>, k: u64| match power_law_boundary(
-                &o,
-                resamples,
-                seed.wrapping_add(k),
+            let stalled = inel.iter().filter(|r| r.windows[w].stalled).count();
+            if stalled > 0 {
+                notes.push(format!(
+                    "{stalled} stalled windows left out of the fits (their runs had stopped colliding)"
+                ));
+            }
+            let mut fit = |name: &str,
+                           label: &dyn Fn(Phase) -> bool,
+                           k: u64|
+             -> (
+                Option<granular_similarity::logistic::PowerLawBoundary>,
+                Option<ExponentSystematics>,
             ) {
-                Ok(b) => Some(b),
-                Err(e) => {
-                    notes.push(format!("{name}: {e}"));
-                    None
+                let obs = observations(&inel, w, label);
+                match power_law_boundary(&obs, resamples, seed.wrapping_add(k)) {
+                    Ok(b) => {
+                        let p = b.exponent.value;
+                        let thresholds = variant_inel
+                            .iter()
+                            .filter_map(|v| point_exponent(&observations(v, w, label)))
+                            .map(|q| (q - p).abs())
+                            .fold(f64::NAN, f64::max);
+                        let sys = ExponentSystematics {
+                            thresholds,
+                            fit_range: range_shift(&obs, p),
+                        };
+                        (Some(b), Some(sys))
+                    }
+                    Err(e) => {
+                        notes.push(format!("{name}: {e}"));
+                        (None, None)
+                    }
                 }
             };
-            let gc = fit("gas-cluster", obs(&|p| p != Phase::Gas), 2 * w as u64);
-            let cc = fit(
-                "cluster-collapse",
-                obs(&|p| p == Phase::Collapse),
-                2 * w as u64 + 1,
-            );
+            let (gc, gcs) = fit("gas-cluster", &gas_cluster, 2 * w as u64);
+            let (cc, ccs) = fit("cluster-collapse", &cluster_collapse, 2 * w as u64 + 1);
             Boundaries {
                 window: end,
                 gas_cluster: gc,
                 cluster_collapse: cc,
+                gas_cluster_systematics: gcs,
+                cluster_collapse_systematics: ccs,
+                stalled_excluded: stalled,
                 notes,
             }
         })

@@ -5,9 +5,11 @@
 //! ([`document`]) — one implementation for the command and the Python
 //! package, so that both give the same numbers bit for bit.
 
+use super::adaptive::Adaptive;
+use super::long_time::{extrapolate, LongTime, WindowExponent};
 use super::{
-    critical_control, fit_boundaries, reclassify, run, summarise_points, Boundaries, Grid,
-    PointSummary, RunResult, RunSpec, Thresholds,
+    critical_control, fit_boundaries, reclassify, run, summarise_points, threshold_variants,
+    Boundaries, ExponentSystematics, Grid, PointSummary, RunResult, RunSpec, Thresholds,
 };
 use crate::json::{est, num};
 use crate::StudyError;
@@ -17,19 +19,27 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
-/// A preset grid (words `quick`, `full`).
+/// A preset grid (words `standard`, `quick`, `full`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Preset {
-    /// The CI grid (default): r in [0.5, 0.98], X in [1.5, 12], 4 × 4
-    /// points, 2 replicas, windows 25 and 100 collisions per particle.
+    /// The default, the one that answers: a coarse grid (r in [0.2, 0.995],
+    /// X in [1.5, 24] for d = 2, [0.6, 3] for d = 3, 6 × 5 points, 1
+    /// replica, windows 50, 200 and 800
+    /// collisions per particle), then two adaptive rounds of points along
+    /// both fitted boundaries of the last window (5 values of X, offsets
+    /// −½, 0, ½ of the coarse spacing of ln(1 − r), halved in the second
+    /// round, 2 replicas; [`super::adaptive`]).
     #[default]
+    Standard,
+    /// The CI grid: r in [0.5, 0.98], X in [1.5, 12], 4 × 4 points, 2
+    /// replicas, windows 25 and 100 collisions per particle.
     Quick,
     /// The committed diagram: r in [0.3, 0.99], X in [1, 30], 8 × 8
     /// points, 3 replicas, windows 50, 200 and 800.
     Full,
 }
 
-crate::words!(Preset, "preset", Quick => "quick", Full => "full");
+crate::words!(Preset, "preset", Standard => "standard", Quick => "quick", Full => "full");
 
 impl Preset {
     /// Its name ("quick" or "full"), as in the document.
@@ -72,6 +82,12 @@ pub struct SweepOptions {
     pub elastic_controls: bool,
     /// Random seed (run k uses seed + k).
     pub seed: u64,
+    /// Adaptive rounds after the grid (None: the preset's — 2 for
+    /// `standard`, 0 otherwise; [`super::adaptive`]).
+    pub adaptive_rounds: Option<usize>,
+    /// The windows whose boundaries the adaptive rounds target (None: the
+    /// last window).
+    pub adaptive_windows: Option<Vec<f64>>,
 }
 
 impl Default for SweepOptions {
@@ -81,10 +97,10 @@ impl Default for SweepOptions {
 }
 
 impl SweepOptions {
-    /// The quick preset as `granular phase` runs it without flags: 200
+    /// The standard preset as `granular phase` runs it without flags: 200
     /// bootstrap resamples, TC off, the elastic control column, seed 1.
     pub const DEFAULT: SweepOptions = SweepOptions {
-        preset: Preset::Quick,
+        preset: Preset::Standard,
         dim: None,
         restitution_range: None,
         control_range: None,
@@ -97,6 +113,8 @@ impl SweepOptions {
         bootstrap: 200,
         elastic_controls: true,
         seed: 1,
+        adaptive_rounds: None,
+        adaptive_windows: None,
     };
 }
 
@@ -115,17 +133,33 @@ impl SweepOptions {
     /// The grid of the options, every parameter checked (named as the
     /// flag of `granular phase`, with its allowed range).
     pub fn grid(&self) -> Result<Grid, StudyError> {
-        let full = self.preset == Preset::Full;
-        let (r_rng, x_rng, pts, reps, wins) = if full {
-            (
+        let (r_rng, x_rng, pts, reps, wins, rounds) = match self.preset {
+            Preset::Full => (
                 [0.3, 0.99],
                 [1.0, 30.0],
                 [8, 8],
                 3,
                 vec![50.0, 200.0, 800.0],
-            )
-        } else {
-            ([0.5, 0.98], [1.5, 12.0], [4, 4], 2, vec![25.0, 100.0])
+                0,
+            ),
+            // d = 3: N = (4π/3)² X³/η², so X ≤ 3 (N ≤ 47000 at η = 0.1)
+            Preset::Standard if self.dim == Some(3) => (
+                [0.2, 0.995],
+                [0.6, 3.0],
+                [6, 5],
+                1,
+                vec![50.0, 200.0, 800.0],
+                2,
+            ),
+            Preset::Standard => (
+                [0.2, 0.995],
+                [1.5, 24.0],
+                [6, 5],
+                1,
+                vec![50.0, 200.0, 800.0],
+                2,
+            ),
+            Preset::Quick => ([0.5, 0.98], [1.5, 12.0], [4, 4], 2, vec![25.0, 100.0], 0),
         };
         let r = self.restitution_range.unwrap_or(r_rng);
         if !(r[0] > 0.0 && r[0] < r[1] && r[1] < 1.0) {
@@ -195,6 +229,22 @@ impl SweepOptions {
             samples_per_collision: 2.0,
             seed: self.seed,
             elastic_controls: self.elastic_controls,
+            adaptive: None,
+            placed: Vec::new(),
+        };
+        let rounds = self.adaptive_rounds.unwrap_or(rounds);
+        let grid = Grid {
+            adaptive: (rounds > 0).then(|| Adaptive {
+                rounds,
+                controls: 5,
+                offsets: vec![-0.5, 0.0, 0.5],
+                replicas: 2,
+                windows: self
+                    .adaptive_windows
+                    .clone()
+                    .unwrap_or_else(|| grid.windows.last().copied().into_iter().collect()),
+            }),
+            ..grid
         };
         grid.validate()?;
         Ok(grid)
@@ -251,27 +301,74 @@ fn point_json(p: &PointSummary) -> Value {
     })
 }
 
-fn boundary_json(b: &Option<PowerLawBoundary>, paper: f64) -> Value {
-    match b {
-        Some(b) => json!({
-            "exponent": est(b.exponent),
-            "prefactor": est(b.prefactor),
-            "observations": b.observations,
-            "bootstrap_resamples": b.resamples,
-            "paper_exponent": paper,
-            "sigmas_from_paper": num((b.exponent.value - paper) / b.exponent.stderr),
-        }),
-        None => Value::Null,
+/// A boundary exponent is "precise" when its total error is at most this
+/// (the precision the standard preset is built for).
+pub const PRECISE_EXPONENT: f64 = 0.3;
+
+fn boundary_json(
+    b: &Option<PowerLawBoundary>,
+    sys: &Option<ExponentSystematics>,
+    paper: f64,
+) -> Value {
+    match (b, sys) {
+        (Some(b), Some(sys)) => {
+            let total = b.exponent.stderr.hypot(sys.total());
+            json!({
+                "exponent": est(b.exponent),
+                "exponent_systematic": {
+                    "thresholds": num(sys.thresholds),
+                    "fit_range": num(sys.fit_range),
+                    "total": num(sys.total()),
+                },
+                "exponent_total_error": num(total),
+                "precise": total <= PRECISE_EXPONENT,
+                "prefactor": est(b.prefactor),
+                "log_prefactor": est(b.log_prefactor),
+                "observations": b.observations,
+                "bootstrap_resamples": b.resamples,
+                "paper_exponent": paper,
+                "sigmas_from_paper": num((b.exponent.value - paper) / total),
+            })
+        }
+        _ => Value::Null,
     }
 }
 
 fn boundaries_json(b: &Boundaries) -> Value {
     json!({
         "window": b.window,
-        "gas_cluster": boundary_json(&b.gas_cluster, -2.0),
-        "cluster_collapse": boundary_json(&b.cluster_collapse, -1.0),
+        "gas_cluster": boundary_json(&b.gas_cluster, &b.gas_cluster_systematics, -2.0),
+        "cluster_collapse": boundary_json(&b.cluster_collapse, &b.cluster_collapse_systematics, -1.0),
+        "stalled_excluded": b.stalled_excluded,
         "notes": b.notes,
     })
+}
+
+/// The exponents of one boundary (gas–cluster if `gas_cluster`, else
+/// cluster–collapse) at every window, with their total errors.
+pub fn window_exponents(bounds: &[Boundaries], gas_cluster: bool) -> Vec<WindowExponent> {
+    bounds
+        .iter()
+        .filter_map(|b| {
+            let (fit, sys) = if gas_cluster {
+                (&b.gas_cluster, &b.gas_cluster_systematics)
+            } else {
+                (&b.cluster_collapse, &b.cluster_collapse_systematics)
+            };
+            let (fit, sys) = (fit.as_ref()?, sys.as_ref()?);
+            Some(WindowExponent {
+                window: b.window,
+                value: fit.exponent.value,
+                error: fit.exponent.stderr.hypot(sys.total()),
+            })
+        })
+        .collect()
+}
+
+/// The long-time limit of one boundary's exponent ([`extrapolate`] of
+/// [`window_exponents`]).
+pub fn long_time(bounds: &[Boundaries], gas_cluster: bool) -> LongTime {
+    extrapolate(&window_exponents(bounds, gas_cluster))
 }
 
 /// The JSON document of a (possibly partial) sweep of `grid` from its
@@ -295,42 +392,26 @@ pub fn document(
     let collisions: u64 = results.iter().map(|r| r.collisions).sum();
     // threshold sensitivity: the structure thresholds halved and doubled,
     // the concentration threshold at 0.4 and 0.6 (post-processing only)
-    let th = Thresholds::default();
-    let variant = |t: Thresholds, name: &str| -> Value {
-        let b = fit_boundaries(&reclassify(results, &t), bootstrap, grid.seed);
-        json!({
-            "variant": name,
-            "thresholds": t,
-            "boundaries_by_window": b.iter().map(boundaries_json).collect::<Vec<_>>(),
+    let sensitivity: Vec<Value> = threshold_variants()
+        .into_iter()
+        .map(|(t, name)| {
+            let b = fit_boundaries(&reclassify(results, &t), bootstrap, grid.seed);
+            json!({
+                "variant": name,
+                "thresholds": t,
+                "boundaries_by_window": b.iter().map(boundaries_json).collect::<Vec<_>>(),
+            })
         })
-    };
-    let inhomogeneity = |f: f64| Thresholds {
-        transverse: f * th.transverse,
-        structure: f * th.structure,
-        dispersion: f * (th.dispersion - 1.0) + 1.0,
-        ..th
-    };
-    let sensitivity = vec![
-        variant(
-            inhomogeneity(0.5),
-            "inhomogeneity thresholds halved (D: its excess over 1)",
-        ),
-        variant(inhomogeneity(2.0), "inhomogeneity thresholds doubled"),
-        variant(
-            Thresholds {
-                concentration: 0.4,
-                ..th
-            },
-            "collision share 0.4",
-        ),
-        variant(
-            Thresholds {
-                concentration: 0.6,
-                ..th
-            },
-            "collision share 0.6",
-        ),
-    ];
+        .collect();
+    let stalled: Vec<Value> = results
+        .iter()
+        .filter_map(|r| {
+            r.stalled_at.map(|at| {
+                json!({"restitution": r.spec.restitution, "particles": r.spec.particles,
+                       "control": r.control, "seed": r.spec.seed, "stalled_at": at})
+            })
+        })
+        .collect();
     let linear: Vec<Value> = grid
         .restitutions
         .iter()
@@ -351,7 +432,16 @@ pub fn document(
         "points": inel.iter().map(|p| point_json(p)).collect::<Vec<_>>(),
         "boundaries": bounds.last().map(boundaries_json),
         "boundaries_by_window": bounds.iter().map(boundaries_json).collect::<Vec<_>>(),
+        "long_time": {
+            "gas_cluster": long_time(&bounds, true).to_json(),
+            "cluster_collapse": long_time(&bounds, false).to_json(),
+        },
         "threshold_sensitivity": sensitivity,
+        "stalled": {
+            "runs": stalled.len(),
+            "treatment": "left out of the boundary fits from the window of the stall on (the gas had stopped colliding: more than 200 events per collision)",
+            "where": stalled,
+        },
         "controls": {
             "elastic": elastic.iter().map(|p| point_json(p)).collect::<Vec<_>>(),
             "linear_stability": linear,
@@ -392,11 +482,36 @@ mod tests {
     /// its name.
     #[test]
     fn options_make_the_preset_grids_and_refuse_bad_values() {
-        let q = SweepOptions::default().grid().unwrap();
+        let s = SweepOptions::default().grid().unwrap();
+        assert_eq!(
+            (s.restitutions.len(), s.controls.len(), s.replicas),
+            (6, 5, 1)
+        );
+        assert_eq!(s.windows, vec![50.0, 200.0, 800.0]);
+        let a = s.adaptive.as_ref().unwrap();
+        assert_eq!(
+            (a.rounds, a.replicas, a.windows.clone()),
+            (2, 2, vec![800.0])
+        );
+        assert!(s.placed.is_empty());
+        let s3 = SweepOptions {
+            dim: Some(3),
+            ..Default::default()
+        }
+        .grid()
+        .unwrap();
+        assert!((s3.controls[4] - 3.0).abs() < 1e-12);
+        let q = SweepOptions {
+            preset: Preset::Quick,
+            ..Default::default()
+        }
+        .grid()
+        .unwrap();
         assert_eq!(
             (q.restitutions.len(), q.controls.len(), q.replicas),
             (4, 4, 2)
         );
+        assert!(q.adaptive.is_none());
         assert_eq!(q.windows, vec![25.0, 100.0]);
         assert!(
             (q.restitutions[0] - 0.5).abs() < 1e-12 && (q.restitutions[3] - 0.98).abs() < 1e-12
@@ -413,6 +528,7 @@ mod tests {
         );
         assert_eq!(f.windows, vec![50.0, 200.0, 800.0]);
         let c = SweepOptions {
+            preset: Preset::Quick,
             collisions: Some(160.0),
             ..Default::default()
         }
@@ -503,5 +619,19 @@ mod tests {
             "packing-fraction",
         );
         bad(SweepOptions { tc: -1.0, ..d() }, "tc");
+        bad(
+            SweepOptions {
+                adaptive_rounds: Some(9),
+                ..d()
+            },
+            "adaptive-rounds",
+        );
+        bad(
+            SweepOptions {
+                adaptive_windows: Some(vec![123.0]),
+                ..d()
+            },
+            "adaptive window",
+        );
     }
 }

@@ -90,6 +90,8 @@ impl SweepCheckpoint {
                         .map_or(SweepOptions::DEFAULT.bootstrap, |b| b as usize),
                     elastic_controls: a["no_controls"] != true,
                     seed: a["seed"].as_u64().unwrap_or(old.grid.seed),
+                    adaptive_rounds: None,
+                    adaptive_windows: None,
                 };
                 Ok(Self {
                     options,
@@ -309,6 +311,42 @@ impl<G: Group> SweepJob<G> {
         Ok((jobs, mine, results, done_cost, pool, grid))
     }
 
+    /// Every run finished: rank 0 places the points of the next adaptive
+    /// round from all finished runs ([`Grid::next_round`]), every rank
+    /// takes the grid with them and its share of their runs (by cost). The
+    /// finished runs stay where they are.
+    fn next_round(&mut self) -> Result<(), ExecError> {
+        let done = self.gathered(Channel::Results)?;
+        let grid = done.map(|d| {
+            let results: Vec<RunResult> = d.into_iter().map(|(_, r)| r).collect();
+            let mut g = self.grid.clone();
+            let points = g.next_round(&results);
+            g.placed.push(points);
+            Ok(g)
+        });
+        let grid: Grid = group::share(&self.group, grid, Channel::Control)?;
+        let before = self.jobs.len();
+        self.jobs = grid.jobs();
+        self.grid = grid;
+        self.results.resize(self.jobs.len(), None);
+        let left: Vec<usize> = report::by_decreasing_cost(&self.jobs)
+            .into_iter()
+            .filter(|&i| i >= before)
+            .collect();
+        let costs: Vec<f64> = left
+            .iter()
+            .map(|&i| cost_units(&self.jobs[i]) as f64)
+            .collect();
+        let part = crate::parts::balanced(&costs, self.group.size());
+        self.mine = left
+            .iter()
+            .zip(&part)
+            .filter(|(_, &p)| p == self.group.rank())
+            .map(|(&i, _)| i)
+            .collect();
+        Ok(())
+    }
+
     /// The options.
     pub fn options(&self) -> &SweepOptions {
         &self.options
@@ -417,6 +455,10 @@ impl<G: Group> Job for SweepJob<G> {
         self.done_cost += all[1] as f64;
         match failed {
             Some(e) => Err(e.into()),
+            None if all[0] == 0 && self.grid.rounds_left() => {
+                self.next_round()?;
+                Ok(false)
+            }
             None => Ok(all[0] == 0),
         }
     }
