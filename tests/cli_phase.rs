@@ -76,6 +76,86 @@ fn phase_quick_with_controls() {
     assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
 }
 
+/// The standard preset's adaptive rounds end to end on a small range (a
+/// 3 × 3 grid to 40 collisions per particle, X ≤ 6, 1 thread and 2): the
+/// placed points follow the grid's runs with their replicas, lie inside
+/// the grid's ranges and straddle the boundary (both phases among the
+/// runs of every round), every fitted exponent has a total error with its
+/// systematic parts, no run stalls, and the document does not depend on
+/// the number of threads. Rejects a sweep that skips the rounds, places
+/// outside its range, or whose placement depends on the order the runs
+/// finish in.
+#[test]
+fn phase_standard_adaptive_rounds() {
+    let args = |threads: &'static str| {
+        vec![
+            "phase",
+            "--points",
+            "3",
+            "--collisions",
+            "40",
+            "--control-range",
+            "1.5,6",
+            "--bootstrap",
+            "40",
+            "--seed",
+            "4",
+            "--no-controls",
+            "--threads",
+            threads,
+        ]
+    };
+    let doc = run_json(&args("1"));
+    let g = &doc["parameters"]["grid"];
+    assert_eq!(doc["parameters"]["preset"], "standard");
+    let placed = g["placed"].as_array().unwrap();
+    assert_eq!(placed.len(), 2, "two rounds");
+    let reps = g["adaptive"]["replicas"].as_u64().unwrap() as usize;
+    let n_placed: usize = placed.iter().map(|r| r.as_array().unwrap().len()).sum();
+    assert!(n_placed >= 10, "{n_placed} points placed");
+    let runs = doc["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 3 * 3 + n_placed * reps);
+    for p in placed.iter().flat_map(|r| r.as_array().unwrap()) {
+        let (r, x) = (
+            p["restitution"].as_f64().unwrap(),
+            p["control"].as_f64().unwrap(),
+        );
+        assert!((0.2 - 1e-9..=0.995 + 1e-9).contains(&r), "r = {r}");
+        assert!((1.5 - 1e-9..=6.0 + 1e-9).contains(&x), "X = {x}");
+    }
+    // the placed runs (after the grid's 9) see both sides of a boundary
+    let last: Vec<&str> = runs[9..]
+        .iter()
+        .map(|r| r["windows"][2]["phase"].as_str().unwrap())
+        .collect();
+    assert!(
+        last.contains(&"gas") && last.iter().any(|p| *p != "gas"),
+        "{last:?}"
+    );
+    for b in doc["boundaries_by_window"].as_array().unwrap() {
+        for key in ["gas_cluster", "cluster_collapse"] {
+            let x = &b[key];
+            if x.is_null() {
+                continue;
+            }
+            let stat = x["exponent"]["stderr"].as_f64().unwrap();
+            let sys = x["exponent_systematic"]["total"].as_f64().unwrap();
+            let total = x["exponent_total_error"].as_f64().unwrap();
+            assert!((total - stat.hypot(sys)).abs() < 1e-9 * total.max(1.0));
+            assert!(x["precise"].is_boolean());
+        }
+        assert_eq!(b["stalled_excluded"], 0);
+    }
+    assert_eq!(doc["stalled"]["runs"], 0);
+    assert!(doc["long_time"]["gas_cluster"]["converged"].is_boolean());
+    let mut two = run_json(&args("2"));
+    let mut one = doc.clone();
+    for d in [&mut one, &mut two] {
+        d.as_object_mut().unwrap().remove("timing");
+    }
+    assert_eq!(one, two, "the document depends on --threads");
+}
+
 #[test]
 fn phase_rejects_bad_input() {
     let dir = tempfile::tempdir().unwrap();
@@ -93,6 +173,9 @@ fn phase_rejects_bad_input() {
         (&["--plot", "p.gif"], "plot"),
         (&["--json", missing.to_str().unwrap()], "json"),
         (&["--quick", "--full"], "full"),
+        (&["--adaptive-rounds", "9"], "adaptive-rounds"),
+        (&["--adaptive-windows", "123"], "adaptive window"),
+        (&["--exponent-plot", "p.gif"], "exponent-plot"),
     ];
     assert_rejected(&["phase"], cases);
 }

@@ -459,6 +459,9 @@ def phase(
     bootstrap: Optional[int] = None,
     elastic_controls: Optional[bool] = None,
     seed: Optional[int] = None,
+    adaptive_rounds: Optional[int] = None,
+    adaptive_windows: Optional[Sequence[float]] = None,
+    adaptive_replicas: Optional[int] = None,
     threads: Optional[int] = None,
     checkpoint: Optional[str] = None,
     checkpoint_every: Optional[float] = None,
@@ -470,9 +473,11 @@ def phase(
     per point, classified as gas, cluster or collapse at the end of every
     observation window (``windows``, in collisions per particle), with the
     boundaries 1 - r = C X^p fitted by logistic regression (``bootstrap``
-    resamples). ``preset`` "quick" (the default: 4 x 4 points, 2 replicas,
-    windows 25 and 100) or "full" (8 x 8, 3 replicas, windows 50, 200, 800)
-    sets what is not given; ``points`` is K (K x K) or (KR, KX);
+    resamples). ``preset`` "standard" (the default: a 6 x 5 grid, windows
+    50, 200, 800, then ``adaptive_rounds`` = 2 rounds of points along both
+    boundaries of the ``adaptive_windows``, ``adaptive_replicas`` = 3
+    each), "quick" (4 x 4 points, 2 replicas, windows 25 and 100) or
+    "full" (8 x 8, 3 replicas, windows 50, 200, 800) sets what is not given; ``points`` is K (K x K) or (KR, KX);
     ``collisions`` C alone gives the windows C/16, C/4, C. The result is
     the command's document (``granular phase --json``), the same numbers bit
     for bit, and a ``table`` of the points as arrays. Ctrl-C is seen
@@ -486,6 +491,9 @@ def phase(
         windows=None if windows is None else [float(w) for w in windows],
         collisions=collisions, packing_fraction=packing_fraction, tc=tc,
         bootstrap=bootstrap, elastic_controls=elastic_controls, seed=seed,
+        adaptive_rounds=adaptive_rounds,
+        adaptive_windows=None if adaptive_windows is None else [float(w) for w in adaptive_windows],
+        adaptive_replicas=adaptive_replicas,
     )
     return PhaseResult(
         _granular.phase(

@@ -77,6 +77,9 @@ pub struct PhaseArgs {
         value_name = "W1,W2,…"
     )]
     adaptive_windows: Option<Vec<f64>>,
+    /// Replicas per point of the adaptive rounds (default 3).
+    #[arg(long = "adaptive-replicas", value_name = "K")]
+    adaptive_replicas: Option<usize>,
     /// The boundary exponents against the observation time with their long-time extrapolation (PNG or SVG).
     #[arg(long = "exponent-plot", value_name = "FILE")]
     exponent_plot: Option<PathBuf>,
@@ -145,6 +148,7 @@ impl PhaseArgs {
             seed: self.seed,
             adaptive_rounds: self.adaptive_rounds,
             adaptive_windows: self.adaptive_windows.clone(),
+            adaptive_replicas: self.adaptive_replicas,
         })
     }
 
@@ -406,6 +410,13 @@ fn print_summary(doc: &Value) {
                 .flatten()
                 .filter_map(Value::as_str)
                 .collect();
+            if l["windows"].as_array().map_or(0, Vec::len) < 3 {
+                say!(
+                    "  long-time limit, {name}: not extrapolated ({})",
+                    reasons.join("; ")
+                );
+                continue;
+            }
             say!(
                 "  long-time limit, {name}: p∞ = {:.2} ± {:.2} (stat) ± {:.2} (sys) from p = p∞ + b/τ over τ = {}, {}",
                 f(&l["value"]),

@@ -389,8 +389,8 @@ fn peculiar_rescaling_removes_the_drift() {
         .map(|v| [v[0] + 10.0 * t0.sqrt(), v[1]])
         .collect();
     let mut drifting = Simulation::from_positions_velocities(
-        sim.config().clone(),
-        sim.restitution().clone(),
+        *sim.config(),
+        *sim.restitution(),
         sim.positions(),
         v,
     )

@@ -56,6 +56,24 @@ impl Drawing for Diagram<'_> {
     }
 }
 
+/// The series labels of `chart` at `pos`, on a white box.
+fn legend<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    pos: SeriesLabelPosition,
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()?;
+    Ok(())
+}
+
 /// Rows × columns of the panels: at most 4 per row.
 fn layout(windows: usize) -> (u32, u32) {
     let n = windows.max(1) as u32;
@@ -218,13 +236,7 @@ where
             }
         }
         if text {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 12))
-                .draw()?;
+            legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
         }
     }
     root.present()?;
@@ -384,13 +396,7 @@ where
             .label(format!("{name}: p(τ), total error"))
             .legend(move |(x, y)| Circle::new((x + 9, y), 5, col.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()?;
+    legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     // right: against 1/τ, with the fitted lines
     let gmax = 1.0 / taus.first().copied().unwrap_or(1.0) * 1.1;
     let mut chart = ChartBuilder::on(&panels[1])
@@ -445,13 +451,7 @@ where
             )))?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()?;
+    legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     root.present()?;
     Ok(())
 }

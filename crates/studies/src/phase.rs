@@ -611,7 +611,7 @@ impl Grid {
             }
             if a.replicas == 0 || a.replicas > 1000 {
                 return Err(ParameterError::out_of_range(
-                    "adaptive replicas",
+                    "adaptive-replicas",
                     a.replicas,
                     "in [1, 1000]",
                 )
@@ -712,38 +712,29 @@ impl Grid {
         if self.elastic_controls {
             rs.push(1.0);
         }
+        let spec = |restitution: f64, control: f64, k: usize| RunSpec {
+            dim: self.dim,
+            restitution,
+            particles: particles_for_control(self.dim, control, self.packing_fraction),
+            packing_fraction: self.packing_fraction,
+            radius: self.radius,
+            tc: self.tc,
+            windows: self.windows.clone(),
+            samples_per_collision: self.samples_per_collision,
+            seed: self.seed.wrapping_add(k as u64),
+        };
         let mut out = Vec::new();
         for &r in &rs {
             for &x in &self.controls {
                 for _ in 0..self.replicas {
-                    out.push(RunSpec {
-                        dim: self.dim,
-                        restitution: r,
-                        particles: particles_for_control(self.dim, x, self.packing_fraction),
-                        packing_fraction: self.packing_fraction,
-                        radius: self.radius,
-                        tc: self.tc,
-                        windows: self.windows.clone(),
-                        samples_per_collision: self.samples_per_collision,
-                        seed: self.seed.wrapping_add(out.len() as u64),
-                    });
+                    out.push(spec(r, x, out.len()));
                 }
             }
         }
         let reps = self.adaptive.as_ref().map_or(0, |a| a.replicas);
         for p in self.placed.iter().flatten() {
             for _ in 0..reps {
-                out.push(RunSpec {
-                    dim: self.dim,
-                    restitution: p.restitution,
-                    particles: particles_for_control(self.dim, p.control, self.packing_fraction),
-                    packing_fraction: self.packing_fraction,
-                    radius: self.radius,
-                    tc: self.tc,
-                    windows: self.windows.clone(),
-                    samples_per_collision: self.samples_per_collision,
-                    seed: self.seed.wrapping_add(out.len() as u64),
-                });
+                out.push(spec(p.restitution, p.control, out.len()));
             }
         }
         out

@@ -101,7 +101,7 @@ pub fn place(
         } else if !(v0..=v1).contains(&l.log_prefactor) {
             continue;
         }
-        if !(b > a) {
+        if b.partial_cmp(&a) != Some(std::cmp::Ordering::Greater) {
             continue;
         }
         for i in 0..controls.max(1) {

@@ -162,7 +162,10 @@ pub fn extrapolate(pts: &[WindowExponent]) -> LongTime {
             sqrt_model: f64::NAN,
             without_shortest: f64::NAN,
             reasons: vec![if pts.len() < 3 {
-                format!("{} windows: an extrapolation needs 3", pts.len())
+                format!(
+                    "an exponent at {} of the windows: an extrapolation needs 3",
+                    pts.len()
+                )
             } else {
                 "p∞ + b/τ does not fit any 3 or more of the longest windows".into()
             }],
@@ -171,7 +174,8 @@ pub fn extrapolate(pts: &[WindowExponent]) -> LongTime {
     let mut reasons = Vec::new();
     let sqrt_model = fit(sub, |t| 1.0 / t.sqrt()).map_or(f64::NAN, |f| f.0);
     let model_shift = (sqrt_model - p_inf).abs();
-    if !(model_shift <= 2.0 * sigma) {
+    // (NaN: the 1/√τ fit failed, which fails the check too)
+    if model_shift.is_nan() || model_shift > 2.0 * sigma {
         reasons.push(format!(
             "the 1/√τ model gives p∞ = {sqrt_model:.3}, {:.1} σ away",
             model_shift / sigma
@@ -188,7 +192,7 @@ pub fn extrapolate(pts: &[WindowExponent]) -> LongTime {
             "{} windows in the fit: the range check needs 4",
             sub.len()
         ));
-    } else if !(range_shift <= 2.0 * sigma) {
+    } else if range_shift.is_nan() || range_shift > 2.0 * sigma {
         reasons.push(format!(
             "without the shortest window p∞ = {without_shortest:.3}, {:.1} σ away",
             range_shift / sigma

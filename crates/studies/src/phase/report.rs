@@ -28,7 +28,7 @@ pub enum Preset {
     /// collisions per particle), then two adaptive rounds of points along
     /// both fitted boundaries of the last window (5 values of X, offsets
     /// −½, 0, ½ of the coarse spacing of ln(1 − r), halved in the second
-    /// round, 2 replicas; [`super::adaptive`]).
+    /// round, 3 replicas; [`super::adaptive`]).
     #[default]
     Standard,
     /// The CI grid: r in [0.5, 0.98], X in [1.5, 12], 4 × 4 points, 2
@@ -88,6 +88,8 @@ pub struct SweepOptions {
     /// The windows whose boundaries the adaptive rounds target (None: the
     /// last window).
     pub adaptive_windows: Option<Vec<f64>>,
+    /// Replicas per placed point (None: 3).
+    pub adaptive_replicas: Option<usize>,
 }
 
 impl Default for SweepOptions {
@@ -115,6 +117,7 @@ impl SweepOptions {
         seed: 1,
         adaptive_rounds: None,
         adaptive_windows: None,
+        adaptive_replicas: None,
     };
 }
 
@@ -238,7 +241,7 @@ impl SweepOptions {
                 rounds,
                 controls: 5,
                 offsets: vec![-0.5, 0.0, 0.5],
-                replicas: 2,
+                replicas: self.adaptive_replicas.unwrap_or(3),
                 windows: self
                     .adaptive_windows
                     .clone()

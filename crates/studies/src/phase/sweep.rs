@@ -92,6 +92,7 @@ impl SweepCheckpoint {
                     seed: a["seed"].as_u64().unwrap_or(old.grid.seed),
                     adaptive_rounds: None,
                     adaptive_windows: None,
+                    adaptive_replicas: None,
                 };
                 Ok(Self {
                     options,
