@@ -74,6 +74,23 @@ where
     Ok(())
 }
 
+/// The values 1, 2 and 5 × 10^k in [lo, hi] (the labelled ticks of a log
+/// axis that spans less than a few decades).
+fn nice_log_points(lo: f64, hi: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    let mut p = 10f64.powf(lo.log10().floor());
+    while p <= hi {
+        for m in [1.0, 2.0, 5.0] {
+            let v = m * p;
+            if v >= lo && v <= hi {
+                out.push(v);
+            }
+        }
+        p *= 10.0;
+    }
+    out
+}
+
 /// Rows × columns of the panels: at most 4 per row.
 fn layout(windows: usize) -> (u32, u32) {
     let n = windows.max(1) as u32;
@@ -128,15 +145,17 @@ where
         } else {
             cb.x_label_area_size(10).y_label_area_size(10);
         }
-        let mut chart = cb.build_cartesian_2d((xlo..xhi).log_scale(), (ylo..yhi).log_scale())?;
+        let mut chart = cb.build_cartesian_2d(
+            (xlo..xhi).log_scale().with_key_points(nice_log_points(xlo, xhi)),
+            (ylo..yhi).log_scale(),
+        )?;
         let mut mesh = chart.configure_mesh();
         if text {
             mesh.x_desc("X = ρ L a^(d−1)")
                 .y_desc("1 − r")
-                .x_labels(12)
                 .y_labels(16)
                 .label_style(("sans-serif", 13))
-                .x_label_formatter(&|v| format!("{v}"))
+                .x_label_formatter(&crate::chart::tick)
                 .y_label_formatter(&|v| format!("{v}"));
         } else {
             mesh.disable_x_axis().disable_y_axis();
@@ -319,7 +338,9 @@ where
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
             (a.min(x), b.max(x))
         });
+    // room below the data for the legends
     let (ylo, yhi) = ((ylo - 0.2).max(-6.0), (yhi + 0.2).min(1.0));
+    let ylo = ylo - 0.55 * (yhi - ylo);
     let taus: Vec<f64> = grid.windows.clone();
     let (tlo, thi) = (
         taus.first().copied().unwrap_or(1.0) / 1.5,
@@ -338,13 +359,16 @@ where
         )
         .x_label_area_size(45)
         .y_label_area_size(55)
-        .build_cartesian_2d((tlo..thi).log_scale(), ylo..yhi)?;
+        .build_cartesian_2d(
+            (tlo..thi).log_scale().with_key_points(nice_log_points(tlo, thi)),
+            ylo..yhi,
+        )?;
     chart
         .configure_mesh()
         .x_desc("window τ (collisions per particle)")
         .y_desc("exponent p of 1 − r = C X^p")
         .label_style(("sans-serif", 13))
-        .x_label_formatter(&|v| format!("{v}"))
+        .x_label_formatter(&crate::chart::tick)
         .draw()?;
     for (w, l, col, name, paper) in &data {
         let col = *col;

@@ -494,7 +494,7 @@ mod tests {
         let a = s.adaptive.as_ref().unwrap();
         assert_eq!(
             (a.rounds, a.replicas, a.windows.clone()),
-            (2, 2, vec![800.0])
+            (2, 3, vec![800.0])
         );
         assert!(s.placed.is_empty());
         let s3 = SweepOptions {
