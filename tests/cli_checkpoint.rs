@@ -89,8 +89,10 @@ fn md_args(json: &Path) -> Vec<String> {
     )
 }
 
-/// A small phase-diagram sweep on one thread (a few seconds): finished runs
-/// are kept in the checkpoint, the others rerun from their seeds.
+/// A small phase-diagram sweep on one thread (a few seconds; the standard
+/// preset's grid with one adaptive round of single replicas, so that a
+/// kill can land before or after the round's points are placed): finished
+/// runs are kept in the checkpoint, the others rerun from their seeds.
 fn phase_args(json: &Path) -> Vec<String> {
     strings(
         &[
@@ -105,6 +107,10 @@ fn phase_args(json: &Path) -> Vec<String> {
             "25,200",
             "--bootstrap",
             "50",
+            "--adaptive-rounds",
+            "1",
+            "--adaptive-replicas",
+            "1",
             "--no-controls",
             "--quiet",
             "--threads",
