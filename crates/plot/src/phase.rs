@@ -146,7 +146,9 @@ where
             cb.x_label_area_size(10).y_label_area_size(10);
         }
         let mut chart = cb.build_cartesian_2d(
-            (xlo..xhi).log_scale().with_key_points(nice_log_points(xlo, xhi)),
+            (xlo..xhi)
+                .log_scale()
+                .with_key_points(nice_log_points(xlo, xhi)),
             (ylo..yhi).log_scale(),
         )?;
         let mut mesh = chart.configure_mesh();
@@ -360,7 +362,9 @@ where
         .x_label_area_size(45)
         .y_label_area_size(55)
         .build_cartesian_2d(
-            (tlo..thi).log_scale().with_key_points(nice_log_points(tlo, thi)),
+            (tlo..thi)
+                .log_scale()
+                .with_key_points(nice_log_points(tlo, thi)),
             ylo..yhi,
         )?;
     chart
