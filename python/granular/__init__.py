@@ -1233,6 +1233,9 @@ def phase(
     bootstrap: Optional[int] = None,
     elastic_controls: Optional[bool] = None,
     seed: Optional[int] = None,
+    adaptive_rounds: Optional[int] = None,
+    adaptive_windows: Optional[Sequence[float]] = None,
+    adaptive_replicas: Optional[int] = None,
     threads: Optional[int] = None,
     checkpoint: Optional[PathLike] = None,
     checkpoint_every: Optional[float] = None,
@@ -1255,8 +1258,10 @@ def phase(
 
     Parameters
     ----------
-    preset : {"quick", "full"}, default "quick"
-        The grid where not given otherwise: "quick" r in [0.5, 0.98], X in
+    preset : {"standard", "quick", "full"}, default "standard"
+        The grid where not given otherwise: "standard" a 6 × 5 grid,
+        windows 50, 200 and 800, then adaptive rounds of points along both
+        fitted boundaries (minutes); "quick" r in [0.5, 0.98], X in
         [1.5, 12], 4 × 4 points, 2 replicas, windows 25 and 100 (seconds);
         "full" r in [0.3, 0.99], X in [1, 30], 8 × 8 points, 3 replicas,
         windows 50, 200 and 800 (tens of CPU-minutes).
@@ -1290,6 +1295,14 @@ def phase(
         Also run the elastic column r = 1 at every X (the controls).
     seed : int, default 1
         Random seed, in [0, 2**64 - 1]; run k uses seed + k.
+    adaptive_rounds : int or None, default None
+        Rounds of points placed along the fitted boundaries after the grid,
+        in [0, 8]. None: the preset's (standard: 2; quick and full: none).
+    adaptive_windows : sequence of float or None, default None
+        The windows whose boundaries the rounds follow (each one of the
+        ``windows``). None: the preset's.
+    adaptive_replicas : int or None, default None
+        Runs per adaptive point, in [1, 1000]. None: 3.
     {threads}
     {checkpoint}
     {checkpoint_every}
@@ -1318,7 +1331,7 @@ def phase(
     One grid point (and its elastic control), two replicas, short windows:
 
     >>> import granular
-    >>> p = granular.phase(points=1, collisions=8, bootstrap=20, seed=1)
+    >>> p = granular.phase(preset="quick", points=1, collisions=8, bootstrap=20, seed=1)
     >>> p.table.window                       # windows C/16, C/4, C per point
     array([0.5, 2. , 8. , 0.5, 2. , 8. ])
     >>> set(p.table.phase) <= {"gas", "cluster", "collapse"}
@@ -1333,6 +1346,9 @@ def phase(
         control_range=control_range, points=points, replicas=replicas, windows=windows,
         collisions=collisions, packing_fraction=packing_fraction, tc=tc,
         bootstrap=bootstrap, elastic_controls=elastic_controls, seed=seed,
+        adaptive_rounds=adaptive_rounds,
+        adaptive_windows=adaptive_windows,
+        adaptive_replicas=adaptive_replicas,
     )
     return PhaseResult(
         _granular.phase(
