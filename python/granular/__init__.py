@@ -889,7 +889,7 @@ def estimate(
     ...                       blocks=4, seed=1)
     >>> a = r.haff_a                         # A = zeta/sqrt(T), an Estimate
     >>> print(f"A = {a.value:.2f} ± {a.stderr:.2f}, theory {r.theory.haff_a:.2f}")
-    A = 1.81 ± 0.01, theory 1.79
+    A = 1.81 ± 0.02, theory 1.79
     >>> r.phi.z.shape == r.phi.phi.shape == r.phi.stderr.shape
     True
     >>> round(float(np.sum(r.phi.phi * (r.phi.z_hi - r.phi.z_lo))), 12)

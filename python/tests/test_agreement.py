@@ -127,9 +127,10 @@ def test_md_equals_cli_json(run_cli, tmp_path):
 
 
 def test_phase_equals_cli_json(run_cli):
-    flags = ["--points", "2", "--collisions", "40", "--bootstrap", "40", "--seed", "3"]
+    # (the quick preset: the default, standard, adds adaptive rounds of runs)
+    flags = ["--quick", "--points", "2", "--collisions", "40", "--bootstrap", "40", "--seed", "3"]
     doc, _ = run_cli("phase", *flags, "--threads", "1")
-    r = granular.phase(points=2, collisions=40, bootstrap=40, seed=3, threads=2)
+    r = granular.phase("quick", points=2, collisions=40, bootstrap=40, seed=3, threads=2)
     d = r.to_dict()
     table = d.pop("table")
     d.pop("timing")
