@@ -324,23 +324,21 @@ fn a_shallow_direct_tail_is_not_converged() {
     );
 }
 
+/// A white-noise run of 10⁴ particles × 4 replicas, 200 sampled
+/// collisions per particle after a warm-up of 20.
+fn white_noise_run(d: usize, r: f64, model: Model, seed: u64) -> HcsResult {
+    let mut s = study(d, r, model, HcsDrive::white_noise(), 10_000, 4, 200.0);
+    s.seed = seed;
+    s.warmup = 20.0;
+    run(&s)
+}
+
 /// White noise at r = 0.9, d = 3: the energy balance m ξ0² = ζT holds with
 /// the measured dissipation (exact), and a2 is the (a2, a3) Sonine
 /// solution's within 5 % + 3σ (see `white_noise_a2_against_the_sonine_solutions`).
 #[test]
 fn white_noise_energy_balance_and_a2() {
-    let mut s = study(
-        3,
-        0.9,
-        Model::HardSphere,
-        HcsDrive::white_noise(),
-        10_000,
-        4,
-        200.0,
-    );
-    s.seed = 51;
-    s.warmup = 20.0;
-    let res = run(&s);
+    let res = white_noise_run(3, 0.9, Model::HardSphere, 51);
     let xi = res.xi0_sq;
     let vne = theory::a2_white_noise_vne(3, 0.9);
     println!(
@@ -366,18 +364,7 @@ fn white_noise_energy_balance_and_a2() {
 #[test]
 fn white_noise_energy_balance_any_kernel() {
     for d in [2, 3] {
-        let mut s = study(
-            d,
-            0.5,
-            Model::Maxwell,
-            HcsDrive::white_noise(),
-            10_000,
-            4,
-            200.0,
-        );
-        s.seed = 53;
-        s.warmup = 20.0;
-        let res = run(&s);
+        let res = white_noise_run(d, 0.5, Model::Maxwell, 53);
         let xi = res.xi0_sq;
         println!(
             "white noise, Maxwell model d = {d}: ζT {:?} vs m ξ0² {xi:.5} ({:.2}σ)",
