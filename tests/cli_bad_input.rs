@@ -141,11 +141,21 @@ fn every_command_refuses_bad_input() {
         (a("md --particles 0"), "particles"),
         (a("md --particles 1"), "particles"),
         // a run larger than the machine is refused up front with its
-        // estimate (never swapping): md, and the phase sweep's runs
-        (a("md --particles 1000000000"), "memory"),
+        // estimate (never swapping): md, and the phase sweep's runs — here
+        // within the engine's 2^28 cells (107 and 47 GiB); 10^9 particles
+        // are refused before by the cell limit, naming the container
+        (
+            a("md --particles 230000000 --packing-fraction 0.7"),
+            "memory",
+        ),
+        (
+            a("md --dim 3 --particles 100000000 --packing-fraction 0.45 --container box"),
+            "memory",
+        ),
+        (a("md --particles 1000000000"), "container"),
         (
             a("md --dim 3 --particles 1000000000 --container box"),
-            "memory",
+            "container",
         ),
         (a("md --radius 0"), "radius"),
         (a("md --radius nan"), "radius"),
