@@ -115,6 +115,28 @@ impl<const D: usize> Tracers<D> {
         far
     }
 
+    /// The start of every tracer candidate: counts it, merges the light
+    /// tracers when due (None: the population changed, the candidate ends),
+    /// else picks its tracer and applies the implicit capture (`bound`,
+    /// `maxwell`: see [`Self::capture`]). Returns the tracer and the squared
+    /// speed above which a reservoir partner is redrawn.
+    #[inline]
+    fn begin_candidate<G: Rng + ?Sized>(
+        &mut self,
+        vth2: f64,
+        bound: f64,
+        maxwell: bool,
+        rng: &mut G,
+    ) -> Option<(usize, f64)> {
+        self.counters.candidates += 1;
+        if self.merge_due(vth2, rng) {
+            return None;
+        }
+        let t = self.pick(rng);
+        let far = self.capture(t, vth2, bound, maxwell);
+        Some((t, far * far * self.tr[t].speed * self.tr[t].speed))
+    }
+
     /// One hard-sphere tracer candidate against the bulk `bulk` (stored
     /// units) with bulk speed bound `b1` and squared thermal speed `vth2`.
     /// Returns true if the total tracer rate changed (split, removal,
@@ -127,13 +149,9 @@ impl<const D: usize> Tracers<D> {
         restitution: &R,
         rng: &mut G,
     ) -> bool {
-        self.counters.candidates += 1;
-        if self.merge_due(vth2, rng) {
+        let Some((t, s2)) = self.begin_candidate(vth2, self.hs_bound(b1), false, rng) else {
             return true;
-        }
-        let t = self.pick(rng);
-        let far = self.capture(t, vth2, self.hs_bound(b1), false);
-        let s2 = far * far * self.tr[t].speed * self.tr[t].speed;
+        };
         let outcome = loop {
             let o = self.hs_partner(t, bulk, b1, vth2, rng);
             match o {
@@ -201,13 +219,9 @@ impl<const D: usize> Tracers<D> {
         restitution: &R,
         rng: &mut G,
     ) -> bool {
-        self.counters.candidates += 1;
-        if self.merge_due(vth2, rng) {
+        let Some((t, s2)) = self.begin_candidate(vth2, 1.0, true, rng) else {
             return true;
-        }
-        let t = self.pick(rng);
-        let far = self.capture(t, vth2, 1.0, true);
-        let s2 = far * far * self.tr[t].speed * self.tr[t].speed;
+        };
         let per_tracer = self.maxwell_rate() / self.tr.len() as f64;
         let partner = loop {
             let x = rng.random::<f64>() * per_tracer;
