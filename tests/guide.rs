@@ -3,7 +3,10 @@
 //! - every page of `docs/guide/src` is in `SUMMARY.md` and every entry of it
 //!   exists; every relative link of the guide and the README points to a file
 //!   of the repository, and a link to a heading of a guide page to a heading
-//!   that exists (mdBook's anchors);
+//!   that exists (mdBook's anchors; a page that `{{#include}}`s a document of
+//!   the repository has the document's headings), and every include's file
+//!   exists (the rendered HTML's links: `scripts/check-book-links`, run by
+//!   `scripts/test book`);
 //! - every code block carries a language from a known set (so that no block
 //!   escapes its runner): shell blocks are run here — ```` ```sh,run ```` by
 //!   bash in a temporary folder with `granular` on the `PATH` (must succeed),
@@ -178,6 +181,32 @@ fn anchor(heading: &str) -> String {
         .collect()
 }
 
+/// The files of the `{{#include FILE}}` directives of a page (mdBook's
+/// `links` preprocessor; a `:anchor` or line range after the file dropped),
+/// resolved against the page's folder.
+fn includes(page: &Path, text: &str) -> Vec<PathBuf> {
+    let dir = page.parent().unwrap();
+    text.match_indices("{{#include ")
+        .filter_map(|(i, m)| {
+            let rest = &text[i + m.len()..];
+            let arg = rest[..rest.find("}}")?].trim();
+            Some(dir.join(arg.split(':').next().unwrap()))
+        })
+        .collect()
+}
+
+/// The text of a page as mdBook renders it: its includes expanded (one
+/// level, as the pages use them).
+fn rendered(page: &Path) -> String {
+    let own = std::fs::read_to_string(page).unwrap();
+    let mut text = own.clone();
+    for inc in includes(page, &own) {
+        text.push('\n');
+        text.push_str(&std::fs::read_to_string(inc).unwrap());
+    }
+    text
+}
+
 fn anchors(text: &str) -> BTreeSet<String> {
     let mut fenced = false;
     let mut out = BTreeSet::new();
@@ -249,7 +278,7 @@ fn links_resolve() {
                 page.name()
             );
             if let (Some(h), true) = (hash, path.extension().is_some_and(|x| x == "md")) {
-                let text = std::fs::read_to_string(&path).unwrap();
+                let text = rendered(&path);
                 assert!(
                     anchors(&text).contains(h),
                     "{}: the link {target}: no heading with the anchor #{h} in {}",
@@ -258,6 +287,22 @@ fn links_resolve() {
                 );
             }
             checked += 1;
+        }
+        // the book's pages of the repository's documents include the file
+        // itself (docs/guide/src/docs, docs/guide/src/validation): it exists
+        for inc in includes(&page.path, &page.text) {
+            assert!(
+                inc.is_file(),
+                "{}: {{{{#include}}}} of {}, which does not exist",
+                page.name(),
+                inc.display()
+            );
+            let canonical = inc.canonicalize().unwrap();
+            assert!(
+                canonical.starts_with(Path::new(ROOT).canonicalize().unwrap()),
+                "{}: an include outside the repository",
+                page.name()
+            );
         }
     }
     assert!(
