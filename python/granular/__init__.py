@@ -53,7 +53,11 @@ import copy
 import os
 import re
 import sys
-from typing import Any, Callable, Dict, Optional, Sequence, Tuple, TypeVar, Union
+import typing
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Type, TypeVar, Union
+
+import numpy as np
+import numpy.typing as npt
 
 from . import _granular
 
@@ -78,6 +82,8 @@ __docformat__ = "numpy"
 
 Progress = Union[None, bool, Callable[[float], Any]]
 PathLike = Union[str, "os.PathLike[str]"]
+F64 = npt.NDArray[np.float64]
+U64 = npt.NDArray[np.uint64]
 
 # Parameter and section texts that several functions share, inserted by
 # `_shared` where a docstring line holds only ``{name}``.
@@ -294,10 +300,10 @@ class Record:
             raise AttributeError(
                 f"{type(self).__name__} has no field {name!r} (fields: {', '.join(self._d)})"
             ) from None
-        return _wrap(v)
+        return _wrap(v, _field_types(type(self)).get(name, Record))
 
     def __getitem__(self, name: str) -> Any:
-        return _wrap(self._d[name])
+        return _wrap(self._d[name], _field_types(type(self)).get(name, Record))
 
     def __contains__(self, name: str) -> bool:
         return name in self._d
@@ -366,12 +372,165 @@ def _nan(x: Any) -> Any:
     return float("nan") if x is None else x
 
 
-def _wrap(v: Any) -> Any:
+def _wrap(v: Any, record: Type[Record]) -> Any:
     if isinstance(v, dict):
         if set(v) == {"value", "stderr"}:
             return Estimate(_nan(v["value"]), _nan(v["stderr"]))
-        return Record(v)
+        return record(v)
     return v
+
+
+_FIELD_TYPES: Dict[type, Dict[str, Type[Record]]] = {}
+
+
+def _field_types(cls: type) -> Dict[str, Type[Record]]:
+    """The Record class of each field that ``cls`` annotates as one (a
+    nested result, Optional or not): ``r.phi`` is the `PhiArrays` that the
+    annotation says."""
+    known = _FIELD_TYPES.get(cls)
+    if known is None:
+        known = {}
+        for name, hint in typing.get_type_hints(cls).items():
+            for c in (hint, *typing.get_args(hint)):
+                if isinstance(c, type) and issubclass(c, Record):
+                    known[name] = c
+                    break
+        _FIELD_TYPES[cls] = known
+    return known
+
+
+class PhiArrays(Record):
+    """A phi(z) table: one entry per non-empty bin, increasing z (shape (n,))."""
+
+    z_lo: F64
+    z_hi: F64
+    z: F64
+    """Mean of the samples in the bin."""
+    count: U64
+    phi: F64
+    """phi averaged over the bin; sum(phi * (z_hi - z_lo)) == 1."""
+    stderr: F64
+    reduced: F64
+    """f~ = Gamma(d/2) phi / z^(d/2-1) (e^(-z) for the Maxwellian)."""
+    reduced_stderr: F64
+    maxwell: F64
+    """Bin average of phi_M."""
+    ratio_to_maxwell: F64
+    ratio_stderr: F64
+
+
+class LocalSlopeArrays(Record):
+    """The local slopes -d ln f~ / d sqrt(z) of the tail at the bin centres z."""
+
+    z: F64
+    slope: F64
+    """-d ln f~ / d sqrt(z)."""
+    stderr: F64
+
+
+class DeepTail(Record):
+    """The deep-tail sampler's result: its phi(z) table and how far it resolves."""
+
+    phi: PhiArrays
+    min_resolved_phi: Optional[float]
+    z_at_min_resolved_phi: Optional[float]
+    z_max_resolved: float
+    tracers: Record
+    levels: Record
+    """``z`` (float64 array) and ``targets``."""
+    partner_z: Optional[float]
+    warmup: float
+    stationary: bool
+    stationarity: Record
+    overlap: Optional[Record]
+    max_replica_share: float
+    short_blocks: bool
+
+
+class Asymptote(Record):
+    """The tail's asymptote from windows in c = sqrt(z), with its total error."""
+
+    form: str
+    quantity: str
+    value: float
+    stat_err: float
+    sys_err: float
+    total_err: float
+    converged: bool
+    summary: str
+    checks: Record
+    decades_per_window: float
+    turning_point_c: Optional[float]
+    approach_windows: int
+    extrapolation: Optional[Record]
+    second_order: Optional[Record]
+    reduced_range: Optional[Record]
+    turning_fit: Optional[Record]
+    prefactor_exponent: Optional[Record]
+    theory: Optional[Record]
+    windows: List[Record]
+
+
+class Tail(Record):
+    """The high-energy tail: the local window fit and the asymptote (quote the asymptote)."""
+
+    kind: Optional[str]
+    z_min: Optional[float]
+    z_max: Optional[float]
+    points: Optional[int]
+    """Bins in the window fit."""
+    slope: Estimate
+    """The window fit's slope (local, statistical error only)."""
+    intercept: Estimate
+    exponent: Estimate
+    slope_3_2: Estimate
+    chi2_per_dof: Optional[float]
+    asymptote: Asymptote
+    """The asymptote, or a record with its ``error``."""
+
+
+class CoolTrace(Record):
+    """The replica-averaged trace of a cooling run (shape (samples + 1,))."""
+
+    t: F64
+    collisions_per_particle: F64
+    temperature: F64
+    temperature_stderr: F64
+    a2: F64
+    a2_stderr: F64
+
+
+class MdTrace(Record):
+    """The temperature trace of an MD run (one entry per sample)."""
+
+    t: F64
+    temperature: F64
+    collisions_per_particle: F64
+    collisions: U64
+    events: U64
+
+
+class MdState(Record):
+    """The final state of an MD run."""
+
+    positions: F64
+    """Shape (N, d), by particle id."""
+    velocities: F64
+    """Shape (N, d)."""
+    particle_collisions: U64
+    window_collisions: U64
+
+
+class PhaseTable(Record):
+    """The points of a phase sweep as columns."""
+
+    restitution: F64
+    one_minus_r: F64
+    control: F64
+    window: F64
+    confidence: F64
+    phase: List[str]
+    """"gas", "cluster" or "collapse"; the points, then the elastic controls."""
 
 
 @_shared
@@ -470,6 +629,30 @@ class HcsResult(Record):
     (dtype('uint64'), dtype('float64'))
     """
 
+    command: str
+    version: str
+    parameters: Record
+    partial: bool
+    samples: Record
+    a2: Estimate
+    a3: Estimate
+    a2_moments: Estimate
+    sonine_method: Record
+    haff_a: Estimate
+    haff_a_reduced: Estimate
+    zeta_over_omega: Estimate
+    omega_over_sqrt_t: Estimate
+    temperature: Estimate
+    zeta_t: Estimate
+    injection: Estimate
+    tail: Tail
+    depth: Record
+    local_slope: LocalSlopeArrays
+    phi: PhiArrays
+    deep: Optional[DeepTail]
+    theory: Record
+    timing: Record
+
 
 @_shared
 class CoolResult(Record):
@@ -521,6 +704,17 @@ class CoolResult(Record):
     ('cool', None, 0.0, (11,))
     """
 
+    command: str
+    version: str
+    parameters: Record
+    fit: Optional[Record]
+    fit_error: Optional[str]
+    theory: Record
+    partial: bool
+    samples: Record
+    trace: CoolTrace
+    timing: Record
+
 
 @_shared
 class PhaseResult(Record):
@@ -551,8 +745,15 @@ class PhaseResult(Record):
         boundary could not be fitted, see ``notes``).
     boundaries_by_window : list of dict
         The same for every window.
+    long_time : Record
+        The long-time limit of each boundary's exponent, ``gas_cluster`` and
+        ``cluster_collapse``: p(tau) = p_inf + b/tau fitted over the windows,
+        with its statistical and systematic errors and ``converged``.
     threshold_sensitivity : list of dict
         The boundary exponents under varied classification thresholds.
+    stalled : Record
+        Runs whose gas stopped colliding: ``runs`` (their number),
+        ``treatment`` (how the fits treat them) and ``where`` (each run).
     controls : Record
         ``elastic`` (the points at r = 1) and ``linear_stability`` (the
         shear-instability line).
@@ -581,6 +782,22 @@ class PhaseResult(Record):
     >>> len(p.table.phase) == len(p.points) + len(p.controls.elastic)
     True
     """
+
+    command: str
+    version: str
+    parameters: Record
+    points: List[Record]
+    boundaries: Optional[Record]
+    boundaries_by_window: List[Record]
+    long_time: Record
+    threshold_sensitivity: List[Record]
+    stalled: Record
+    controls: Record
+    runs: List[Record]
+    samples: Record
+    partial: bool
+    timing: Record
+    table: PhaseTable
 
 
 @_shared
@@ -652,6 +869,28 @@ class MdResult(Record):
     >>> int(m.state.particle_collisions.sum()) == 2 * m.collisions   # two per pair
     True
     """
+
+    command: str
+    version: str
+    parameters: Record
+    collisions: int
+    events: int
+    time: float
+    collisions_per_particle: float
+    temperature: float
+    counters: Record
+    trace: MdTrace
+    fit: Record
+    """The Haff fit on the homogeneous window, or a record with its ``error``."""
+    collision_concentration: Record
+    collapse: Record
+    radial_profile: List[Record]
+    pressure: Optional[Record]
+    capped: bool
+    partial: bool
+    bytes_per_particle: float
+    timing: Record
+    state: MdState
 
 
 _RESULTS = {"tail": HcsResult, "cool": CoolResult, "md": MdResult, "phase": PhaseResult}
@@ -902,11 +1141,12 @@ def estimate(
         bin_width=bin_width, z_min=z_min, z_max=z_max, packing_fraction=packing_fraction,
         density=density, diameter=diameter, mass=mass, temperature=temperature, clock=clock,
         xi0_squared=xi0_squared, kick_interval=kick_interval, deep=_deep(deep),
+        precision=precision,
     )
     return HcsResult(
-        _granular.estimate(
+        _granular.run(
+            "estimate",
             spec,
-            precision=precision,
             checkpoint=checkpoint,
             checkpoint_every=checkpoint_every,
             progress=_progress(progress),
@@ -1043,7 +1283,8 @@ def cool(
         seed=seed, threads=threads, clock=clock,
     )
     return CoolResult(
-        _granular.cool(
+        _granular.run(
+            "cool",
             spec,
             checkpoint=checkpoint,
             checkpoint_every=checkpoint_every,
@@ -1208,7 +1449,8 @@ def md(
         collapse_threshold=collapse_threshold, seed=seed,
     )
     return MdResult(
-        _granular.md(
+        _granular.run(
+            "md",
             spec,
             checkpoint=checkpoint,
             checkpoint_every=checkpoint_every,
@@ -1348,12 +1590,12 @@ def phase(
         bootstrap=bootstrap, elastic_controls=elastic_controls, seed=seed,
         adaptive_rounds=adaptive_rounds,
         adaptive_windows=adaptive_windows,
-        adaptive_replicas=adaptive_replicas,
+        adaptive_replicas=adaptive_replicas, threads=threads,
     )
     return PhaseResult(
-        _granular.phase(
+        _granular.run(
+            "phase",
             spec,
-            threads=threads,
             checkpoint=checkpoint,
             checkpoint_every=checkpoint_every,
             progress=_progress(progress),

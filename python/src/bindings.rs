@@ -1,27 +1,22 @@
-//! The functions of `granular._granular` (see the crate docs): each maps
-//! its keyword arguments onto the library's spec of the study (its
-//! defaults, its validation: [`TailSpec`], [`CoolSpec`], [`MdSpec`],
-//! [`SweepOptions`]), runs it with the library's executor
-//! ([`granular_studies::exec`], Python as its monitor: the progress
-//! callback, `KeyboardInterrupt`, checkpoints) and returns the study's JSON
-//! document as Python objects, its tables as numpy arrays (those of the
-//! command's `--npz`, [`granular_studies::arrays`]).
+//! The functions of `granular._granular` (see the crate docs): `run` maps
+//! a study's keyword arguments onto the library's inputs of the study found
+//! by name in [`granular_studies::catalog`] (its defaults and validation
+//! are the study's spec: `TailSpec`, `CoolSpec`, `MdSpec`, `SweepOptions`),
+//! drives it with the library's executor ([`granular_studies::exec`],
+//! Python as its monitor: the progress callback, `KeyboardInterrupt`,
+//! checkpoints) and returns the study's JSON document as Python objects
+//! with its tables as numpy arrays (those of the command's `--npz`,
+//! [`granular_studies::arrays`]); `resume` does the same for a checkpoint
+//! of any study, `defaults` lists a study's defaults. Nothing here knows a
+//! study by type: a new study in the catalog needs no change here.
 
-use granular_studies::arrays::{self, Arrays, Column};
-use granular_studies::cooling::{CoolJob, CoolSpec};
-use granular_studies::exec::checkpoint::{self, FormatVersion};
-use granular_studies::exec::group::Solo;
-use granular_studies::exec::{drive, Checkpoints, ExecError, Job, Monitor};
-use granular_studies::hcs::job::HcsFinished;
-use granular_studies::hcs::{HcsJob, Precision, TailSpec};
-use granular_studies::md::{MdJob, MdSpec};
-use granular_studies::phase::report::SweepOptions;
-use granular_studies::phase::sweep::{SweepCheckpoint, SweepJob};
+use granular_studies::arrays::{Arrays, Column};
+use granular_studies::catalog::{self, CatalogError, Run};
+use granular_studies::exec::{Checkpoints, ExecError, Monitor};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt, PyList};
-use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -197,61 +192,35 @@ fn to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
     })
 }
 
-/// The spec `base` (a study's defaults as JSON) with the keyword arguments
-/// `kwargs` in place of its fields; a value the spec refuses is named (a
-/// `TypeError` for a value of the wrong type, else a `ValueError`).
-fn spec_of<T: DeserializeOwned>(mut base: Value, kwargs: &Bound<'_, PyDict>) -> PyResult<T> {
-    let given: Vec<(String, Value)> = kwargs
+/// The keyword arguments of a study as the catalog's inputs (in order).
+fn inputs(kwargs: &Bound<'_, PyDict>) -> PyResult<Vec<(String, Value)>> {
+    kwargs
         .iter()
         .map(|(k, v)| {
             let k = k.extract::<String>()?;
             let v = to_json(&k, &v)?;
             Ok((k, v))
         })
-        .collect::<PyResult<_>>()?;
-    let defaults = base.clone();
-    for (k, v) in &given {
-        base[k.as_str()] = v.clone();
+        .collect()
+}
+
+/// A study that could not start as a Python exception.
+fn catalog_err(e: CatalogError) -> PyErr {
+    match e {
+        CatalogError::WrongType(m) => PyTypeError::new_err(m),
+        CatalogError::Exec(e) => py_err(e),
     }
-    serde_json::from_value(base).map_err(|whole| {
-        // the first argument that the spec refuses on its own
-        for (k, v) in &given {
-            let mut one = defaults.clone();
-            one[k.as_str()] = v.clone();
-            if let Err(e) = serde_json::from_value::<T>(one) {
-                let e = e.to_string();
-                // serde's message of a value of the wrong type
-                let wrong_type = e.starts_with("invalid type: ");
-                let msg = if e.starts_with("invalid ") && e.contains(" = ") {
-                    e
-                } else {
-                    format!("invalid {k} = {v}: {e}")
-                };
-                return if wrong_type {
-                    PyTypeError::new_err(msg)
-                } else {
-                    PyValueError::new_err(msg)
-                };
-            }
-        }
-        PyValueError::new_err(whole.to_string())
-    })
 }
 
-fn json<T: Serialize>(v: &T) -> Value {
-    serde_json::to_value(v).expect("serialisable")
-}
-
-/// Named arrays as a dict of numpy arrays (float64 or uint64).
-fn array_dict<'py>(py: Python<'py>, a: Arrays) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
+/// Named arrays into the dict `d` as numpy arrays (float64 or uint64).
+fn fill(py: Python<'_>, d: &Bound<'_, PyDict>, a: Arrays) -> PyResult<()> {
     for (name, col) in a.columns {
         match col {
             Column::F64(x) => d.set_item(name, x.into_pyarray(py))?,
             Column::U64(x) => d.set_item(name, x.into_pyarray(py))?,
         }
     }
-    Ok(d)
+    Ok(())
 }
 
 /// Python as the executor's monitor: the progress callback, and between
@@ -285,224 +254,75 @@ impl Monitor for PythonMonitor {
     }
 }
 
-/// Runs `job` to completion with the GIL released, checkpointing to
-/// `checkpoint` every `every` seconds (default 300) and on an interrupt.
-fn run<J: Job + Send>(
-    py: Python<'_>,
-    job: &mut J,
+/// Drives `run` to completion with the GIL released, checkpointing to
+/// `checkpoint` every `every` seconds (default 300) and on an interrupt;
+/// returns its result as Python objects: the document, its tables placed
+/// in it as numpy arrays (those of the command's `--npz`) and lists of str.
+fn drive<'py>(
+    py: Python<'py>,
+    mut run: Box<dyn Run>,
     checkpoint: Option<PathBuf>,
     every: Option<f64>,
     progress: Option<Py<PyAny>>,
-) -> PyResult<()> {
+) -> PyResult<Bound<'py, PyAny>> {
     let mut ck = Checkpoints::new(checkpoint, every).map_err(py_err)?;
     ck.on_interrupt = None;
     let mut monitor = PythonMonitor {
         progress,
         error: None,
     };
-    let done = py.detach(|| drive(job, &ck, &mut monitor));
+    let done = py.detach(|| run.drive(&ck, &mut monitor));
     match (done, monitor.error) {
-        (Ok(()), None) => Ok(()),
+        (Ok(()), None) => {}
         // the callback failed in the last step
-        (Ok(()), Some(e)) => Err(e),
-        (Err(ExecError::Interrupted(_)), Some(e)) => Err(e),
-        (Err(e), _) => Err(py_err(e)),
+        (Ok(()), Some(e)) => return Err(e),
+        (Err(ExecError::Interrupted(_)), Some(e)) => return Err(e),
+        (Err(e), _) => return Err(py_err(e)),
     }
-}
-
-/// The result of a steady-state run: the document, φ, the local slopes
-/// and the deep φ as arrays.
-fn hcs_result<'py>(py: Python<'py>, f: &HcsFinished) -> PyResult<Bound<'py, PyAny>> {
-    let doc = to_py(py, &f.document())?;
-    let d = doc.cast::<PyDict>()?;
-    let (mut phi, mut slope, mut deep) = (Arrays::default(), Arrays::default(), Arrays::default());
-    let mut levels = None;
-    for (name, col) in arrays::hcs(&f.result).columns {
-        if name == "deep_levels" {
-            levels = Some(col);
-        } else if let Some(k) = name.strip_prefix("deep_") {
-            deep.columns.push((k.to_string(), col));
-        } else if let Some(k) = name.strip_prefix("local_slope_") {
-            slope.columns.push((k.to_string(), col));
-        } else if name == "local_slope" {
-            slope.columns.push(("slope".into(), col));
+    let out = run.finish().map_err(py_err)?;
+    let doc = to_py(py, &out.document)?;
+    for t in out.tables {
+        let (last, parents) = t.at.split_last().expect("a table has a place");
+        let mut at = doc.cast::<PyDict>()?.clone();
+        for k in parents {
+            at = at
+                .get_item(k)?
+                .ok_or_else(|| PyRuntimeError::new_err(format!("no field {k} for a table")))?
+                .cast_into::<PyDict>()?;
+        }
+        let joined = if t.merge {
+            at.get_item(last)?
+                .and_then(|x| x.cast_into::<PyDict>().ok())
         } else {
-            phi.columns.push((name, col));
+            None
+        };
+        let table = joined.unwrap_or_else(|| PyDict::new(py));
+        fill(py, &table, t.columns)?;
+        for (name, words) in t.labels {
+            table.set_item(name, PyList::new(py, words)?)?;
         }
-    }
-    d.set_item("phi", array_dict(py, phi)?)?;
-    d.set_item("local_slope", array_dict(py, slope)?)?;
-    if let Some(dd) = d.get_item("deep")?.filter(|x| !x.is_none()) {
-        let dd = dd.cast::<PyDict>()?;
-        dd.set_item("phi", array_dict(py, deep)?)?;
-        if let (Some(Column::F64(z)), Some(l)) = (levels, dd.get_item("levels")?) {
-            l.set_item("z", z.into_pyarray(py))?;
-        }
+        at.set_item(last, table)?;
     }
     Ok(doc)
 }
 
-/// The scaled HCS / white-noise study (`granular tail`) of the keyword
-/// arguments (`precision` first sets the sizes).
+/// Runs the study `study` (its name or alias in the library's catalog:
+/// `"estimate"`, `"cool"`, `"md"`, `"phase"`) of the keyword arguments
+/// `spec` over its defaults.
 #[pyfunction]
-#[pyo3(signature = (spec, *, precision=None, checkpoint=None, checkpoint_every=None, progress=None))]
-fn estimate<'py>(
+#[pyo3(signature = (study, spec, *, checkpoint=None, checkpoint_every=None, progress=None))]
+fn run<'py>(
     py: Python<'py>,
-    spec: &Bound<'py, PyDict>,
-    precision: Option<Bound<'py, PyAny>>,
-    checkpoint: Option<Bound<'py, PyAny>>,
-    checkpoint_every: Option<Bound<'py, PyAny>>,
-    progress: Option<Py<PyAny>>,
-) -> PyResult<Bound<'py, PyAny>> {
-    let (checkpoint, checkpoint_every) = run_args(checkpoint.as_ref(), checkpoint_every.as_ref())?;
-    let precision = arg("precision", precision.as_ref(), "a str", |v| {
-        v.extract::<String>()
-    })?;
-    let mut base = json(&TailSpec::DEFAULT);
-    if let Some(p) = precision {
-        let sizes = p
-            .parse::<Precision>()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?
-            .sizes();
-        base["particles"] = sizes.0.into();
-        base["replicas"] = sizes.1.into();
-        base["collisions"] = sizes.2.into();
-    }
-    let spec: TailSpec = spec_of(base, spec)?;
-    let study = spec.study().map_err(|e| py_err(e.into()))?;
-    let mut job = HcsJob::start(&study, Value::Null, Solo).map_err(py_err)?;
-    run(py, &mut job, checkpoint, checkpoint_every, progress)?;
-    let f = job.finish().map_err(py_err)?.expect("one process");
-    hcs_result(py, &f)
-}
-
-/// A free-cooling run with the Haff fit (`granular cool`).
-#[pyfunction]
-#[pyo3(signature = (spec, *, checkpoint=None, checkpoint_every=None, progress=None))]
-fn cool<'py>(
-    py: Python<'py>,
+    study: &str,
     spec: &Bound<'py, PyDict>,
     checkpoint: Option<Bound<'py, PyAny>>,
     checkpoint_every: Option<Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let study = catalog::find(study).map_err(py_err)?;
     let (checkpoint, checkpoint_every) = run_args(checkpoint.as_ref(), checkpoint_every.as_ref())?;
-    let spec: CoolSpec = spec_of(json(&CoolSpec::DEFAULT), spec)?;
-    let study = spec.study().map_err(|e| py_err(e.into()))?;
-    let mut job = CoolJob::start(&study, Value::Null, Solo).map_err(py_err)?;
-    run(py, &mut job, checkpoint, checkpoint_every, progress)?;
-    cool_result(py, job)
-}
-
-fn cool_result<'py>(py: Python<'py>, job: CoolJob<Solo>) -> PyResult<Bound<'py, PyAny>> {
-    let f = job.finish().map_err(py_err)?.expect("one process");
-    let doc = to_py(py, &f.document())?;
-    doc.set_item(
-        "trace",
-        array_dict(py, arrays::cooling_trace(&f.trace.trace))?,
-    )?;
-    Ok(doc)
-}
-
-/// An event-driven MD cooling run (`granular md`).
-#[pyfunction]
-#[pyo3(signature = (spec, *, checkpoint=None, checkpoint_every=None, progress=None))]
-fn md<'py>(
-    py: Python<'py>,
-    spec: &Bound<'py, PyDict>,
-    checkpoint: Option<Bound<'py, PyAny>>,
-    checkpoint_every: Option<Bound<'py, PyAny>>,
-    progress: Option<Py<PyAny>>,
-) -> PyResult<Bound<'py, PyAny>> {
-    let (checkpoint, checkpoint_every) = run_args(checkpoint.as_ref(), checkpoint_every.as_ref())?;
-    let spec: MdSpec = spec_of(json(&MdSpec::DEFAULT), spec)?;
-    fn go<'py, const D: usize>(
-        py: Python<'py>,
-        spec: &MdSpec,
-        checkpoint: Option<PathBuf>,
-        every: Option<f64>,
-        progress: Option<Py<PyAny>>,
-    ) -> PyResult<Bound<'py, PyAny>> {
-        let mut job = MdJob::<D>::start(spec, Value::Null).map_err(py_err)?;
-        run(py, &mut job, checkpoint, every, progress)?;
-        md_result(py, &job)
-    }
-    match spec.dim {
-        2 => go::<2>(py, &spec, checkpoint, checkpoint_every, progress),
-        _ => go::<3>(py, &spec, checkpoint, checkpoint_every, progress),
-    }
-}
-
-fn md_result<'py, const D: usize>(py: Python<'py>, job: &MdJob<D>) -> PyResult<Bound<'py, PyAny>> {
-    let doc = to_py(py, &job.document())?;
-    let run = job.run();
-    doc.set_item("trace", array_dict(py, arrays::md_trace(run.trace()))?)?;
-    let sim = run.sim();
-    let state = arrays::md_state(
-        &sim.positions(),
-        &sim.velocities(),
-        sim.particle_collisions(),
-        run.concentration().1,
-    );
-    doc.set_item("state", array_dict(py, state)?)?;
-    Ok(doc)
-}
-
-/// A phase-diagram sweep (`granular phase`): the runs in batches of two
-/// per thread with the GIL released, the document plus a table of the
-/// points as arrays.
-#[pyfunction]
-#[pyo3(signature = (spec, *, threads=None, checkpoint=None, checkpoint_every=None, progress=None))]
-fn phase<'py>(
-    py: Python<'py>,
-    spec: &Bound<'py, PyDict>,
-    threads: Option<Bound<'py, PyAny>>,
-    checkpoint: Option<Bound<'py, PyAny>>,
-    checkpoint_every: Option<Bound<'py, PyAny>>,
-    progress: Option<Py<PyAny>>,
-) -> PyResult<Bound<'py, PyAny>> {
-    let (checkpoint, checkpoint_every) = run_args(checkpoint.as_ref(), checkpoint_every.as_ref())?;
-    let n = threads_arg(threads.as_ref())?;
-    let options: SweepOptions = spec_of(json(&SweepOptions::DEFAULT), spec)?;
-    let grid = options.grid().map_err(|e| py_err(e.into()))?;
-    let mut job = SweepJob::start(options, grid, Value::Null, n, Solo).map_err(py_err)?;
-    run(py, &mut job, checkpoint, checkpoint_every, progress)?;
-    phase_result(py, job)
-}
-
-fn phase_result<'py>(py: Python<'py>, job: SweepJob<Solo>) -> PyResult<Bound<'py, PyAny>> {
-    let f = job.finish().map_err(py_err)?.expect("one process");
-    let doc = f.document();
-    let d = to_py(py, &doc)?;
-    // the points (inelastic, then the elastic controls) as columns
-    let rows: Vec<&Value> = doc["points"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .chain(doc["controls"]["elastic"].as_array().into_iter().flatten())
-        .collect();
-    let col = |k: &str| {
-        rows.iter()
-            .map(|p| p[k].as_f64().unwrap_or(f64::NAN))
-            .collect::<Vec<f64>>()
-            .into_pyarray(py)
-    };
-    let table = PyDict::new(py);
-    for k in [
-        "restitution",
-        "one_minus_r",
-        "control",
-        "window",
-        "confidence",
-    ] {
-        table.set_item(k, col(k))?;
-    }
-    table.set_item(
-        "phase",
-        PyList::new(py, rows.iter().map(|p| p["phase"].as_str().unwrap_or("")))?,
-    )?;
-    d.set_item("table", table)?;
-    Ok(d)
+    let run = (study.start)(&inputs(spec)?).map_err(catalog_err)?;
+    drive(py, run, checkpoint, checkpoint_every, progress)
 }
 
 /// Continues the run of a checkpoint (the command's or Python's), writing
@@ -520,61 +340,9 @@ fn resume<'py>(
         .ok_or_else(|| PyTypeError::new_err("invalid path = None: must be a str or os.PathLike"))?;
     let (_, checkpoint_every) = run_args(None, checkpoint_every.as_ref())?;
     let threads = threads_arg(threads.as_ref())?;
-    let read = checkpoint::read(&path).map_err(py_err)?;
-    let ck = Some(path.clone());
-    let body = read.payload.as_slice();
-    let result = match read.command.as_str() {
-        "tail" => {
-            let cp = checkpoint::decode(&path, body);
-            let mut job = HcsJob::resume(Some(cp), threads, Solo).map_err(py_err)?;
-            run(py, &mut job, ck, checkpoint_every, progress)?;
-            let f = job.finish().map_err(py_err)?.expect("one process");
-            hcs_result(py, &f)?
-        }
-        "cool" => {
-            let cp = checkpoint::decode(&path, body);
-            let mut job = CoolJob::resume(Some(cp), threads, Solo).map_err(py_err)?;
-            run(py, &mut job, ck, checkpoint_every, progress)?;
-            cool_result(py, job)?
-        }
-        "phase" => {
-            let cp = SweepCheckpoint::decode(&path, read.format, body);
-            let mut job = SweepJob::resume(Some(cp), threads, Solo).map_err(py_err)?;
-            run(py, &mut job, ck, checkpoint_every, progress)?;
-            phase_result(py, job)?
-        }
-        "md" => {
-            fn go<'py, const D: usize>(
-                py: Python<'py>,
-                path: &Path,
-                format: FormatVersion,
-                body: &[u8],
-                every: Option<f64>,
-                progress: Option<Py<PyAny>>,
-            ) -> PyResult<Bound<'py, PyAny>> {
-                let mut job = MdJob::<D>::resume(path, format, body).map_err(py_err)?;
-                run(py, &mut job, Some(path.to_path_buf()), every, progress)?;
-                md_result(py, &job)
-            }
-            match granular_studies::md::run::payload_dim(&path, body).map_err(py_err)? {
-                2 => go::<2>(py, &path, read.format, body, checkpoint_every, progress)?,
-                3 => go::<3>(py, &path, read.format, body, checkpoint_every, progress)?,
-                d => {
-                    return Err(PyValueError::new_err(format!(
-                        "checkpoint {} refused: dimension {d} is not 2 or 3",
-                        path.display()
-                    )))
-                }
-            }
-        }
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "checkpoint {} is of command `{other}`, which cannot be resumed by this build",
-                path.display()
-            )))
-        }
-    };
-    Ok((read.command, result))
+    let (command, run) = catalog::resume(&path, threads).map_err(py_err)?;
+    let result = drive(py, run, Some(path), checkpoint_every, progress)?;
+    Ok((command.to_string(), result))
 }
 
 /// The defaults of a study's inputs (`"estimate"`, `"cool"`, `"md"`,
@@ -582,27 +350,14 @@ fn resume<'py>(
 #[pyfunction]
 fn defaults<'py>(py: Python<'py>, study: Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let study = arg("study", Some(&study), "a str", |v| v.extract::<String>())?.unwrap_or_default();
-    let v = match study.as_str() {
-        "estimate" | "tail" => json(&TailSpec::DEFAULT),
-        "cool" => json(&CoolSpec::DEFAULT),
-        "md" => json(&MdSpec::DEFAULT),
-        "phase" => json(&SweepOptions::DEFAULT),
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "invalid study = {other:?}: must be \"estimate\", \"cool\", \"md\" or \"phase\""
-            )))
-        }
-    };
-    to_py(py, &v)
+    let study = catalog::find(&study).map_err(py_err)?;
+    to_py(py, &(study.defaults)())
 }
 
 /// The extension module.
 #[pymodule]
 fn _granular(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(estimate, m)?)?;
-    m.add_function(wrap_pyfunction!(cool, m)?)?;
-    m.add_function(wrap_pyfunction!(md, m)?)?;
-    m.add_function(wrap_pyfunction!(phase, m)?)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(resume, m)?)?;
     m.add_function(wrap_pyfunction!(defaults, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

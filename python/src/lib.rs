@@ -1,11 +1,12 @@
 //! The extension module `granular._granular` of the Python package
-//! `granular` (python/granular/ wraps it in result classes; its docstrings
-//! and `.pyi` stubs are the Python documentation).
+//! `granular` (python/granular/ wraps it in result classes; their
+//! docstrings and annotations are the Python documentation).
 //!
-//! It wraps the library, not the command: [`granular_studies::hcs`] for
-//! `estimate`, [`granular_studies::cooling`] for `cool`,
-//! [`granular_studies::md`] for `md` and [`granular_studies::phase`] for
-//! `phase`, with the inputs validated by the library's specs (bad input:
+//! It wraps the library, not the command: any study of
+//! [`granular_studies::catalog`] by name (`estimate` is
+//! [`granular_studies::hcs`], `cool` [`granular_studies::cooling`], `md`
+//! [`granular_studies::md`], `phase` [`granular_studies::phase`]), with the
+//! inputs validated by the library's specs (bad input:
 //! `ValueError` with the message the command prints), run by the library's
 //! executor ([`granular_studies::exec`]) with Python as its monitor: steps
 //! of about 0.2 s with the GIL released; between steps the interpreter's

@@ -10,15 +10,20 @@
   library's (``granular.defaults``, from the validating specs of
   crates/studies), and every input of the library's spec is a keyword of
   the function.
-* The stubs (``__init__.pyi``) declare the same signatures.
+* The annotations of the result classes are true (the package has no
+  stub file: type checkers read ``__init__.py``): every field of real
+  results is annotated, every annotated field exists, and each value has
+  its annotated type (nested results are the annotated Record classes).
 * The Examples run (doctest) and give what they show.
 """
 
-import ast
 import doctest
 import inspect
-import pathlib
 import time
+import typing
+from typing import Any, Union
+
+import numpy as np
 
 import numpydoc.validate
 import pytest
@@ -80,46 +85,75 @@ def test_stated_defaults_are_the_library_defaults(study):
             f"{study}({name}): the docstring says default {stated[name]}, the library {value!r}")
 
 
-def stub_functions():
-    tree = ast.parse(pathlib.Path(granular.__file__).with_suffix(".pyi").read_text())
-    funcs = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
-    classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
-    return funcs, classes
+def conforms(value, hint):
+    """True if `value` (as a Record returns it) has the type `hint`."""
+    if hint is Any:
+        return True
+    if hint is type(None):
+        return value is None
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is Union:
+        return any(conforms(value, a) for a in args)
+    if origin is list:
+        # list items are plain data: a Record item is a dict
+        item = args[0]
+        plain = dict if isinstance(item, type) and issubclass(item, granular.Record) else item
+        return isinstance(value, list) and all(conforms(x, plain) for x in value)
+    if origin is np.ndarray:
+        dtype = typing.get_args(args[1])[0]
+        return isinstance(value, np.ndarray) and value.dtype == dtype
+    if hint is float:
+        return isinstance(value, (float, int)) and not isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, hint)
 
 
-@pytest.mark.parametrize("name", FUNCTIONS)
-def test_stub_signature_is_the_function_signature(name):
-    funcs, _ = stub_functions()
-    stub = funcs[name].args
-    sig = inspect.signature(getattr(granular, name)).parameters.values()
-    runtime = [(p.name, p.kind.name, None if p.default is inspect.Parameter.empty
-                else repr(p.default)) for p in sig]
-    positional = stub.posonlyargs + stub.args
-    defaults = [None] * (len(positional) - len(stub.defaults)) + stub.defaults
-    declared = [(a.arg, "POSITIONAL_OR_KEYWORD", d and ast.unparse(d))
-                for a, d in zip(positional, defaults)]
-    declared += [(a.arg, "KEYWORD_ONLY", d and ast.unparse(d))
-                 for a, d in zip(stub.kwonlyargs, stub.kw_defaults)]
-    assert declared == runtime
+def check_record(rec, where):
+    """Every field of `rec` annotated and of its annotated type, recursively."""
+    hints = typing.get_type_hints(type(rec))
+    if type(rec) is granular.Record:
+        return
+    assert set(rec.keys()) == set(hints), (
+        f"{where} ({type(rec).__name__}): fields not annotated "
+        f"{set(rec.keys()) - set(hints)}, annotated but absent {set(hints) - set(rec.keys())}")
+    for name, hint in hints.items():
+        value = rec[name]
+        assert conforms(value, hint), f"{where}.{name} = {value!r:.60} is not {hint}"
+        if isinstance(value, granular.Record):
+            check_record(value, f"{where}.{name}")
 
 
-def stub_methods(classes, name):
-    """The methods the stub declares for class `name`, its stub bases' too."""
-    node = classes[name]
-    out = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
-    for base in map(ast.unparse, node.bases):
-        if base in classes:
-            out |= stub_methods(classes, base)
-    return out
+@pytest.fixture(scope="module")
+def results():
+    tail = dict(dim=2, restitution=0.7, particles=2000, replicas=2, collisions=60, blocks=4,
+                seed=3)
+    return {
+        "estimate": granular.estimate(**tail),
+        "estimate(deep=True)": granular.estimate(**tail, deep=True),
+        "cool": granular.cool(particles=500, replicas=2, collisions=5, samples=10, seed=1),
+        "md": granular.md(2, container="box", particles=200, packing_fraction=0.1,
+                          restitution=0.95, collisions=20, seed=1),
+        "phase": granular.phase("quick", points=2, collisions=40, bootstrap=40, seed=3,
+                                threads=1),
+    }
 
 
-def test_stub_declares_the_classes_and_methods():
-    _, classes = stub_functions()
-    for c in CLASSES:
-        assert c in classes, c
-        public = {m for m, v in vars(getattr(granular, c)).items()
-                  if callable(v) and not m.startswith("_")}
-        assert public <= stub_methods(classes, c), c
+def test_result_annotations_are_true(results):
+    for where, r in results.items():
+        check_record(r, where)
+
+
+def test_annotations_check_rejects_a_wrong_type():
+    class Wrong(granular.Record):
+        n: int
+        z: "granular.F64"
+    with pytest.raises(AssertionError, match="is not"):
+        check_record(Wrong({"n": 1.5, "z": np.zeros(2)}), "wrong")
+    with pytest.raises(AssertionError, match="is not"):
+        check_record(Wrong({"n": 1, "z": np.zeros(2, dtype=np.uint64)}), "wrong")
+    with pytest.raises(AssertionError, match="not annotated"):
+        check_record(Wrong({"n": 1, "z": np.zeros(2), "extra": 0}), "wrong")
 
 
 def test_examples_run():

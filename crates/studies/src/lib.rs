@@ -30,6 +30,7 @@
 #![warn(missing_docs)]
 
 pub mod arrays;
+pub mod catalog;
 pub mod cooling;
 pub mod deep;
 pub mod ensemble;

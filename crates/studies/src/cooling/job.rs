@@ -3,14 +3,20 @@
 //! checkpoints and documents are collective).
 
 use super::document::document;
+use super::CoolSpec;
 use super::{CoolingCheckpoint, CoolingPart, CoolingResult, CoolingRun, CoolingStep};
 use super::{CoolingStudy, CoolingTrace};
+use crate::arrays;
+use crate::catalog::{self, CatalogError, Inputs, IntoOutput, Output, Run, Study, Table};
+use crate::exec::checkpoint::{self, Read};
 use crate::exec::group::Group;
+use crate::exec::group::Solo;
 use crate::exec::replicas::{ReplicaJob, ReplicaRun};
 use crate::exec::{with_traffic, ExecError};
 use crate::StudyError;
 use serde_json::Value;
 use std::ops::Range;
+use std::path::Path;
 
 /// A cooling run driven by the executor.
 pub type CoolJob<G> = ReplicaJob<CoolingRun, G>;
@@ -128,5 +134,42 @@ impl ReplicaRun for CoolingRun {
             wall,
             traffic,
         })
+    }
+}
+
+/// `granular cool` / Python's `cool` in the [`catalog`]: the inputs of
+/// [`CoolSpec`].
+pub static STUDY: Study = Study {
+    name: "cool",
+    aliases: &[],
+    defaults: cool_defaults,
+    start: start_cool,
+    resume: resume_cool,
+};
+
+fn cool_defaults() -> Value {
+    catalog::json(&CoolSpec::DEFAULT)
+}
+
+fn start_cool(inputs: &Inputs) -> Result<Box<dyn Run>, CatalogError> {
+    let spec: CoolSpec = catalog::spec_of(cool_defaults(), inputs)?;
+    let study = spec.study().map_err(ExecError::from)?;
+    Ok(Box::new(CoolJob::start(&study, Value::Null, Solo)?))
+}
+
+fn resume_cool(path: &Path, read: &Read, threads: usize) -> Result<Box<dyn Run>, ExecError> {
+    let cp = checkpoint::decode(path, &read.payload);
+    Ok(Box::new(CoolJob::resume(Some(cp), threads, Solo)?))
+}
+
+impl IntoOutput for CoolFinished {
+    /// The document with the replica-averaged trace as a table (`trace`,
+    /// [`arrays::cooling_trace`]).
+    fn into_output(self) -> Output {
+        let trace = arrays::cooling_trace(&self.trace.trace);
+        Output {
+            document: self.document(),
+            tables: vec![Table::at(&["trace"], trace)],
+        }
     }
 }

@@ -5,12 +5,18 @@
 
 use super::document::{document, early_document};
 use super::{HcsCheckpoint, HcsPart, HcsResult, HcsRun, HcsStudy};
+use super::{Precision, TailSpec};
+use crate::arrays::{self, Arrays};
+use crate::catalog::{self, CatalogError, Inputs, IntoOutput, Output, Run, Study, Table};
+use crate::exec::checkpoint::{self, Read};
 use crate::exec::group::Group;
+use crate::exec::group::Solo;
 use crate::exec::replicas::{pool, ReplicaJob, ReplicaRun};
 use crate::exec::{with_traffic, ExecError};
 use crate::StudyError;
 use serde_json::Value;
 use std::ops::Range;
+use std::path::Path;
 
 /// A steady-state run driven by the executor.
 pub type HcsJob<G> = ReplicaJob<HcsRun, G>;
@@ -112,5 +118,83 @@ impl ReplicaRun for HcsRun {
             wall,
             traffic,
         })
+    }
+}
+
+/// `granular tail` / Python's `estimate` in the [`catalog`]: the inputs of
+/// [`TailSpec`] plus `precision` (a [`Precision`] word that sets the sizes
+/// before the other inputs).
+pub static STUDY: Study = Study {
+    name: "tail",
+    aliases: &["estimate"],
+    defaults: tail_defaults,
+    start: start_tail,
+    resume: resume_tail,
+};
+
+fn tail_defaults() -> Value {
+    catalog::json(&TailSpec::DEFAULT)
+}
+
+fn start_tail(inputs: &Inputs) -> Result<Box<dyn Run>, CatalogError> {
+    let (inputs, precision) = catalog::take(inputs, "precision");
+    let mut base = tail_defaults();
+    if let Some(p) = precision {
+        let Value::String(word) = &p else {
+            return Err(CatalogError::WrongType(format!(
+                "invalid precision = {p}: must be a str"
+            )));
+        };
+        let (particles, replicas, collisions) = word
+            .parse::<Precision>()
+            .map_err(|e| ExecError::Refused(e.to_string()))?
+            .sizes();
+        base["particles"] = particles.into();
+        base["replicas"] = replicas.into();
+        base["collisions"] = collisions.into();
+    }
+    let spec: TailSpec = catalog::spec_of(base, &inputs)?;
+    let study = spec.study().map_err(ExecError::from)?;
+    Ok(Box::new(HcsJob::start(&study, Value::Null, Solo)?))
+}
+
+fn resume_tail(path: &Path, read: &Read, threads: usize) -> Result<Box<dyn Run>, ExecError> {
+    let cp = checkpoint::decode(path, &read.payload);
+    Ok(Box::new(HcsJob::resume(Some(cp), threads, Solo)?))
+}
+
+impl IntoOutput for HcsFinished {
+    /// The document with φ (`phi`), the local slopes (`local_slope`) and,
+    /// with the deep sampler, the deep φ (`deep.phi`) and its level
+    /// boundaries (`deep.levels.z`) as tables ([`arrays::hcs`]).
+    fn into_output(self) -> Output {
+        let document = self.document();
+        let (mut phi, mut slope, mut deep) =
+            (Arrays::default(), Arrays::default(), Arrays::default());
+        let mut levels = Arrays::default();
+        for (name, col) in arrays::hcs(&self.result).columns {
+            if name == "deep_levels" {
+                levels.columns.push(("z".into(), col));
+            } else if let Some(k) = name.strip_prefix("deep_") {
+                deep.columns.push((k.to_string(), col));
+            } else if let Some(k) = name.strip_prefix("local_slope_") {
+                slope.columns.push((k.to_string(), col));
+            } else if name == "local_slope" {
+                slope.columns.push(("slope".into(), col));
+            } else {
+                phi.columns.push((name, col));
+            }
+        }
+        let mut tables = vec![Table::at(&["phi"], phi), Table::at(&["local_slope"], slope)];
+        if document["deep"].is_object() {
+            tables.push(Table::at(&["deep", "phi"], deep));
+            if !levels.columns.is_empty() {
+                tables.push(Table {
+                    merge: true,
+                    ..Table::at(&["deep", "levels"], levels)
+                });
+            }
+        }
+        Output { document, tables }
     }
 }

@@ -3,12 +3,14 @@
 //! synchronisation points; an interrupt writes the last one at once.
 
 use super::document::document;
-use super::run::{MdCheckpoint, MdRun, BYTES_PER_PARTICLE};
+use super::run::{payload_dim, MdCheckpoint, MdRun, BYTES_PER_PARTICLE};
 use super::MdSpec;
-use crate::exec::checkpoint::{self, FormatVersion};
+use crate::arrays;
+use crate::catalog::{self, CatalogError, Inputs, Output, Run, Study, Table};
+use crate::exec::checkpoint::{self, FormatVersion, Read};
 use crate::exec::group::{Group, Solo};
 use crate::exec::resources::check_memory;
-use crate::exec::{ExecError, Job};
+use crate::exec::{drive, Checkpoints, ExecError, Job, Monitor};
 use serde_json::Value;
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
@@ -103,5 +105,74 @@ impl<const D: usize> Job for MdJob<D> {
     }
     fn group(&self) -> &dyn Group {
         &Solo
+    }
+}
+
+/// `granular md` / Python's `md` in the [`catalog`]: the inputs of
+/// [`MdSpec`] (`dim` chooses the engine).
+pub static STUDY: Study = Study {
+    name: "md",
+    aliases: &[],
+    defaults: md_defaults,
+    start: start_md,
+    resume: resume_md,
+};
+
+fn md_defaults() -> Value {
+    catalog::json(&MdSpec::DEFAULT)
+}
+
+fn start_md(inputs: &Inputs) -> Result<Box<dyn Run>, CatalogError> {
+    let spec: MdSpec = catalog::spec_of(md_defaults(), inputs)?;
+    Ok(match spec.dim {
+        2 => Box::new(MdJob::<2>::start(&spec, Value::Null)?),
+        _ => Box::new(MdJob::<3>::start(&spec, Value::Null)?),
+    })
+}
+
+fn resume_md(path: &Path, read: &Read, _threads: usize) -> Result<Box<dyn Run>, ExecError> {
+    let body = read.payload.as_slice();
+    Ok(match payload_dim(path, body)? {
+        2 => Box::new(MdJob::<2>::resume(path, read.format, body)?),
+        3 => Box::new(MdJob::<3>::resume(path, read.format, body)?),
+        d => {
+            return Err(ExecError::Refused(format!(
+                "checkpoint {} refused: dimension {d} is not 2 or 3",
+                path.display()
+            )))
+        }
+    })
+}
+
+impl<const D: usize> Run for MdJob<D>
+where
+    MdJob<D>: Send,
+{
+    fn drive(
+        &mut self,
+        checkpoints: &Checkpoints,
+        monitor: &mut dyn Monitor,
+    ) -> Result<(), ExecError> {
+        drive(self, checkpoints, monitor)
+    }
+    /// The document with the temperature trace (`trace`,
+    /// [`arrays::md_trace`]) and the final positions, velocities and
+    /// collision counts (`state`, [`arrays::md_state`]) as tables.
+    fn finish(self: Box<Self>) -> Result<Output, ExecError> {
+        let run = self.run();
+        let sim = run.sim();
+        let state = arrays::md_state(
+            &sim.positions(),
+            &sim.velocities(),
+            sim.particle_collisions(),
+            run.concentration().1,
+        );
+        Ok(Output {
+            document: self.document(),
+            tables: vec![
+                Table::at(&["trace"], arrays::md_trace(run.trace())),
+                Table::at(&["state"], state),
+            ],
+        })
     }
 }

@@ -12,9 +12,12 @@
 
 use super::report::{self, Preset, SweepOptions};
 use super::{Grid, RunResult, RunSpec};
-use crate::exec::checkpoint::{self, FormatVersion};
-use crate::exec::group::{self, Channel, Group};
-use crate::exec::{with_traffic, ExecError, Job};
+use crate::arrays::Arrays;
+use crate::catalog::{self, CatalogError, Inputs, Output, Run, Study, Table};
+use crate::exec::checkpoint::{self, FormatVersion, Read};
+use crate::exec::group::{self, Channel, Group, Solo};
+use crate::exec::{self, resources, with_traffic, Checkpoints, ExecError, Job, Monitor};
+use crate::StudyError;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::path::Path;
@@ -506,5 +509,107 @@ impl<G: Group> Job for SweepJob<G> {
     }
     fn group(&self) -> &dyn Group {
         &self.group
+    }
+}
+
+/// `granular phase` / Python's `phase` in the [`catalog`]: the inputs of
+/// [`SweepOptions`] plus `threads` (threads of the sweep, in [1, 1024];
+/// default all cores).
+pub static STUDY: Study = Study {
+    name: "phase",
+    aliases: &[],
+    defaults: phase_defaults,
+    start: start_phase,
+    resume: resume_phase,
+};
+
+fn phase_defaults() -> Value {
+    catalog::json(&SweepOptions::DEFAULT)
+}
+
+fn start_phase(inputs: &Inputs) -> Result<Box<dyn Run>, CatalogError> {
+    let (inputs, threads) = catalog::take(inputs, "threads");
+    let why = "must be an int in [1, 1024] or None";
+    let threads = match threads {
+        None => None,
+        Some(Value::Number(n)) if n.as_u64().is_some() => n.as_u64().map(|k| k as usize),
+        Some(Value::Number(n)) if n.as_i64().is_some() => {
+            return Err(ExecError::Refused(format!("invalid threads = {n}: {why}")).into())
+        }
+        Some(v) => {
+            return Err(CatalogError::WrongType(format!(
+                "invalid threads = {v}: {why}"
+            )))
+        }
+    };
+    let threads = resources::threads(threads).map_err(|e| ExecError::from(StudyError::from(e)))?;
+    let options: SweepOptions = catalog::spec_of(phase_defaults(), &inputs)?;
+    let grid = options.grid().map_err(ExecError::from)?;
+    Ok(Box::new(SweepJob::start(
+        options,
+        grid,
+        Value::Null,
+        threads,
+        Solo,
+    )?))
+}
+
+fn resume_phase(path: &Path, read: &Read, threads: usize) -> Result<Box<dyn Run>, ExecError> {
+    let cp = SweepCheckpoint::decode(path, read.format, &read.payload);
+    Ok(Box::new(SweepJob::resume(Some(cp), threads, Solo)?))
+}
+
+impl Run for SweepJob<Solo> {
+    fn drive(
+        &mut self,
+        checkpoints: &Checkpoints,
+        monitor: &mut dyn Monitor,
+    ) -> Result<(), ExecError> {
+        exec::drive(self, checkpoints, monitor)
+    }
+    /// The document with the points (the inelastic ones, then the elastic
+    /// controls) as a table (`table`: `restitution`, `one_minus_r`,
+    /// `control`, `window`, `confidence`, NaN where missing, and `phase`).
+    fn finish(self: Box<Self>) -> Result<Output, ExecError> {
+        let done = SweepJob::finish(*self)?.expect("one process finishes");
+        let document = done.document();
+        let rows: Vec<&Value> = document["points"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .chain(
+                document["controls"]["elastic"]
+                    .as_array()
+                    .into_iter()
+                    .flatten(),
+            )
+            .collect();
+        let mut columns = Arrays::default();
+        for k in [
+            "restitution",
+            "one_minus_r",
+            "control",
+            "window",
+            "confidence",
+        ] {
+            columns.f64(
+                k,
+                rows.iter()
+                    .map(|p| p[k].as_f64().unwrap_or(f64::NAN))
+                    .collect(),
+            );
+        }
+        let phases = rows
+            .iter()
+            .map(|p| p["phase"].as_str().unwrap_or("").to_string())
+            .collect();
+        let table = Table {
+            labels: vec![("phase".into(), phases)],
+            ..Table::at(&["table"], columns)
+        };
+        Ok(Output {
+            document,
+            tables: vec![table],
+        })
     }
 }
