@@ -12,7 +12,7 @@ use crate::arrays::Arrays;
 use crate::exec::checkpoint::{self, Read};
 use crate::exec::group::Solo;
 use crate::exec::replicas::{ReplicaJob, ReplicaRun};
-use crate::exec::{drive, Checkpoints, ExecError, Monitor};
+use crate::exec::{drive, Checkpoints, ExecError, Job, Monitor};
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value;
 use std::path::Path;
@@ -144,17 +144,14 @@ impl Table {
     }
 }
 
-/// The result of a completed replica run (rank 0's, one process).
-pub trait IntoOutput {
-    /// Document and tables.
-    fn into_output(self) -> Output;
+/// A job whose completed run gives an [`Output`]: every such job is a
+/// [`Run`].
+pub trait Finish: Job + Send {
+    /// The result of the completed run.
+    fn output(self) -> Result<Output, ExecError>;
 }
 
-impl<R> Run for ReplicaJob<R, Solo>
-where
-    R: ReplicaRun + Send,
-    R::Finished: IntoOutput,
-{
+impl<J: Finish> Run for J {
     fn drive(
         &mut self,
         checkpoints: &Checkpoints,
@@ -163,7 +160,23 @@ where
         drive(self, checkpoints, monitor)
     }
     fn finish(self: Box<Self>) -> Result<Output, ExecError> {
-        let done = ReplicaJob::finish(*self)?;
+        (*self).output()
+    }
+}
+
+/// The result of a completed replica run (rank 0's, one process).
+pub trait IntoOutput {
+    /// Document and tables.
+    fn into_output(self) -> Output;
+}
+
+impl<R> Finish for ReplicaJob<R, Solo>
+where
+    R: ReplicaRun + Send,
+    R::Finished: IntoOutput,
+{
+    fn output(self) -> Result<Output, ExecError> {
+        let done = ReplicaJob::finish(self)?;
         Ok(done.expect("one process finishes").into_output())
     }
 }

@@ -6,11 +6,11 @@ use super::document::document;
 use super::run::{payload_dim, MdCheckpoint, MdRun, BYTES_PER_PARTICLE};
 use super::MdSpec;
 use crate::arrays;
-use crate::catalog::{self, CatalogError, Inputs, Output, Run, Study, Table};
+use crate::catalog::{self, CatalogError, Finish, Inputs, Output, Run, Study, Table};
 use crate::exec::checkpoint::{self, FormatVersion, Read};
 use crate::exec::group::{Group, Solo};
 use crate::exec::resources::check_memory;
-use crate::exec::{drive, Checkpoints, ExecError, Job, Monitor};
+use crate::exec::{ExecError, Job};
 use serde_json::Value;
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
@@ -144,21 +144,14 @@ fn resume_md(path: &Path, read: &Read, _threads: usize) -> Result<Box<dyn Run>, 
     })
 }
 
-impl<const D: usize> Run for MdJob<D>
+impl<const D: usize> Finish for MdJob<D>
 where
     MdJob<D>: Send,
 {
-    fn drive(
-        &mut self,
-        checkpoints: &Checkpoints,
-        monitor: &mut dyn Monitor,
-    ) -> Result<(), ExecError> {
-        drive(self, checkpoints, monitor)
-    }
     /// The document with the temperature trace (`trace`,
     /// [`arrays::md_trace`]) and the final positions, velocities and
     /// collision counts (`state`, [`arrays::md_state`]) as tables.
-    fn finish(self: Box<Self>) -> Result<Output, ExecError> {
+    fn output(self) -> Result<Output, ExecError> {
         let run = self.run();
         let sim = run.sim();
         let state = arrays::md_state(

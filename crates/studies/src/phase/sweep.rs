@@ -13,10 +13,10 @@
 use super::report::{self, Preset, SweepOptions};
 use super::{Grid, RunResult, RunSpec};
 use crate::arrays::Arrays;
-use crate::catalog::{self, CatalogError, Inputs, Output, Run, Study, Table};
+use crate::catalog::{self, CatalogError, Finish, Inputs, Output, Run, Study, Table};
 use crate::exec::checkpoint::{self, FormatVersion, Read};
 use crate::exec::group::{self, Channel, Group, Solo};
-use crate::exec::{self, resources, with_traffic, Checkpoints, ExecError, Job, Monitor};
+use crate::exec::{resources, with_traffic, ExecError, Job};
 use crate::StudyError;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -559,19 +559,12 @@ fn resume_phase(path: &Path, read: &Read, threads: usize) -> Result<Box<dyn Run>
     Ok(Box::new(SweepJob::resume(Some(cp), threads, Solo)?))
 }
 
-impl Run for SweepJob<Solo> {
-    fn drive(
-        &mut self,
-        checkpoints: &Checkpoints,
-        monitor: &mut dyn Monitor,
-    ) -> Result<(), ExecError> {
-        exec::drive(self, checkpoints, monitor)
-    }
+impl Finish for SweepJob<Solo> {
     /// The document with the points (the inelastic ones, then the elastic
     /// controls) as a table (`table`: `restitution`, `one_minus_r`,
     /// `control`, `window`, `confidence`, NaN where missing, and `phase`).
-    fn finish(self: Box<Self>) -> Result<Output, ExecError> {
-        let done = SweepJob::finish(*self)?.expect("one process finishes");
+    fn output(self) -> Result<Output, ExecError> {
+        let done = SweepJob::finish(self)?.expect("one process finishes");
         let document = done.document();
         let rows: Vec<&Value> = document["points"]
             .as_array()
