@@ -1088,13 +1088,13 @@ def estimate(
         The deep-tail sampler: True (its defaults) or a dict of its options,
         each optional: ``depth`` (the phi to resolve, in [1e-300, 0.01],
         default 1e-15), ``tracers`` (root tracers per replica, in
-        [10, particles], default 1000), ``levels`` ("auto", "none": plain
+        [10, particles], default 1000 or particles if fewer), ``levels`` ("auto", "none": plain
         tracers, or a list of increasing z), ``split`` (weight ratio between
         levels, in [2, 100], default 4), ``partner_z`` ("auto", "off" or a
         z > 0), ``pilot`` (collisions per particle of each pilot stage, in
         [5, 1e6], default 40), ``warmup`` (after the pilots, in [0, 1e9];
         default automatic), ``max_population`` (a cap on the tracers, in
-        [1, 1000] × tracers × (levels + 1), default 4). None or False:
+        [1, 1000] × tracers × (levels + 1), default 16). None or False:
         direct sampling only.
     {checkpoint}
     {checkpoint_every}

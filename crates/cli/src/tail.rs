@@ -124,7 +124,7 @@ pub struct DeepArgs {
     /// Target depth: levels are placed down to a tail mass of DEPTH/10, so φ is resolved at least to DEPTH.
     #[arg(allow_negative_numbers = true, long, value_name = "PHI_MIN")]
     depth: Option<f64>,
-    /// Root tracers per replica [1000].
+    /// Root tracers per replica [1000, or --particles if fewer].
     #[arg(allow_negative_numbers = true, long)]
     tracers: Option<usize>,
     /// Splitting levels: auto (from pilot runs), none (plain tracers, a control) or z1,z2,… (increasing).

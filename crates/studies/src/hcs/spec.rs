@@ -95,7 +95,8 @@ pub enum PartnerInput {
 pub struct DeepOptions {
     /// Target depth (levels down to a tail mass of depth/10).
     pub depth: Option<f64>,
-    /// Root tracers per replica.
+    /// Root tracers per replica (default 1000, or the particle number if
+    /// that is smaller).
     pub tracers: Option<usize>,
     /// Splitting levels.
     pub levels: Option<LevelsInput>,
@@ -112,16 +113,16 @@ pub struct DeepOptions {
 }
 
 impl DeepOptions {
-    /// The deep sampler's spec (validated with the study, which knows the
-    /// particle number).
-    pub fn spec(&self) -> Result<DeepSpec, ParameterError> {
+    /// The deep sampler's spec for `particles` bulk particles per replica
+    /// (validated with the study): an absent `tracers` is the default 1000
+    /// or `particles` if that is smaller (a tracer starts as a copy of a
+    /// bulk particle).
+    pub fn spec(&self, particles: usize) -> Result<DeepSpec, ParameterError> {
         let mut d = DeepSpec::default();
         if let Some(x) = self.depth {
             d.depth = x;
         }
-        if let Some(x) = self.tracers {
-            d.tracers = x;
-        }
+        d.tracers = self.tracers.unwrap_or(d.tracers.min(particles));
         if let Some(x) = self.split {
             d.split = x;
         }
@@ -287,7 +288,11 @@ impl TailSpec {
         study.particles = self.particles;
         study.replicas = self.replicas;
         study.threads = crate::exec::resources::threads(self.threads)?;
-        study.deep = self.deep.as_ref().map(DeepOptions::spec).transpose()?;
+        study.deep = self
+            .deep
+            .as_ref()
+            .map(|d| d.spec(self.particles))
+            .transpose()?;
         study.collisions = self.collisions.unwrap_or(if study.deep.is_some() {
             DEFAULT_DEEP_COLLISIONS
         } else {
@@ -326,5 +331,39 @@ impl FromStr for super::Precision {
                 "quick, standard or deep (or give particles, replicas, collisions)",
             )),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn deep_tracers_default_to_at_most_the_particles() {
+        let deep = DeepOptions::default();
+        assert_eq!(deep.spec(20_000).unwrap().tracers, 1000);
+        assert_eq!(deep.spec(500).unwrap().tracers, 500);
+        let given = DeepOptions {
+            tracers: Some(700),
+            ..DeepOptions::default()
+        };
+        // a value given is kept (and refused by the study when > particles)
+        assert_eq!(given.spec(500).unwrap().tracers, 700);
+        let small = TailSpec {
+            particles: 500,
+            deep: Some(DeepOptions::default()),
+            ..TailSpec::DEFAULT
+        };
+        assert_eq!(small.study().unwrap().deep.unwrap().tracers, 500);
+        let refused = TailSpec {
+            particles: 500,
+            deep: Some(given),
+            ..TailSpec::DEFAULT
+        };
+        let e = refused.study().unwrap_err().to_string();
+        assert!(
+            e.contains("tracers") && e.contains("particles = 500"),
+            "{e}"
+        );
     }
 }
