@@ -406,3 +406,44 @@ fn peculiar_rescaling_removes_the_drift() {
     drifting.advance_collisions(c + 1000).unwrap();
     drifting.check_invariants().unwrap();
 }
+
+/// With the TC model on, `rescale_peculiar_velocities(f)` is an exact
+/// symmetry: t_c and every particle's time since its last collision are
+/// divided by f with the velocities multiplied by f, so the rescaled run
+/// makes the same collisions, elastic by TC the same ones, as the
+/// unscaled one (to rounding; a short stretch, before chaos separates
+/// them). Rejects a rescaling that leaves t_c in simulation units (the
+/// phase diagram's TC runs were not rescaled for that reason, and
+/// stalled: their momentum drift overtook the thermal speed).
+#[test]
+fn peculiar_rescaling_keeps_the_tc_model() {
+    let tc = 0.1;
+    let cfg = MdConfig::<2>::new(100, 0.5, Container::box_for_packing(100, 0.5, 0.3).unwrap())
+        .with_seed(5)
+        .with_tc(tc)
+        .with_velocities(InitialVelocities::Maxwell { temperature: 1.0 });
+    let mut a = Simulation::new(cfg, ConstantRestitution::new(0.3).unwrap()).unwrap();
+    a.advance_collisions(500).unwrap();
+    let mut b = a.clone();
+    let f = 1000.0;
+    let mean = b.rescale_peculiar_velocities(f).unwrap();
+    assert_eq!(b.config().tc, tc / f);
+    let (c0, e0, t0) = (a.counters().collisions, a.counters().tc_elastic, a.time());
+    a.advance_collisions(c0 + 300).unwrap();
+    b.advance_collisions(c0 + 300).unwrap();
+    let elastic = a.counters().tc_elastic - e0;
+    assert!(
+        elastic >= 30,
+        "the TC model acts: {elastic} of 300 collisions"
+    );
+    assert_eq!(a.counters().tc_elastic, b.counters().tc_elastic);
+    let dt = (b.time() - t0) * f / (a.time() - t0) - 1.0;
+    assert!(dt.abs() < 1e-9, "elapsed time ratio − 1 = {dt}");
+    let scale = a.temperature().sqrt();
+    for (va, vb) in a.velocities().iter().zip(b.velocities()) {
+        for k in 0..2 {
+            let d = (vb[k] / f + mean[k] - va[k]).abs();
+            assert!(d < 1e-8 * scale, "{va:?} vs {vb:?}/f + ū");
+        }
+    }
+}

@@ -322,13 +322,19 @@ pub fn run(spec: &RunSpec, th: &Thresholds) -> Result<RunResult, StudyError> {
 }
 
 /// Rescale the velocities to T = 1 when T falls below this (an exact
-/// symmetry of hard spheres without the TC model; it keeps the numbers of
-/// order one over hundreds of decades of cooling). The mean velocity is
-/// removed at each rescaling ([`Simulation::rescale_peculiar_velocities`]):
-/// the rounding-level drift of the total momentum, amplified by every
-/// rescaling, made 31 of the 216 runs of the committed `--full` sweep of
-/// version 0.3 stream together and stop colliding after ≈ 10⁻³⁷ of cooling
-/// in T (N ≤ 219, the stalls of [`RunResult::stalled_at`]).
+/// symmetry of hard spheres, with the TC model too: its t_c is rescaled
+/// with the velocities, so t_c stays a time of the unscaled system; it
+/// keeps the numbers of order one over hundreds of decades of cooling).
+/// The mean velocity is removed at each rescaling
+/// ([`Simulation::rescale_peculiar_velocities`]): the rounding-level drift
+/// of the total momentum, amplified by every rescaling, made 31 of the 216
+/// runs of the committed `--full` sweep of version 0.3 stream together and
+/// stop colliding after ≈ 10⁻³⁷ of cooling in T (N ≤ 219, the stalls of
+/// [`RunResult::stalled_at`]). Runs with the TC model on were not rescaled
+/// at all in earlier builds (t_c was not rescaled with the velocities): their
+/// drift, 10⁻¹⁶ of the initial thermal speed, overtook the thermal speed
+/// after ≈ 10⁻³³ of cooling in T (u²/T → d), and 48 of the 203 runs of the
+/// first `--tc 1e-5` sweep stalled.
 const RESCALE_BELOW: f64 = 1e-6;
 
 fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult, StudyError> {
@@ -401,11 +407,12 @@ fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult,
             break;
         }
         let tsim = sim.temperature();
-        if spec.tc == 0.0 && tsim > 0.0 && tsim < RESCALE_BELOW {
+        if tsim > 0.0 && tsim < RESCALE_BELOW {
             let f = tsim.sqrt().recip();
             // without the drift: the rounding-level mean flow would be
             // amplified by every rescaling until the gas streams together
-            // (the stalled runs of earlier versions)
+            // (the stalled runs of earlier versions); the TC model's t_c is
+            // rescaled by 1/f with the velocities (the same physical t_c)
             sim.rescale_peculiar_velocities(f)?;
             // after v → f v the simulation runs f times faster than the
             // physical system: with scale = v_sim/v_phys, t_phys = t_offset +
@@ -1220,6 +1227,31 @@ mod tests {
         let r = run(&spec, &Thresholds::default()).unwrap();
         assert_eq!(r.stalled_at, None);
         assert_eq!(r.collisions, 31 * 800 / 2);
+        assert!(r.windows.iter().all(|w| !w.stalled));
+    }
+
+    /// The same with the TC model on (t_c = 10⁻⁵): the run of the first
+    /// `--tc 1e-5` sweep at r = 0.2, N = 71 (X = 1.5), seed 1 collides to
+    /// τ = 800. Before TC runs were rescaled (with t_c rescaled by 1/f) it
+    /// stalled at τ = 332.5: the momentum drift, 10⁻¹⁶ of the initial
+    /// thermal speed, was by then the whole kinetic energy (u²/T = 2 at
+    /// T = 4·10⁻³⁴) and the gas streamed together.
+    #[test]
+    fn a_long_strongly_inelastic_run_with_tc_does_not_stall() {
+        let spec = RunSpec {
+            dim: 2,
+            restitution: 0.2,
+            particles: 71,
+            packing_fraction: 0.1,
+            radius: 0.5,
+            tc: 1e-5,
+            windows: vec![50.0, 200.0, 800.0],
+            samples_per_collision: 2.0,
+            seed: 1,
+        };
+        let r = run(&spec, &Thresholds::default()).unwrap();
+        assert_eq!(r.stalled_at, None);
+        assert_eq!(r.collisions, (71.0f64 * 800.0 / 2.0).round() as u64);
         assert!(r.windows.iter().all(|w| !w.stalled));
     }
 

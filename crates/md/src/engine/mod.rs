@@ -585,6 +585,14 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// streams together and hardly collides; rescaling with this method
     /// instead keeps the drift at rounding level. In a periodic box the
     /// shift is a Galilean transformation (exact); with walls it is not.
+    ///
+    /// With the TC model on, the time unit changes with the velocities
+    /// (v → f v makes the simulation run f times faster): t_c becomes
+    /// t_c/f and every particle's time since its last collision is divided
+    /// by f (`last` → now − (now − last)/f), so the TC model keeps its
+    /// meaning in the time of the unscaled system and the rescaling stays
+    /// an exact symmetry of the dynamics. Without TC (t_c = 0) nothing
+    /// else changes.
     pub fn rescale_peculiar_velocities(
         &mut self,
         factor: f64,
@@ -598,6 +606,15 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 *v = factor * (*v - u);
             }
             self.p[i].changes += 1;
+        }
+        if self.cfg.tc > 0.0 {
+            self.cfg.tc /= factor;
+            let now = self.now;
+            for h in self.hot.iter_mut() {
+                if h.last != NEVER_COLLIDED {
+                    h.last = now - (now - h.last) / factor;
+                }
+            }
         }
         for i in 0..self.p.len() {
             self.predict(i);
