@@ -31,8 +31,8 @@ fn largest_cluster_and_gap(sim: &Simulation<2, ConstantRestitution>, side: f64) 
     for i in 0..n {
         for j in i + 1..n {
             let mut d2 = 0.0;
-            for k in 0..2 {
-                let mut d = x[j][k] - x[i][k];
+            for (a, b) in x[j].iter().zip(&x[i]) {
+                let mut d = a - b;
                 d -= side * (d / side).round();
                 d2 += d * d;
             }
