@@ -408,7 +408,7 @@ fn peculiar_rescaling_removes_the_drift() {
 }
 
 /// With the TC model on, `rescale_peculiar_velocities(f)` is an exact
-/// symmetry: t_c and every particle's time since its last collision are
+/// symmetry: t_c, the clock and the particles' last collision times are
 /// divided by f with the velocities multiplied by f, so the rescaled run
 /// makes the same collisions, elastic by TC the same ones, as the
 /// unscaled one (to rounding; a short stretch, before chaos separates
@@ -428,6 +428,8 @@ fn peculiar_rescaling_keeps_the_tc_model() {
     let f = 1000.0;
     let mean = b.rescale_peculiar_velocities(f).unwrap();
     assert_eq!(b.config().tc, tc / f);
+    // the clock is in the new unit too
+    assert_eq!(b.time(), a.time() / f);
     let (c0, e0, t0) = (a.counters().collisions, a.counters().tc_elastic, a.time());
     a.advance_collisions(c0 + 300).unwrap();
     b.advance_collisions(c0 + 300).unwrap();
@@ -437,7 +439,7 @@ fn peculiar_rescaling_keeps_the_tc_model() {
         "the TC model acts: {elastic} of 300 collisions"
     );
     assert_eq!(a.counters().tc_elastic, b.counters().tc_elastic);
-    let dt = (b.time() - t0) * f / (a.time() - t0) - 1.0;
+    let dt = (b.time() * f - t0) / (a.time() - t0) - 1.0;
     assert!(dt.abs() < 1e-9, "elapsed time ratio − 1 = {dt}");
     let scale = a.temperature().sqrt();
     for (va, vb) in a.velocities().iter().zip(b.velocities()) {

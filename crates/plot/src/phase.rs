@@ -92,6 +92,17 @@ fn nice_log_points(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 /// Rows × columns of the panels: at most 4 per row.
+/// The setting of a sweep for the figure titles: "d = 2, η = 0.1", with
+/// ", TC on, t_c = 1e-5" when the TC model is on.
+fn setting(grid: &Grid) -> String {
+    let base = format!("d = {}, η = {}", grid.dim, grid.packing_fraction);
+    if grid.tc > 0.0 {
+        format!("{base}, TC on, t_c = {:e}", grid.tc)
+    } else {
+        base
+    }
+}
+
 fn layout(windows: usize) -> (u32, u32) {
     let n = windows.max(1) as u32;
     let cols = n.min(4);
@@ -133,15 +144,16 @@ where
         let mut cb = ChartBuilder::on(area);
         cb.margin(12);
         if text {
-            cb.caption(
-                format!(
-                    "d = {}, η = {}: window τ = {w} collisions per particle",
-                    grid.dim, grid.packing_fraction
-                ),
-                ("sans-serif", 17),
-            )
-            .x_label_area_size(45)
-            .y_label_area_size(60);
+            // with TC on, the shorter tail leaves room for the model in a
+            // 600-pixel panel
+            let caption = if grid.tc > 0.0 {
+                format!("{}: window τ = {w}", setting(grid))
+            } else {
+                format!("{}: window τ = {w} collisions per particle", setting(grid))
+            };
+            cb.caption(caption, ("sans-serif", 17))
+                .x_label_area_size(45)
+                .y_label_area_size(60);
         } else {
             cb.x_label_area_size(10).y_label_area_size(10);
         }
@@ -353,10 +365,14 @@ where
     let mut chart = ChartBuilder::on(&panels[0])
         .margin(14)
         .caption(
-            format!(
-                "boundary exponents p against the observation time (d = {}, η = {})",
-                grid.dim, grid.packing_fraction
-            ),
+            if grid.tc > 0.0 {
+                format!("boundary exponents p against τ ({})", setting(grid))
+            } else {
+                format!(
+                    "boundary exponents p against the observation time ({})",
+                    setting(grid)
+                )
+            },
             ("sans-serif", 17),
         )
         .x_label_area_size(45)
@@ -482,4 +498,25 @@ where
     legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use granular_studies::phase::report::SweepOptions;
+
+    /// The titles of a TC-on sweep name the model and its t_c; TC off, the
+    /// setting is as before.
+    #[test]
+    fn titles_say_whether_tc_is_on() {
+        let off = SweepOptions::DEFAULT.grid().unwrap();
+        assert_eq!(setting(&off), "d = 2, η = 0.1");
+        let on = SweepOptions {
+            tc: 1e-5,
+            ..SweepOptions::DEFAULT
+        }
+        .grid()
+        .unwrap();
+        assert_eq!(setting(&on), "d = 2, η = 0.1, TC on, t_c = 1e-5");
+    }
 }

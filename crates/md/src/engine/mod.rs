@@ -586,13 +586,17 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// instead keeps the drift at rounding level. In a periodic box the
     /// shift is a Galilean transformation (exact); with walls it is not.
     ///
-    /// With the TC model on, the time unit changes with the velocities
-    /// (v → f v makes the simulation run f times faster): t_c becomes
-    /// t_c/f and every particle's time since its last collision is divided
-    /// by f (`last` → now − (now − last)/f), so the TC model keeps its
-    /// meaning in the time of the unscaled system and the rescaling stays
-    /// an exact symmetry of the dynamics. Without TC (t_c = 0) nothing
-    /// else changes.
+    /// With the TC model on, the unit of time changes with the velocities
+    /// (v → f v makes the simulation run f times faster): the clock, the
+    /// times of the particles' last collisions and t_c are all divided by
+    /// f (t → t/f), so the TC model keeps its meaning in the time of the
+    /// unscaled system, the rescaling stays an exact symmetry of the
+    /// dynamics, and t_c keeps the resolution the clock gives it in the
+    /// unscaled run (a clock left as it is would grow past t_c/f by the
+    /// factor 1/ε after ≈ 10⁻¹⁵ of cooling in T, where the TC test
+    /// `now − last < t_c` can no longer tell intervals below t_c from
+    /// rounding). Without TC (t_c = 0) the clock is left as it is (the
+    /// dynamics does not depend on its origin or unit).
     pub fn rescale_peculiar_velocities(
         &mut self,
         factor: f64,
@@ -608,12 +612,15 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             self.p[i].changes += 1;
         }
         if self.cfg.tc > 0.0 {
+            // every particle was advanced to `now` above
             self.cfg.tc /= factor;
-            let now = self.now;
+            self.now /= factor;
+            self.win_t0 /= factor;
+            for p in self.p.iter_mut() {
+                p.time = self.now;
+            }
             for h in self.hot.iter_mut() {
-                if h.last != NEVER_COLLIDED {
-                    h.last = now - (now - h.last) / factor;
-                }
+                h.last /= factor;
             }
         }
         for i in 0..self.p.len() {
