@@ -592,8 +592,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// f (t → t/f), so the TC model keeps its meaning in the time of the
     /// unscaled system, the rescaling stays an exact symmetry of the
     /// dynamics, and t_c keeps the resolution the clock gives it in the
-    /// unscaled run (a clock left as it is would grow past t_c/f by the
-    /// factor 1/ε after ≈ 10⁻¹⁵ of cooling in T, where the TC test
+    /// unscaled run (a clock left as it is grows past t_c/f by the factor
+    /// 1/ε after ≈ 10⁻¹³ of cooling in T at t_c = 10⁻⁵, where the TC test
     /// `now − last < t_c` can no longer tell intervals below t_c from
     /// rounding). Without TC (t_c = 0) the clock is left as it is (the
     /// dynamics does not depend on its origin or unit).
