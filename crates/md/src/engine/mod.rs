@@ -585,6 +585,18 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// streams together and hardly collides; rescaling with this method
     /// instead keeps the drift at rounding level. In a periodic box the
     /// shift is a Galilean transformation (exact); with walls it is not.
+    ///
+    /// With the TC model on, the unit of time changes with the velocities
+    /// (v → f v makes the simulation run f times faster): the clock, the
+    /// times of the particles' last collisions and t_c are all divided by
+    /// f (t → t/f), so the TC model keeps its meaning in the time of the
+    /// unscaled system, the rescaling stays an exact symmetry of the
+    /// dynamics, and t_c keeps the resolution the clock gives it in the
+    /// unscaled run (a clock left as it is grows past t_c/f by the factor
+    /// 1/ε after ≈ 10⁻¹³ of cooling in T at t_c = 10⁻⁵, where the TC test
+    /// `now − last < t_c` can no longer tell intervals below t_c from
+    /// rounding). Without TC (t_c = 0) the clock is left as it is (the
+    /// dynamics does not depend on its origin or unit).
     pub fn rescale_peculiar_velocities(
         &mut self,
         factor: f64,
@@ -598,6 +610,18 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 *v = factor * (*v - u);
             }
             self.p[i].changes += 1;
+        }
+        if self.cfg.tc > 0.0 {
+            // every particle was advanced to `now` above
+            self.cfg.tc /= factor;
+            self.now /= factor;
+            self.win_t0 /= factor;
+            for p in self.p.iter_mut() {
+                p.time = self.now;
+            }
+            for h in self.hot.iter_mut() {
+                h.last /= factor;
+            }
         }
         for i in 0..self.p.len() {
             self.predict(i);
