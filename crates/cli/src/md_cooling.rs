@@ -10,7 +10,7 @@ use clap::Args;
 use granular_plot::{Figure, Series};
 use granular_studies::md_cooling::report::{cause_line, conclusions, markdown, percent};
 use granular_studies::md_cooling::{run_study_observed, MdCoolingDocument, MdCoolingSpec, Preset};
-use granular_studies::md_cooling::{CaseResult, Quantity, Start};
+use granular_studies::md_cooling::{CaseResult, CoolingCase, Quantity, Start};
 use granular_studies::StudyError;
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -25,7 +25,8 @@ pub struct MdCoolingArgs {
     /// Output folder (README.md, md-haff.json).
     #[arg(long, default_value = "granular-md-cooling")]
     out: PathBuf,
-    /// Only these cases (comma-separated names, see --list).
+    /// Only these cases (comma-separated names: the preset's, see --list, or any
+    /// d{2|3}-eta{η}-r{r}-L{L/L_c}-{eq|uni}, run with the preset's protocol).
     #[arg(long, value_delimiter = ',')]
     cases: Vec<String>,
     /// Seed of the study (each replica's seed follows from it and the case's name).
@@ -59,12 +60,17 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
             .cases
             .iter()
             .map(|n| {
-                all.iter().find(|c| &c.name() == n).copied().ok_or_else(|| {
-                    usage(format!(
-                        "invalid --cases = {n}: the cases are {}",
-                        all.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
-                    ))
-                })
+                // a preset's case, or any case by its name (the preset's protocol)
+                all.iter()
+                    .find(|c| &c.name() == n)
+                    .copied()
+                    .map_or_else(|| n.parse::<CoolingCase>(), Ok)
+                    .map_err(|e| {
+                        usage(format!(
+                            "invalid --cases = {n}: {e}; the preset's cases are {}",
+                            all.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
+                        ))
+                    })
             })
             .collect::<anyhow::Result<_>>()?;
     }

@@ -335,6 +335,42 @@ impl Preset {
     }
 }
 
+impl FromStr for CoolingCase {
+    type Err = ParameterError;
+    /// A case from its name ([`CoolingCase::name`]), e.g.
+    /// `d3-eta0.05-r0.9-L0.8-eq`: a case outside the presets (the
+    /// command's `--cases` takes it with the preset's protocol).
+    fn from_str(s: &str) -> Result<Self, ParameterError> {
+        let bad = || {
+            ParameterError::out_of_range(
+                "case",
+                s,
+                "a name d{2|3}-eta{η}-r{r}-L{L/L_c}-{eq|uni}, e.g. d3-eta0.05-r0.9-L0.8-eq",
+            )
+        };
+        let parts: Vec<&str> = s.split('-').collect();
+        let [d, eta, r, x, start] = parts[..] else {
+            return Err(bad());
+        };
+        let num = |p: &str, tag: &str| -> Result<f64, ParameterError> {
+            p.strip_prefix(tag)
+                .and_then(|v| v.parse::<f64>().ok())
+                .ok_or_else(bad)
+        };
+        let dim = match d {
+            "d2" => 2,
+            "d3" => 3,
+            _ => return Err(bad()),
+        };
+        let start = match start {
+            "eq" => Start::Equilibrated,
+            "uni" => Start::Uniform,
+            _ => return Err(bad()),
+        };
+        Self::new(dim, num(eta, "eta")?, num(r, "r")?, num(x, "L")?, start)
+    }
+}
+
 impl FromStr for Preset {
     type Err = ParameterError;
     fn from_str(s: &str) -> Result<Self, ParameterError> {
@@ -498,6 +534,20 @@ impl MdCoolingSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A case's name parses back to the case; a malformed name is refused
+    /// naming the form (not taken as another case).
+    #[test]
+    fn case_names_round_trip() {
+        for c in MdCoolingSpec::preset(Preset::Full).cases {
+            assert_eq!(c.name().parse::<CoolingCase>().unwrap(), c);
+        }
+        let c: CoolingCase = "d3-eta0.05-r0.9-L0.8-eq".parse().unwrap();
+        assert_eq!((c.dim, c.box_over_lc, c.start), (3, 0.8, Start::Equilibrated));
+        for bad in ["d4-eta0.1-r0.8-L1-eq", "d2-eta0.1-r0.8-L1", "d2-eta0.1-r1.2-L1-eq", "x"] {
+            assert!(bad.parse::<CoolingCase>().is_err(), "{bad}");
+        }
+    }
 
     /// Bad input is a named error, never a panic: each field's name is in
     /// the message.
