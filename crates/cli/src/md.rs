@@ -429,7 +429,36 @@ fn fit_summary(doc: &Value) -> Vec<String> {
                 &th["deviation_md_collision_frequency"]
             ),
         ));
-        if let Some(fa) = th["factors"].as_object() {
+        let c = &th["causes"];
+        if c.is_object() {
+            // the factors with the measured a2, and what they are made of
+            let e = |v: &Value| (g(&v["value"]), g(&v["stderr"]));
+            let pc = |v: &Value| {
+                let (x, s) = e(v);
+                format!("{:+.1} ± {:.1} %", 100.0 * (x - 1.0), 100.0 * s)
+            };
+            let (ratio, ratio_err) = e(&c["ratio"]);
+            let (dot, dot_err) = e(&c["pair_dot"]);
+            let (flow, flow_err) = e(&c["flow"]);
+            out.push(format!(
+                "    measured (a2 = {:.4} ± {:.4} on {} snapshots of the window): A/A_E(a2) = {ratio:.3} ± {ratio_err:.3}: collision frequency {:+.1} % (against Enskog's χ; χ_eq needs an elastic phase: `granular md-cooling`), loss per collision {}",
+                g(&c["a2"]["value"]),
+                g(&c["a2"]["stderr"]),
+                c["snapshots"],
+                100.0 * (g(&c["frequency"]["value"]) - 1.0),
+                pc(&c["loss"]),
+            ));
+            out.push(format!(
+                "    colliding pairs ⟨v1·v2⟩_coll/T = {dot:.3} ± {dot_err:.3} vs chaotic {:.3} (the flow's {:.3}); flow-mode energy f = {:.1} ± {:.1} % predicts (1 − f)^(3/2) = {:.3}, residual {}",
+                g(&c["pair_dot_chaos"]),
+                g(&c["pair_dot_flow"]),
+                100.0 * flow,
+                100.0 * flow_err,
+                g(&c["flow_prediction"]),
+                pc(&c["residual"]),
+            ));
+            out.push(format!("    cause: {}", c["cause"].as_str().unwrap_or("?")));
+        } else if let Some(fa) = th["factors"].as_object() {
             out.push(format!(
                 "    the two factors: collision frequency {:+.1} % (against Enskog's χ), loss per collision {:+.1} ± {:.1} % (against molecular chaos, van Noije–Ernst a2); `granular md-cooling` measures their causes",
                 100.0 * g(&fa["collision_frequency"]),

@@ -7,6 +7,7 @@
 //! and the pressure of the second half of the run.
 
 use super::haff::{md_haff, MdHaff, MdHaffOptions};
+use super::probe::FlowProbe;
 use super::run::{MdRun, Readings};
 use granular_kinetics::{theory, GasProperties};
 use granular_md::observe::{pressure_estimate, PressureEstimate, TemperatureTrace};
@@ -31,6 +32,12 @@ pub struct FitInputs<'a> {
     pub enskog_a: Option<f64>,
     /// The side of the periodic box (None: the circle).
     pub box_side: Option<f64>,
+    /// Particles.
+    pub particles: usize,
+    /// Particle diameter σ.
+    pub sigma: f64,
+    /// The box's snapshots (None: none taken).
+    pub probe: Option<&'a FlowProbe>,
 }
 
 impl<'a> FitInputs<'a> {
@@ -61,6 +68,9 @@ impl<'a> FitInputs<'a> {
                 Container::PeriodicBox { side } => Some(side),
                 _ => None,
             },
+            particles: spec.particles,
+            sigma: 2.0 * cfg.radius,
+            probe: Some(run.probe()).filter(|p| p.enabled()),
         }
     }
 

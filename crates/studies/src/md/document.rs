@@ -7,6 +7,7 @@ use super::analysis::{pressure_second_half, FitInputs};
 use super::haff::MdHaff;
 use super::run::MdRun;
 use super::{MdInit, MdSpec};
+use crate::md_cooling::{window_causes, WindowCauses};
 use granular_kinetics::GasProperties;
 use granular_md::observe::{RunOutcome, TemperatureTrace};
 use granular_md::{Container, Counters, MdConfig, Wall};
@@ -267,6 +268,11 @@ pub struct MdTheoryDoc {
     /// Where L_c comes from.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub critical_length_note: Option<&'static str>,
+    /// The measured causes of A_MD/A_Enskog on the window (the periodic
+    /// box, r < 1: the factors with the measured a2, the colliding pairs'
+    /// ⟨v1·v2⟩, the flow-mode energy f, the cause in words).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub causes: Option<WindowCauses>,
 }
 
 /// The two factors of A_MD/A_Enskog (both with the van Noije–Ernst a2):
@@ -452,6 +458,7 @@ pub fn fit(inp: &FitInputs<'_>, res: &Result<MdHaff, String>) -> FitDoc {
         shear_critical_length: None,
         box_over_critical_length: None,
         critical_length_note: None,
+        causes: None,
     };
     if let (Some(g), Some(side)) = (inp.gas, inp.box_side) {
         if inp.restitution < 1.0 {
@@ -487,6 +494,21 @@ pub fn fit(inp: &FitInputs<'_>, res: &Result<MdHaff, String>) -> FitDoc {
         theory.deviation_md_collision_frequency = Some(deviation(total, chaos));
         if let (Some(g), Some(a)) = (inp.gas, inp.enskog_a) {
             theory.factors = Some(factors(inp, &g, r, total, a, chaos));
+        }
+        if let (Some(p), Some(side)) = (inp.probe, inp.box_side) {
+            // the snapshots of the window; none on an error (a bad snapshot)
+            theory.causes = window_causes(
+                inp.dim,
+                inp.particles,
+                side,
+                inp.sigma,
+                inp.restitution,
+                total,
+                r.omega_over_sqrt_t,
+                &p.between(r.window_collisions.0, r.window_collisions.1),
+            )
+            .ok()
+            .flatten();
         }
     }
     FitDoc::Fit(Box::new(FitFound {

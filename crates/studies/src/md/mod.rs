@@ -8,6 +8,8 @@
 //! - [`haff`]: Haff's law on the homogeneous window only (shared with the
 //!   phase diagram's classifier);
 //! - [`analysis`]: the comparison with kinetic theory, the pressure;
+//! - [`probe`]: snapshots of the periodic box for the measured causes of
+//!   the cooling rate (the md-cooling study's analysis);
 //! - [`document`]: the JSON document and the CSV table;
 //! - [`job`]: the run as the executor ([`crate::exec`]) drives it.
 
@@ -15,6 +17,7 @@ pub mod analysis;
 pub mod document;
 pub mod haff;
 pub mod job;
+pub mod probe;
 pub mod run;
 pub mod spec;
 

@@ -8,6 +8,7 @@
 //! result), and the run at the last one is what a checkpoint holds
 //! ([`MdCheckpoint`]), so that an interrupt writes it at once.
 
+use super::probe::FlowProbe;
 use super::MdSpec;
 use crate::exec::checkpoint::FormatVersion;
 use crate::exec::ExecError;
@@ -98,6 +99,9 @@ pub struct Synced<const D: usize> {
     profile: RadialProfile,
     readings: Readings,
     wall_seconds: f64,
+    /// The box's snapshots (absent in checkpoints written before them).
+    #[serde(default)]
+    probe: FlowProbe,
 }
 
 /// The payload of an `md` checkpoint: the inputs, the front end's data and
@@ -186,6 +190,7 @@ pub struct MdRun<const D: usize> {
     window: CollisionWindow,
     profile: RadialProfile,
     readings: Readings,
+    probe: FlowProbe,
     /// The run at the last synchronisation point (or its start): the
     /// checkpoint an interrupt writes at once, whatever the time since then.
     synced: Box<Synced<D>>,
@@ -218,6 +223,7 @@ impl<const D: usize> MdRun<D> {
             profile: RadialProfile::new(spec.profile_bins),
             readings: Readings::default(),
             wall_seconds: 0.0,
+            probe: FlowProbe::new(spec, &cfg, spec.fit_transient),
         };
         Ok(Self {
             runner,
@@ -225,6 +231,7 @@ impl<const D: usize> MdRun<D> {
             window: synced.window.clone(),
             profile: synced.profile.clone(),
             readings: Readings::default(),
+            probe: synced.probe.clone(),
             spec: spec.clone(),
             cfg,
             sim,
@@ -260,7 +267,14 @@ impl<const D: usize> MdRun<D> {
         at.runner
             .check(sim.counters().collisions)
             .map_err(|e| refused(format!("run plan: {e}")))?;
+        // a checkpoint written before the probe existed: snapshots from here on
+        let probe = if at.probe.enabled() {
+            at.probe.clone()
+        } else {
+            FlowProbe::new(&cp.spec, sim.config(), sim.collisions_per_particle())
+        };
         Ok(Self {
+            probe,
             cfg: *sim.config(),
             synced_collisions: sim.counters().collisions,
             sim,
@@ -290,6 +304,7 @@ impl<const D: usize> MdRun<D> {
                 &mut self.window,
                 &mut self.profile,
                 &mut self.readings,
+                &mut self.probe,
             ],
             budget,
         )?;
@@ -307,6 +322,7 @@ impl<const D: usize> MdRun<D> {
                 profile: self.profile.clone(),
                 readings: Readings(self.readings.0.clone()),
                 wall_seconds: self.wall_seconds(),
+                probe: self.probe.clone(),
             };
         }
         Ok(done)
@@ -357,6 +373,11 @@ impl<const D: usize> MdRun<D> {
     /// The radial profile (circle).
     pub fn profile(&self) -> &RadialProfile {
         &self.profile
+    }
+
+    /// The box's snapshots for the measured causes of the cooling rate.
+    pub fn probe(&self) -> &FlowProbe {
+        &self.probe
     }
 
     /// (t, T, counters) at every sample.

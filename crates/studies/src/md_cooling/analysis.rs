@@ -118,9 +118,19 @@ pub struct CaseTheory {
 
 impl CaseTheory {
     fn new(rec: &CaseRecord) -> Self {
-        let d = rec.case.dim;
-        let sigma = 2.0 * RADIUS;
-        let density = rec.particles as f64 / rec.side.powi(d as i32);
+        Self::of(
+            rec.case.dim,
+            rec.particles,
+            rec.side,
+            2.0 * RADIUS,
+            rec.case.restitution,
+        )
+    }
+
+    /// The theory of `particles` spheres (d = 3) or disks (d = 2) of
+    /// diameter `sigma` in a periodic box of side `side`, restitution `r`.
+    pub fn of(d: usize, particles: usize, side: f64, sigma: f64, r: f64) -> Self {
+        let density = particles as f64 / side.powi(d as i32);
         let eta = density * particle_volume(d, sigma);
         let chi = chi(d, eta);
         let df = d as f64;
@@ -131,7 +141,6 @@ impl CaseTheory {
             4.0 * PI.sqrt()
         };
         let frequency_per_chi = cd * density * sigma.powi(d as i32 - 1);
-        let r = rec.case.restitution;
         let a2_vne = theory::a2_hcs_vne(d, r);
         Self {
             density,
@@ -139,7 +148,7 @@ impl CaseTheory {
             chi,
             frequency_per_chi,
             a2_vne,
-            a2_microcanonical: -2.0 / (df * rec.particles as f64 + 2.0),
+            a2_microcanonical: -2.0 / (df * particles as f64 + 2.0),
             haff_a_vne: (1.0 - r * r) * (1.0 + 3.0 * a2_vne / 16.0) / df * frequency_per_chi * chi,
         }
     }
@@ -248,6 +257,27 @@ pub struct Cooling {
     pub flow_prediction: f64,
     /// A/(A_E (1 − f)^{3/2}): what the flow does not explain.
     pub residual: Quantity,
+    /// The dynamic frequency factor split at contact (equilibrated start
+    /// only; absent in documents written before it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact: Option<ContactSplit>,
+}
+
+/// The change of the collision frequency from the elastic phase (its
+/// second half) to the cooling window, read off the approaching pairs of
+/// the contact shell [σ, σ + δ) (the receding ones leave at r times their
+/// approach speed and so crowd the shell of an inelastic gas; they do not
+/// collide): ω ∝ (approaching pairs in the shell) × (their mean approach
+/// speed), so the dynamic factor ω/ω_E(χ_eq) ≈ `density` × `flux`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ContactSplit {
+    /// Approaching pairs in the shell per snapshot, cooling over elastic:
+    /// the change of the pre-collision pair density at contact.
+    pub density: Quantity,
+    /// Σ w/√T per approaching pair in the shell (w = g·r̂), cooling over
+    /// elastic, over the chaotic change (1 − a2_cool/16)/(1 − a2_eq/16):
+    /// the approach speed at contact against molecular chaos.
+    pub flux: Quantity,
 }
 
 /// One cooling bin of the time-resolved record.
@@ -446,6 +476,53 @@ fn equilibrium(rec: &CaseRecord, th: &CaseTheory) -> Result<Equilibrium, StudyEr
     })
 }
 
+/// The contact split of the frequency factor ([`ContactSplit`]): the
+/// jackknife over the groups of (elastic second half, cooling window)
+/// together; systematic the shift with the window's later start.
+fn contact_split(
+    rec: &CaseRecord,
+    win: &Blocks,
+    late: &Blocks,
+) -> Result<ContactSplit, StudyError> {
+    let nw = rec.protocol.elastic_bins();
+    let el = blocks_of(rec, true, nw / 2, nw);
+    let joined = |w: &Blocks| -> Blocks {
+        el.iter()
+            .zip(w)
+            .map(|(e, c)| e.iter().chain(c).copied().collect())
+            .collect()
+    };
+    let density = |x: &[f64]| {
+        let (e, c) = (
+            BinSums::from_slice(&x[..BIN_FIELDS]),
+            BinSums::from_slice(&x[BIN_FIELDS..]),
+        );
+        (c.contact_approaching / c.snapshots) / (e.contact_approaching / e.snapshots)
+    };
+    let flux = |x: &[f64]| {
+        let (e, c) = (
+            BinSums::from_slice(&x[..BIN_FIELDS]),
+            BinSums::from_slice(&x[BIN_FIELDS..]),
+        );
+        let chaos = (1.0 - a2_of(&c) / 16.0) / (1.0 - a2_of(&e) / 16.0);
+        (c.contact_flux / c.contact_approaching) / (e.contact_flux / e.contact_approaching) / chaos
+    };
+    let (jw, jl) = (joined(win), joined(late));
+    let q = |f: &dyn Fn(&[f64]) -> f64| -> Result<Quantity, StudyError> {
+        let a = jackknife(&jw, f)?;
+        let b = jackknife(&jl, f)?;
+        Ok(Quantity {
+            value: a.value,
+            stat: a.stderr,
+            sys: (a.value - b.value).abs(),
+        })
+    };
+    Ok(ContactSplit {
+        density: q(&density)?,
+        flux: q(&flux)?,
+    })
+}
+
 /// Analyses a case's record (the window and bins of its protocol).
 pub fn analyse(rec: &CaseRecord) -> Result<CaseResult, StudyError> {
     let p = &rec.protocol;
@@ -515,6 +592,10 @@ pub fn analyse(rec: &CaseRecord) -> Result<CaseResult, StudyError> {
     .abs();
     let mut pair_dot = q(&Estimators::pair_dot)?;
     pair_dot.sys = pair_dot.sys.hypot(pair_dot.value.abs() * shell_bias);
+    let contact = match eq {
+        Some(_) => Some(contact_split(rec, &win, &late)?),
+        None => None,
+    };
     let cooling = Cooling {
         window: p.window,
         haff_a: q(&haff_of)?,
@@ -544,6 +625,7 @@ pub fn analyse(rec: &CaseRecord) -> Result<CaseResult, StudyError> {
         ratio,
         a2,
         frequency,
+        contact,
     };
     let mut bins = Vec::new();
     for b in 0..p.cooling_bins() {
@@ -577,6 +659,184 @@ pub fn analyse(rec: &CaseRecord) -> Result<CaseResult, StudyError> {
         cooling,
         bins,
     })
+}
+
+/// The measured causes of one run's A/A_Enskog on its homogeneous window
+/// (what `granular md` prints): the study's decomposition
+/// A/A_E = F_ω · F_loss with the *measured* a2, from the run's own Haff A
+/// and collision frequency on the window and from snapshots of the
+/// configuration taken in it ([`crate::md::probe::FlowProbe`]: a2, the
+/// flow-mode energy, the colliding pairs of the contact shell). A single
+/// run has no elastic phase, so χ_eq/χ_Enskog (the static part of F_ω) is
+/// not measured here (`granular md-cooling` measures it). Errors: A's
+/// from the fit; the snapshot quantities' by the delete-one-block jackknife
+/// over blocks of consecutive snapshots (snapshots ≥ 1 collision per
+/// particle apart; the flow modes are correlated over longer times, so
+/// these errors are lower bounds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WindowCauses {
+    /// Snapshots analysed in the window.
+    pub snapshots: usize,
+    /// Jackknife blocks (consecutive snapshots).
+    pub blocks: usize,
+    /// a2 measured on the snapshots.
+    pub a2: Estimate,
+    /// Enskog A with the measured a2.
+    pub haff_a_enskog: f64,
+    /// A/A_Enskog(measured a2).
+    pub ratio: Estimate,
+    /// The collision-frequency factor F_ω = (ω/√T)_MD/(c_d nχσ^{d−1}(1 − a2/16)),
+    /// χ of Enskog (Henderson d = 2, Carnahan–Starling d = 3).
+    pub frequency: Estimate,
+    /// The loss-per-collision factor F_loss = (A/A_E)/F_ω: the loss per
+    /// collision against molecular chaos, (1 − r²)(1 + 3a2/16)/(d(1 − a2/16)).
+    pub loss: Estimate,
+    /// ⟨v1·v2⟩_coll/T of the approaching pairs of the contact shell.
+    pub pair_dot: Estimate,
+    /// Its chaotic value −(1 − a2/4)/2.
+    pub pair_dot_chaos: f64,
+    /// Its value for the measured flow, −(1 − f)(1 − a2/4)/2 + d f.
+    pub pair_dot_flow: f64,
+    /// f: the kinetic energy of the flow band k ≤ 2k⊥ (and the lowest
+    /// shell) above equipartition, as a fraction of the total.
+    pub flow: Estimate,
+    /// Its transverse (shear) part.
+    pub flow_transverse: Estimate,
+    /// K⊥ of the lowest shell over its equipartition value (1: no shear flow).
+    pub lowest_transverse: Estimate,
+    /// The flow's prediction (1 − f)^{3/2} of A/A_E.
+    pub flow_prediction: f64,
+    /// A/(A_E (1 − f)^{3/2}): what the flow does not explain.
+    pub residual: Estimate,
+    /// The measured cause in words.
+    pub cause: String,
+}
+
+/// The measured causes ([`WindowCauses`]) of a run of `particles` in a
+/// periodic box of side `side` (diameter `sigma`, dimension `d`,
+/// restitution `r`) whose window has the Haff A `haff_a` (with its total
+/// error) and the collision frequency `omega_over_sqrt_t`, from the
+/// snapshot sums taken in the window (one [`BinSums`] per snapshot, in
+/// time order). None with fewer than 2 snapshots.
+#[allow(clippy::too_many_arguments)]
+pub fn window_causes(
+    d: usize,
+    particles: usize,
+    side: f64,
+    sigma: f64,
+    r: f64,
+    haff_a: Estimate,
+    omega_over_sqrt_t: f64,
+    snapshots: &[BinSums],
+) -> Result<Option<WindowCauses>, StudyError> {
+    let n = snapshots.len();
+    if n < 2 {
+        return Ok(None);
+    }
+    let th = CaseTheory::of(d, particles, side, sigma, r);
+    let est = Estimators {
+        th,
+        d: d as f64,
+        r,
+        chi_eq: None,
+    };
+    // blocks of consecutive snapshots: at most 8, as equal as they come
+    let nb = n.min(8);
+    let blocks: Blocks = (0..nb)
+        .map(|k| {
+            let mut s = BinSums::default();
+            for b in &snapshots[k * n / nb..(k + 1) * n / nb] {
+                s.add(b);
+            }
+            s.to_vec()
+        })
+        .collect();
+    let a2 = jk(&blocks, a2_of)?;
+    let flow = jk(&blocks, flow_of)?;
+    let pair_dot = jk(&blocks, Estimators::pair_dot)?;
+    let flow_transverse = jk(&blocks, |s| {
+        (s.flow_unstable_transverse + s.flow_near_transverse) / s.snapshots
+    })?;
+    let lowest_transverse = jk(&blocks, |s| s.lowest_transverse / s.snapshots)?;
+    let enskog = est.loss_enskog(a2.value) * th.omega(a2.value);
+    // the errors of A (fit) and of a2 (through A_E(a2)) in quadrature
+    let ratio_of = |a2: f64| haff_a.value / (est.loss_enskog(a2) * th.omega(a2));
+    let da2 = (ratio_of(a2.value + a2.stderr) - ratio_of(a2.value - a2.stderr)).abs() / 2.0;
+    let ratio = Estimate::new(haff_a.value / enskog, (haff_a.stderr / enskog).hypot(da2));
+    let freq_of = |a2: f64| omega_over_sqrt_t / th.omega(a2);
+    let frequency = Estimate::new(
+        freq_of(a2.value),
+        (freq_of(a2.value + a2.stderr) - freq_of(a2.value - a2.stderr)).abs() / 2.0,
+    );
+    let loss = Estimate::new(
+        ratio.value / frequency.value,
+        ratio.stderr / frequency.value,
+    );
+    let flow_prediction = (1.0 - flow.value).powf(1.5);
+    let residual = Estimate::new(
+        ratio.value / flow_prediction,
+        (ratio.stderr / flow_prediction)
+            .hypot(ratio.value * 1.5 * flow.stderr / (1.0 - flow.value) / flow_prediction),
+    );
+    let mut c = WindowCauses {
+        snapshots: n,
+        blocks: nb,
+        a2,
+        haff_a_enskog: enskog,
+        ratio,
+        frequency,
+        loss,
+        pair_dot,
+        pair_dot_chaos: chaotic_pair_dot(a2.value),
+        pair_dot_flow: -(1.0 - flow.value) * (1.0 - a2.value / 4.0) / 2.0 + d as f64 * flow.value,
+        flow,
+        flow_transverse,
+        lowest_transverse,
+        flow_prediction,
+        residual,
+        cause: String::new(),
+    };
+    c.cause = c.cause_in_words();
+    Ok(Some(c))
+}
+
+impl WindowCauses {
+    /// The deviation from Enskog named by its measured cause: none within 2
+    /// errors; the flow modes if the residual after (1 − f)^{3/2} is within
+    /// 2 errors of 1 while f is measured (> 2 errors of 0); otherwise
+    /// what is left, with the larger factor named.
+    fn cause_in_words(&self) -> String {
+        let pull = |e: &Estimate, x: f64| (e.value - x) / e.stderr.max(f64::MIN_POSITIVE);
+        let dev = 100.0 * (self.ratio.value - 1.0);
+        let p = pull(&self.ratio, 1.0);
+        if p.abs() < 2.0 {
+            return format!(
+                "A agrees with Enskog (measured a2) within its error ({dev:+.1} %, {p:+.1}σ): no deviation to explain"
+            );
+        }
+        let pr = pull(&self.residual, 1.0);
+        let pf = pull(&self.flow, 0.0);
+        if pr.abs() < 2.0 && pf > 2.0 {
+            return format!(
+                "the {dev:+.1} % ({p:+.1}σ) is the kinetic energy of the long-wavelength flow modes, f = {:.1} % (the gas collides and dissipates at the thermal T(1 − f)): the residual after (1 − f)^(3/2) is {:+.1} ± {:.1} %, not a failure of molecular chaos at the scale of a collision",
+                100.0 * self.flow.value,
+                100.0 * (self.residual.value - 1.0),
+                100.0 * self.residual.stderr,
+            );
+        }
+        let (name, x) = if (self.frequency.value - 1.0).abs() >= (self.loss.value - 1.0).abs() {
+            ("the collision frequency", self.frequency.value - 1.0)
+        } else {
+            ("the loss per collision", self.loss.value - 1.0)
+        };
+        format!(
+            "the {dev:+.1} % ({p:+.1}σ) is not the flow modes' (f = {:.1} %, residual {:+.1} ± {:.1} %, {pr:+.1}σ): mostly {name} ({:+.1} %)",
+            100.0 * self.flow.value,
+            100.0 * (self.residual.value - 1.0),
+            100.0 * self.residual.stderr,
+            100.0 * x,
+        )
+    }
 }
 
 #[cfg(test)]

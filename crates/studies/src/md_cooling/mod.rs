@@ -29,7 +29,7 @@ pub mod report;
 pub mod run;
 pub mod spec;
 
-pub use analysis::{analyse, CaseResult, Quantity};
+pub use analysis::{analyse, window_causes, CaseResult, Quantity, WindowCauses};
 pub use run::{run_case, CaseRecord};
 pub use spec::{CoolingCase, MdCoolingSpec, Preset, Protocol, Start};
 

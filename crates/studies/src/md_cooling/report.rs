@@ -29,7 +29,16 @@ pub fn percent(q: &Quantity) -> String {
 /// and measured cause (the `md` summary's wording).
 pub fn cause_line(c: &CaseResult) -> String {
     let k = &c.cooling;
-    format!(
+    let contact = match (&k.frequency_dynamic, &k.contact) {
+        (Some(dy), Some(ct)) => format!(
+            "; dynamic frequency (ω/ω_E(χ_eq)) {} = approaching pairs at contact {} × their approach speed {} (against chaos)",
+            percent(dy),
+            percent(&ct.density),
+            percent(&ct.flux)
+        ),
+        _ => String::new(),
+    };
+    let line = format!(
         "A/A_Enskog(a2 = {:.4}) − 1 = {}: collision frequency {} (χ), loss per collision {} \
          (⟨(g·σ̂)²⟩_coll/4T = {:.4} against the chaotic {:.4}); pre-collision ⟨v1·v2⟩_coll/T = \
          {:.3} ± {:.3} against the chaotic {:.3}; flow modes hold f = {:.4} ± {:.4} of the kinetic \
@@ -47,7 +56,8 @@ pub fn cause_line(c: &CaseResult) -> String {
         k.flow.total(),
         k.flow_prediction,
         percent(&k.residual),
-    )
+    );
+    line + &contact
 }
 
 fn pull(q: &Quantity, reference: f64) -> f64 {

@@ -204,15 +204,38 @@ pub fn replica_seed(case: &CoolingCase, study_seed: u64, i: usize) -> u64 {
         ^ (i as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9)
 }
 
-/// What a snapshot needs besides the configuration.
-#[derive(Debug, Clone, Copy)]
-struct SnapshotSetup {
-    side: f64,
-    sigma: f64,
-    width: f64,
+/// What a snapshot needs besides the configuration: the box, the contact
+/// shell and the flow band (the study's and `granular md`'s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SnapshotSetup {
+    /// Box side L.
+    pub side: f64,
+    /// Particle diameter σ.
+    pub sigma: f64,
+    /// Width δ of the contact shell in units of σ.
+    pub width: f64,
     /// k⊥ = 2π/L_c.
-    k_crit: f64,
-    max_n2: i64,
+    pub k_crit: f64,
+    /// The largest |n|² of the flow band k ≤ band·k⊥ (at least 1: the
+    /// lowest shell).
+    pub max_n2: i64,
+}
+
+impl SnapshotSetup {
+    /// The setup of a box of side `side` (particles of diameter `sigma`)
+    /// whose shear mode has the critical length `critical_length`, with the
+    /// contact shell and flow band of `p`.
+    pub fn new(side: f64, sigma: f64, critical_length: f64, p: &Protocol) -> Self {
+        let band_n = p.flow_band * side / critical_length;
+        Self {
+            side,
+            sigma,
+            width: p.contact_width,
+            k_crit: 2.0 * std::f64::consts::PI / critical_length,
+            // the band k ≤ band·k⊥, at least the lowest shell
+            max_n2: ((band_n * band_n * (1.0 + 1e-12)).floor() as i64).max(1),
+        }
+    }
 }
 
 /// a2 = d/(d+2) ⟨v⁴⟩/⟨v²⟩² − 1 of peculiar velocities (docs/CONVENTIONS.md § 4).
@@ -237,20 +260,24 @@ pub fn a2_of<const D: usize>(v: &[Vector<D>]) -> f64 {
     D as f64 / (D as f64 + 2.0) * m4 / (m2 * m2) - 1.0
 }
 
-fn snapshot<const D: usize>(
-    sim: &Simulation<D, ConstantRestitution>,
+/// Adds the snapshot analyses of one configuration (positions `pos`,
+/// velocities `vel` at temperature `temp`) to `b`: a2, the flow-mode
+/// energies of the band, K⊥ and S(k) of the lowest shell, the contact
+/// shell's collision-flux sums (the fields of [`BinSums`] after
+/// `snapshots`).
+pub fn snapshot_sums<const D: usize>(
+    pos: &[Vector<D>],
+    vel: &[Vector<D>],
+    temp: f64,
     s: &SnapshotSetup,
     b: &mut BinSums,
 ) -> Result<(), ParameterError> {
-    let pos = sim.positions();
-    let vel = sim.velocities();
     let n = pos.len() as f64;
-    let temp = sim.temperature();
     let d = D as f64;
     b.snapshots += 1.0;
-    b.a2 += a2_of(&vel);
+    b.a2 += a2_of(vel);
     let energy = n * d * temp / 2.0;
-    for shell in mode_energies(&pos, &vel, s.side, s.max_n2)? {
+    for shell in mode_energies(pos, vel, s.side, s.max_n2)? {
         let k = shell.wavenumber(s.side) / s.k_crit;
         // the excess over equipartition, split as the parts' baselines T
         // (longitudinal) and (d − 1)T (transverse) per mode
@@ -269,15 +296,22 @@ fn snapshot<const D: usize>(
             b.flow_near_transverse += tra;
         }
     }
-    b.structure += fourier_modes(&pos, &vel, s.side, temp, 1).structure_mean();
-    let c: ContactSums =
-        contact_pairs(&pos, &vel, s.side, s.sigma, s.width * s.sigma)?.scaled(temp);
+    b.structure += fourier_modes(pos, vel, s.side, temp, 1).structure_mean();
+    let c: ContactSums = contact_pairs(pos, vel, s.side, s.sigma, s.width * s.sigma)?.scaled(temp);
     b.contact_pairs += c.pairs as f64;
     b.contact_approaching += c.approaching as f64;
     b.contact_flux += c.flux;
     b.contact_flux_dot += c.flux_dot;
     b.contact_flux_normal2 += c.flux_normal2;
     Ok(())
+}
+
+fn snapshot<const D: usize>(
+    sim: &Simulation<D, ConstantRestitution>,
+    s: &SnapshotSetup,
+    b: &mut BinSums,
+) -> Result<(), ParameterError> {
+    snapshot_sums(&sim.positions(), &sim.velocities(), sim.temperature(), s, b)
 }
 
 /// Advances `sim` by `collisions` pair collisions, one at a time, and
@@ -392,16 +426,7 @@ fn run_case_d<const D: usize>(
     let n = case.particles(p)?;
     let side = case.side(n);
     let lc = case.critical_length()?;
-    let k_crit = 2.0 * std::f64::consts::PI / lc;
-    let band_n = p.flow_band * side / lc;
-    let setup = SnapshotSetup {
-        side,
-        sigma: 2.0 * RADIUS,
-        width: p.contact_width,
-        k_crit,
-        // the band k ≤ band·k⊥, at least the lowest shell
-        max_n2: ((band_n * band_n * (1.0 + 1e-12)).floor() as i64).max(1),
-    };
+    let setup = SnapshotSetup::new(side, 2.0 * RADIUS, lc, p);
     let k = p.replicas(n);
     let g = p.groups.min(k);
     let mut groups = vec![PhaseRecord::default(); g];

@@ -543,8 +543,16 @@ mod tests {
             assert_eq!(c.name().parse::<CoolingCase>().unwrap(), c);
         }
         let c: CoolingCase = "d3-eta0.05-r0.9-L0.8-eq".parse().unwrap();
-        assert_eq!((c.dim, c.box_over_lc, c.start), (3, 0.8, Start::Equilibrated));
-        for bad in ["d4-eta0.1-r0.8-L1-eq", "d2-eta0.1-r0.8-L1", "d2-eta0.1-r1.2-L1-eq", "x"] {
+        assert_eq!(
+            (c.dim, c.box_over_lc, c.start),
+            (3, 0.8, Start::Equilibrated)
+        );
+        for bad in [
+            "d4-eta0.1-r0.8-L1-eq",
+            "d2-eta0.1-r0.8-L1",
+            "d2-eta0.1-r1.2-L1-eq",
+            "x",
+        ] {
             assert!(bad.parse::<CoolingCase>().is_err(), "{bad}");
         }
     }
