@@ -187,6 +187,29 @@ fn md_clustering_run_fits_the_homogeneous_window_only() {
     assert!(
         f["haff_a_total"]["stderr"].as_f64().unwrap() >= f["haff_a"]["stderr"].as_f64().unwrap()
     );
+    // the measured cause (issue 23): on the window the flow modes hold
+    // f = 4.8 ± 0.8 % of the energy (seed 1), more than 3σ above 0 — which
+    // rejects "no flow: the deficit is a failure of molecular chaos or of
+    // the fit" —, A/A_E(measured a2) = 0.923 ± 0.014 is more than 3σ below 1
+    // while the residual after (1 − f)^(3/2) is within 3σ of 1, and the
+    // summary's sentence names the flow modes
+    let c = &f["theory"]["causes"];
+    let v = |x: &serde_json::Value| (x["value"].as_f64().unwrap(), x["stderr"].as_f64().unwrap());
+    let (flow, flow_se) = v(&c["flow"]);
+    assert!(
+        flow > 3.0 * flow_se,
+        "f = {flow} ± {flow_se}: no flow measured"
+    );
+    let (ratio, ratio_se) = v(&c["ratio"]);
+    assert!(1.0 - ratio > 3.0 * ratio_se, "A/A_E = {ratio} ± {ratio_se}");
+    let (res, res_se) = v(&c["residual"]);
+    assert!(
+        (res - 1.0).abs() < 3.0 * res_se,
+        "residual {res} ± {res_se}"
+    );
+    let (fw, fl) = (v(&c["frequency"]).0, v(&c["loss"]).0);
+    assert!((fw * fl / ratio - 1.0).abs() < 1e-12, "F_ω·F_loss ≠ A/A_E");
+    assert!(c["cause"].as_str().unwrap().contains("flow modes"));
     // the late regime: labelled, own window after the departure, no theory
     let late = f["late_fit"].as_object().unwrap();
     assert!(late["t_min"].as_f64().unwrap() >= td);
@@ -239,6 +262,20 @@ fn md_homogeneous_run_agrees_with_enskog() {
         .as_f64()
         .unwrap();
     assert!((a - chaos).abs() <= tol, "A = {a}, (ζ/ω)ω_MD = {chaos}");
+    // below L_c the measured cause is none: A/A_E(measured a2) = 0.996 ±
+    // 0.004 and f = 0.1 ± 0.1 % (within 3σ + 0.2 % of 0; rejects the 4.8 %
+    // of the box of 10 L_c above)
+    let c = &f["theory"]["causes"];
+    assert!(c["cause"]
+        .as_str()
+        .unwrap()
+        .starts_with("A agrees with Enskog"));
+    let flow = c["flow"]["value"].as_f64().unwrap();
+    let flow_se = c["flow"]["stderr"].as_f64().unwrap();
+    assert!(
+        flow.abs() < 3.0 * flow_se + 0.002,
+        "f = {flow} ± {flow_se} below L_c"
+    );
 }
 
 #[test]

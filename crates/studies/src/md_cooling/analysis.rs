@@ -935,6 +935,72 @@ mod tests {
         chaotic_values_by_quadrature(3);
     }
 
+    /// The causes of a single run from synthetic snapshots: F_ω · F_loss
+    /// is A/A_E exactly, the residual is A/(A_E(1 − f)^{3/2}), and the
+    /// words name the flow for a deficit of (1 − f)^{3/2}, "agrees" for
+    /// A = A_E, and not the flow for a deficit the flow does not hold
+    /// (each rejects the other two sentences).
+    #[test]
+    fn window_causes_name_the_measured_cause() {
+        let (d, n, sigma, r) = (2, 1000, 2.0, 0.8);
+        let side = (n as f64 * PI / 0.1).sqrt(); // η = 0.1
+        let th = CaseTheory::of(d, n, side, sigma, r);
+        let snaps = |f: f64| -> Vec<BinSums> {
+            (0..10)
+                .map(|i| {
+                    let w = 1e-3 * (i as f64 - 4.5);
+                    BinSums {
+                        snapshots: 1.0,
+                        a2: -0.02 + w,
+                        flow_near_transverse: f + 0.1 * w,
+                        contact_flux: 1.0,
+                        contact_flux_dot: -0.5 + w,
+                        ..Default::default()
+                    }
+                })
+                .collect()
+        };
+        let a2 = -0.02;
+        let loss = (1.0 - r * r) * (1.0 + 3.0 * a2 / 16.0) / (2.0 * (1.0 - a2 / 16.0));
+        let a_e = loss * th.omega(a2);
+        let run = |a: f64, f: f64| {
+            window_causes(
+                d,
+                n,
+                side,
+                sigma,
+                r,
+                Estimate::new(a, 0.002 * a),
+                th.omega(a2),
+                &snaps(f),
+            )
+            .unwrap()
+            .unwrap()
+        };
+        let flow = run(a_e * (1.0f64 - 0.04).powf(1.5), 0.04);
+        assert!((flow.frequency.value * flow.loss.value / flow.ratio.value - 1.0).abs() < 1e-12);
+        assert!((flow.residual.value - flow.ratio.value / flow.flow_prediction).abs() < 1e-12);
+        assert!(
+            (flow.residual.value - 1.0).abs() < 1e-9,
+            "{}",
+            flow.residual.value
+        );
+        assert!(flow.cause.contains("flow modes"), "{}", flow.cause);
+        let none = run(a_e, 0.0);
+        assert!(none.cause.starts_with("A agrees"), "{}", none.cause);
+        let other = run(0.9 * a_e, 0.0);
+        assert!(
+            other.cause.contains("is not the flow modes'"),
+            "{}",
+            other.cause
+        );
+        assert!(
+            other.cause.contains("the loss per collision"),
+            "{}",
+            other.cause
+        );
+    }
+
     /// The total error is the quadrature sum, the pull uses it.
     #[test]
     fn quantity_total_and_pull() {
