@@ -1,4 +1,5 @@
-//! `granular md` names the two factors of its Haff deficit and warns when
+//! `granular md` names the two factors of its Haff deficit and their
+//! measured cause and warns when
 //! the box is wider than L_c; `granular md-cooling` writes its table and
 //! refuses bad input with a named error (issue 23).
 
@@ -6,7 +7,7 @@ mod common;
 use common::{assert_rejected, granular};
 
 /// A box of 3 L_c (N = 2000, η = 0.1, r = 0.8): the summary prints both
-/// factors and the warning; in the JSON their product is A/A_Enskog to
+/// factors (with the measured a2), the measured cause and the warning; in the JSON their product is A/A_Enskog to
 /// rounding, and L/L_c ≈ 3.1 (L_c of the shear mode). A box of 0.7 L_c
 /// (r = 0.99) prints no warning. Rejects a product check that would hold
 /// for one factor alone (the loss factor is ≈ −8 %, far from 0).
@@ -38,10 +39,10 @@ fn md_prints_the_factors_and_the_box_warning() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        text.contains("the two factors: collision frequency"),
-        "{text}"
-    );
+    // the factors with the measured a2 and the measured cause (issue 23)
+    assert!(text.contains("measured (a2 = "), "{text}");
+    assert!(text.contains(": collision frequency "), "{text}");
+    assert!(text.contains("    cause: "), "{text}");
     assert!(text.contains("warning: the box is 3.1 × L_c"), "{text}");
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();

@@ -254,14 +254,30 @@ fn render(a: &MdCoolingArgs) -> anyhow::Result<()> {
     let title = format!(
         "MD cooling against Enskog: the two factors of the Haff deficit ({preset} preset{partial})"
     );
-    let scope = Preset::from_str(preset).map(|p| p.scope()).unwrap_or("");
+    let scope = scope_of(preset, command.contains(" --cases "));
     std::fs::write(
         a.out.join("README.md"),
-        markdown(&doc, &title, &command, scope) + &figure_section(&doc),
+        markdown(&doc, &title, &command, &scope) + &figure_section(&doc),
     )?;
     write_figures(&a.out, &doc)?;
     print_summary(&title, &doc);
     Ok(())
+}
+
+/// The README's scope sentence: the preset's, or, for cases chosen with
+/// `--cases`, what they are run with.
+fn scope_of(preset: &str, chosen: bool) -> String {
+    if chosen {
+        format!(
+            "Cases chosen with `--cases` (the list in the command below), run with the {preset} \
+             preset's protocol: not the preset's grid."
+        )
+    } else {
+        Preset::from_str(preset)
+            .map(|p| p.scope())
+            .unwrap_or("")
+            .to_string()
+    }
 }
 
 /// Writes README.md and md-haff.json of the cases done so far (a partial
@@ -291,10 +307,10 @@ fn write_files(
         "MD cooling against Enskog: the two factors of the Haff deficit ({} preset{partial})",
         a.preset
     );
-    let scope = Preset::from_str(&a.preset).map(|p| p.scope()).unwrap_or("");
+    let scope = scope_of(&a.preset, !a.cases.is_empty());
     std::fs::write(
         a.out.join("README.md"),
-        markdown(doc, &title, &command, scope) + &figure_section(doc),
+        markdown(doc, &title, &command, &scope) + &figure_section(doc),
     )?;
     let json = serde_json::json!({
         "command": "md-cooling",

@@ -328,7 +328,11 @@ impl Preset {
                  inelastic boxes are above L_c, see L/L_c), the box scan L/L_c = 0.5–10 at \
                  η = 0.1, r = 0.8 only, d = 3 at five cases; 3·10⁵ particles × replicas per case \
                  (the full preset: 10⁶, d = 3 over the whole grid, box scans at d = 3 and at \
-                 η = 0.3)."
+                 η = 0.3). The full preset (≈ 1.6·10⁹ particle-collisions, 7× this one's: \
+                 ≈ 2 h on two free cores) has not been run; its d = 3 grid, d = 3 box scan \
+                 (L/L_c = 1, 2, 3) and d = 2 box scan at η = 0.3 are run at this preset's size \
+                 in [d3-grid/](d3-grid/README.md); missing are those at 10⁶ particle-collisions \
+                 per case and the d = 2 cases at that size."
             }
             Self::Full => "Full grid of issue 23.",
         }
