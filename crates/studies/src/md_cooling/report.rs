@@ -365,9 +365,35 @@ pub fn conclusions(doc: &MdCoolingDocument) -> Vec<String> {
         })
         .map(|c| {
             let k = &c.cooling.ratio;
-            let ok = (k.value - 1.0).abs() < 0.01 && pull(k, 1.0).abs() < 3.0;
+            let within = (k.value - 1.0).abs() < 0.01;
+            let ok = within && pull(k, 1.0).abs() < 3.0;
+            // within 1 % but resolved: name the factor that carries it
+            let why = if within && !ok {
+                let dy = c
+                    .cooling
+                    .frequency_dynamic
+                    .as_ref()
+                    .map_or(String::new(), |d| {
+                        format!(", of which dynamic {}", percent(d))
+                    });
+                let st = c
+                    .cooling
+                    .frequency_static
+                    .as_ref()
+                    .map_or(String::new(), |q| {
+                        format!(", χ_eq/χ_E − 1 = {}", percent(q))
+                    });
+                format!(
+                    ": within 1 % but resolved — collision frequency {}{dy}{st}, loss per \
+                     collision {}",
+                    percent(&c.cooling.frequency),
+                    percent(&c.cooling.loss)
+                )
+            } else {
+                String::new()
+            };
             format!(
-                "{} {} ({:+.1} σ, {})",
+                "{} {} ({:+.1} σ, {}{why})",
                 c.name,
                 percent(k),
                 pull(k, 1.0),

@@ -332,7 +332,8 @@ impl Preset {
                  ≈ 2 h on two free cores) has not been run; its d = 3 grid, d = 3 box scan \
                  (L/L_c = 1, 2, 3) and d = 2 box scan at η = 0.3 are run at this preset's size \
                  in [d3-grid/](d3-grid/README.md); missing are those at 10⁶ particle-collisions \
-                 per case and the d = 2 cases at that size."
+                 per case and the d = 2 cases at that size. `granular md` against this study \
+                 and the d = 3, η = 0.05, r = 0.9 case: [investigations.md](investigations.md)."
             }
             Self::Full => "Full grid of issue 23.",
         }
