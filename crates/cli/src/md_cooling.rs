@@ -131,8 +131,8 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
 
 /// The figures of the document: the box scan of d = 2, η = 0.1, r = 0.8
 /// (A/A_E and its two factors against L/L_c, with the flow's prediction
-/// (1 − f)^{3/2}), and the d = 2 grid (A/A_E against η per r, boxes of
-/// L_c/2 where N ≥ 100 allows). Error bars: total errors.
+/// (1 − f)^{3/2}), and the d = 2 and d = 3 grids (A/A_E against η per r,
+/// boxes of L_c/2 where N ≥ 100 allows). Error bars: total errors.
 fn figures(doc: &MdCoolingDocument) -> Vec<Figure> {
     let mut scan: Vec<&CaseResult> = doc
         .cases
@@ -173,40 +173,46 @@ fn figures(doc: &MdCoolingDocument) -> Vec<Figure> {
             ..Default::default()
         });
     }
-    let mut series = Vec::new();
-    for r in [0.99, 0.9, 0.8, 0.6] {
-        let pts: Vec<(f64, f64, f64)> = doc
-            .spec
-            .cases
-            .iter()
-            .zip(&doc.cases)
-            .filter(|(s, _)| {
-                s.dim == 2
-                    && s.restitution == r
-                    && s.box_over_lc == 0.5
-                    && s.start == Start::Equilibrated
-            })
-            .map(|(s, c)| {
-                (
-                    s.packing_fraction,
-                    c.cooling.ratio.value,
-                    c.cooling.ratio.total(),
-                )
-            })
-            .collect();
-        if pts.len() >= 2 {
-            series.push(Series::points_with_errors(format!("r = {r}"), pts));
+    for dim in [2, 3] {
+        let mut series = Vec::new();
+        for r in [0.99, 0.9, 0.8, 0.6] {
+            let pts: Vec<(f64, f64, f64)> = doc
+                .spec
+                .cases
+                .iter()
+                .zip(&doc.cases)
+                .filter(|(s, _)| {
+                    s.dim == dim
+                        && s.restitution == r
+                        && s.box_over_lc == 0.5
+                        && s.start == Start::Equilibrated
+                })
+                .map(|(s, c)| {
+                    (
+                        s.packing_fraction,
+                        c.cooling.ratio.value,
+                        c.cooling.ratio.total(),
+                    )
+                })
+                .collect();
+            if pts.len() >= 2 {
+                series.push(Series::points_with_errors(format!("r = {r}"), pts));
+            }
         }
-    }
-    if !series.is_empty() {
-        out.push(Figure {
-            file: "md-haff-grid.png".into(),
-            title: "d = 2, L = L_c/2 (N ≥ 100): A/A_Enskog (measured a2)".into(),
-            x_label: "packing fraction η".into(),
-            y_label: "A / A_E".into(),
-            series,
-            ..Default::default()
-        });
+        if !series.is_empty() {
+            out.push(Figure {
+                file: if dim == 2 {
+                    "md-haff-grid.png".into()
+                } else {
+                    "md-haff-grid-d3.png".into()
+                },
+                title: format!("d = {dim}, L = L_c/2 (N ≥ 100): A/A_Enskog (measured a2)"),
+                x_label: "packing fraction η".into(),
+                y_label: "A / A_E".into(),
+                series,
+                ..Default::default()
+            });
+        }
     }
     out
 }
