@@ -56,6 +56,32 @@ impl FlowProbe {
         }
     }
 
+    /// The probe of a run restored from a checkpoint at `tau` collisions
+    /// per particle: the setup always from `spec` and `cfg` (a stored one is
+    /// not trusted: a mutated band would make a snapshot endless), the
+    /// stored snapshots up to `tau` and the next snapshot time if they are
+    /// finite (a checkpoint without a probe: snapshots from `tau` on).
+    pub fn restored<const D: usize>(
+        stored: &FlowProbe,
+        spec: &MdSpec,
+        cfg: &MdConfig<D>,
+        tau: f64,
+    ) -> Self {
+        let mut p = Self::new(spec, cfg, tau);
+        if p.enabled() && stored.enabled() {
+            p.snapshots = stored
+                .snapshots
+                .iter()
+                .filter(|(t, _)| t.is_finite() && *t <= tau)
+                .copied()
+                .collect();
+            if stored.next.is_finite() && stored.next >= 0.0 {
+                p.next = stored.next;
+            }
+        }
+        p
+    }
+
     /// True if the probe takes snapshots.
     pub fn enabled(&self) -> bool {
         self.setup.is_some()

@@ -267,12 +267,14 @@ impl<const D: usize> MdRun<D> {
         at.runner
             .check(sim.counters().collisions)
             .map_err(|e| refused(format!("run plan: {e}")))?;
-        // a checkpoint written before the probe existed: snapshots from here on
-        let probe = if at.probe.enabled() {
-            at.probe.clone()
-        } else {
-            FlowProbe::new(&cp.spec, sim.config(), sim.collisions_per_particle())
-        };
+        // the setup from the spec; a checkpoint written before the probe
+        // existed: snapshots from here on
+        let probe = FlowProbe::restored(
+            &at.probe,
+            &cp.spec,
+            sim.config(),
+            sim.collisions_per_particle(),
+        );
         Ok(Self {
             probe,
             cfg: *sim.config(),
