@@ -609,7 +609,10 @@ class MdResult(Record):
         or "departed"), ``departure_time``, ``haff_a`` and ``haff_a_total``
         (A in 1/(sqrt(T) time), statistical and total error), ``t0``,
         ``t_min``, ``t_max``, ``late_fit``, ``theory`` (Enskog A and the
-        comparisons), ...; or ``error`` (a thermal wall, a short run).
+        comparisons; in the periodic box ``theory.causes``: the two
+        factors with the measured a2, the flow-mode energy ``flow``, the
+        colliding pairs' ``pair_dot`` and the measured ``cause`` in
+        words), ...; or ``error`` (a thermal wall, a short run).
     collision_concentration : Record
         ``share`` of the collisions taken by the ``top_fraction`` of the
         particles over the last ``window_collisions_per_particle``.
