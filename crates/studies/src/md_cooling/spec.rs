@@ -329,10 +329,11 @@ impl Preset {
                  η = 0.1, r = 0.8 only, d = 3 at five cases; 3·10⁵ particles × replicas per case \
                  (the full preset: 10⁶, d = 3 over the whole grid, box scans at d = 3 and at \
                  η = 0.3). The full preset (≈ 1.6·10⁹ particle-collisions, 7× this one's: \
-                 ≈ 2 h on two free cores) has not been run; its d = 3 grid, d = 3 box scan \
-                 (L/L_c = 1, 2, 3) and d = 2 box scan at η = 0.3 are run at this preset's size \
-                 in [d3-grid/](d3-grid/README.md); missing are those at 10⁶ particle-collisions \
-                 per case and the d = 2 cases at that size. `granular md` against this study \
+                 ≈ 2 h on two free cores) has not been run as one; its d = 3 grid and d = 3 \
+                 box scan (L/L_c = 1, 2, 3) are run at its size in [d3-full/](d3-full/README.md) \
+                 (22 cases, 24 min on two shared cores), and with its d = 2 box scan at \
+                 η = 0.3 at this preset's size in [d3-grid/](d3-grid/README.md); missing at the \
+                 full size are the d = 2 cases (grid, both box scans, the uniform starts). `granular md` against this study \
                  and the d = 3, η = 0.05, r = 0.9 case: [investigations.md](investigations.md)."
             }
             Self::Full => "Full grid of issue 23.",
