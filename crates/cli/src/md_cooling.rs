@@ -10,7 +10,7 @@ use clap::Args;
 use granular_plot::{Figure, Series};
 use granular_studies::md_cooling::report::{cause_line, conclusions, markdown, percent};
 use granular_studies::md_cooling::{run_study_observed, MdCoolingDocument, MdCoolingSpec, Preset};
-use granular_studies::md_cooling::{CaseResult, Quantity, Start};
+use granular_studies::md_cooling::{CaseResult, CoolingCase, Quantity, Start};
 use granular_studies::StudyError;
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -25,7 +25,8 @@ pub struct MdCoolingArgs {
     /// Output folder (README.md, md-haff.json).
     #[arg(long, default_value = "granular-md-cooling")]
     out: PathBuf,
-    /// Only these cases (comma-separated names, see --list).
+    /// Only these cases (comma-separated names: the preset's, see --list, or any
+    /// d{2|3}-eta{η}-r{r}-L{L/L_c}-{eq|uni}, run with the preset's protocol).
     #[arg(long, value_delimiter = ',')]
     cases: Vec<String>,
     /// Seed of the study (each replica's seed follows from it and the case's name).
@@ -59,12 +60,17 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
             .cases
             .iter()
             .map(|n| {
-                all.iter().find(|c| &c.name() == n).copied().ok_or_else(|| {
-                    usage(format!(
-                        "invalid --cases = {n}: the cases are {}",
-                        all.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
-                    ))
-                })
+                // a preset's case, or any case by its name (the preset's protocol)
+                all.iter()
+                    .find(|c| &c.name() == n)
+                    .copied()
+                    .map_or_else(|| n.parse::<CoolingCase>(), Ok)
+                    .map_err(|e| {
+                        usage(format!(
+                            "invalid --cases = {n}: {e}; the preset's cases are {}",
+                            all.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
+                        ))
+                    })
             })
             .collect::<anyhow::Result<_>>()?;
     }
@@ -125,8 +131,8 @@ pub fn run(a: MdCoolingArgs) -> anyhow::Result<()> {
 
 /// The figures of the document: the box scan of d = 2, η = 0.1, r = 0.8
 /// (A/A_E and its two factors against L/L_c, with the flow's prediction
-/// (1 − f)^{3/2}), and the d = 2 grid (A/A_E against η per r, boxes of
-/// L_c/2 where N ≥ 100 allows). Error bars: total errors.
+/// (1 − f)^{3/2}), and the d = 2 and d = 3 grids (A/A_E against η per r,
+/// boxes of L_c/2 where N ≥ 100 allows). Error bars: total errors.
 fn figures(doc: &MdCoolingDocument) -> Vec<Figure> {
     let mut scan: Vec<&CaseResult> = doc
         .cases
@@ -167,40 +173,46 @@ fn figures(doc: &MdCoolingDocument) -> Vec<Figure> {
             ..Default::default()
         });
     }
-    let mut series = Vec::new();
-    for r in [0.99, 0.9, 0.8, 0.6] {
-        let pts: Vec<(f64, f64, f64)> = doc
-            .spec
-            .cases
-            .iter()
-            .zip(&doc.cases)
-            .filter(|(s, _)| {
-                s.dim == 2
-                    && s.restitution == r
-                    && s.box_over_lc == 0.5
-                    && s.start == Start::Equilibrated
-            })
-            .map(|(s, c)| {
-                (
-                    s.packing_fraction,
-                    c.cooling.ratio.value,
-                    c.cooling.ratio.total(),
-                )
-            })
-            .collect();
-        if pts.len() >= 2 {
-            series.push(Series::points_with_errors(format!("r = {r}"), pts));
+    for dim in [2, 3] {
+        let mut series = Vec::new();
+        for r in [0.99, 0.9, 0.8, 0.6] {
+            let pts: Vec<(f64, f64, f64)> = doc
+                .spec
+                .cases
+                .iter()
+                .zip(&doc.cases)
+                .filter(|(s, _)| {
+                    s.dim == dim
+                        && s.restitution == r
+                        && s.box_over_lc == 0.5
+                        && s.start == Start::Equilibrated
+                })
+                .map(|(s, c)| {
+                    (
+                        s.packing_fraction,
+                        c.cooling.ratio.value,
+                        c.cooling.ratio.total(),
+                    )
+                })
+                .collect();
+            if pts.len() >= 2 {
+                series.push(Series::points_with_errors(format!("r = {r}"), pts));
+            }
         }
-    }
-    if !series.is_empty() {
-        out.push(Figure {
-            file: "md-haff-grid.png".into(),
-            title: "d = 2, L = L_c/2 (N ≥ 100): A/A_Enskog (measured a2)".into(),
-            x_label: "packing fraction η".into(),
-            y_label: "A / A_E".into(),
-            series,
-            ..Default::default()
-        });
+        if !series.is_empty() {
+            out.push(Figure {
+                file: if dim == 2 {
+                    "md-haff-grid.png".into()
+                } else {
+                    "md-haff-grid-d3.png".into()
+                },
+                title: format!("d = {dim}, L = L_c/2 (N ≥ 100): A/A_Enskog (measured a2)"),
+                x_label: "packing fraction η".into(),
+                y_label: "A / A_E".into(),
+                series,
+                ..Default::default()
+            });
+        }
     }
     out
 }
@@ -248,14 +260,30 @@ fn render(a: &MdCoolingArgs) -> anyhow::Result<()> {
     let title = format!(
         "MD cooling against Enskog: the two factors of the Haff deficit ({preset} preset{partial})"
     );
-    let scope = Preset::from_str(preset).map(|p| p.scope()).unwrap_or("");
+    let scope = scope_of(preset, command.contains(" --cases "));
     std::fs::write(
         a.out.join("README.md"),
-        markdown(&doc, &title, &command, scope) + &figure_section(&doc),
+        markdown(&doc, &title, &command, &scope) + &figure_section(&doc),
     )?;
     write_figures(&a.out, &doc)?;
     print_summary(&title, &doc);
     Ok(())
+}
+
+/// The README's scope sentence: the preset's, or, for cases chosen with
+/// `--cases`, what they are run with.
+fn scope_of(preset: &str, chosen: bool) -> String {
+    if chosen {
+        format!(
+            "Cases chosen with `--cases` (the list in the command below), run with the {preset} \
+             preset's protocol: not the preset's grid."
+        )
+    } else {
+        Preset::from_str(preset)
+            .map(|p| p.scope())
+            .unwrap_or("")
+            .to_string()
+    }
 }
 
 /// Writes README.md and md-haff.json of the cases done so far (a partial
@@ -285,10 +313,10 @@ fn write_files(
         "MD cooling against Enskog: the two factors of the Haff deficit ({} preset{partial})",
         a.preset
     );
-    let scope = Preset::from_str(&a.preset).map(|p| p.scope()).unwrap_or("");
+    let scope = scope_of(&a.preset, !a.cases.is_empty());
     std::fs::write(
         a.out.join("README.md"),
-        markdown(doc, &title, &command, scope) + &figure_section(doc),
+        markdown(doc, &title, &command, &scope) + &figure_section(doc),
     )?;
     let json = serde_json::json!({
         "command": "md-cooling",

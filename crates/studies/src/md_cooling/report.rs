@@ -29,7 +29,16 @@ pub fn percent(q: &Quantity) -> String {
 /// and measured cause (the `md` summary's wording).
 pub fn cause_line(c: &CaseResult) -> String {
     let k = &c.cooling;
-    format!(
+    let contact = match (&k.frequency_dynamic, &k.contact) {
+        (Some(dy), Some(ct)) => format!(
+            "; dynamic frequency (ω/ω_E(χ_eq)) {} = approaching pairs at contact {} × their approach speed {} (against chaos)",
+            percent(dy),
+            percent(&ct.density),
+            percent(&ct.flux)
+        ),
+        _ => String::new(),
+    };
+    let line = format!(
         "A/A_Enskog(a2 = {:.4}) − 1 = {}: collision frequency {} (χ), loss per collision {} \
          (⟨(g·σ̂)²⟩_coll/4T = {:.4} against the chaotic {:.4}); pre-collision ⟨v1·v2⟩_coll/T = \
          {:.3} ± {:.3} against the chaotic {:.3}; flow modes hold f = {:.4} ± {:.4} of the kinetic \
@@ -47,7 +56,8 @@ pub fn cause_line(c: &CaseResult) -> String {
         k.flow.total(),
         k.flow_prediction,
         percent(&k.residual),
-    )
+    );
+    line + &contact
 }
 
 fn pull(q: &Quantity, reference: f64) -> f64 {
@@ -355,9 +365,35 @@ pub fn conclusions(doc: &MdCoolingDocument) -> Vec<String> {
         })
         .map(|c| {
             let k = &c.cooling.ratio;
-            let ok = (k.value - 1.0).abs() < 0.01 && pull(k, 1.0).abs() < 3.0;
+            let within = (k.value - 1.0).abs() < 0.01;
+            let ok = within && pull(k, 1.0).abs() < 3.0;
+            // within 1 % but resolved: name the factor that carries it
+            let why = if within && !ok {
+                let dy = c
+                    .cooling
+                    .frequency_dynamic
+                    .as_ref()
+                    .map_or(String::new(), |d| {
+                        format!(", of which dynamic {}", percent(d))
+                    });
+                let st = c
+                    .cooling
+                    .frequency_static
+                    .as_ref()
+                    .map_or(String::new(), |q| {
+                        format!(", χ_eq/χ_E − 1 = {}", percent(q))
+                    });
+                format!(
+                    ": within 1 % but resolved — collision frequency {}{dy}{st}, loss per \
+                     collision {}",
+                    percent(&c.cooling.frequency),
+                    percent(&c.cooling.loss)
+                )
+            } else {
+                String::new()
+            };
             format!(
-                "{} {} ({:+.1} σ, {})",
+                "{} {} ({:+.1} σ, {}{why})",
                 c.name,
                 percent(k),
                 pull(k, 1.0),
