@@ -578,36 +578,17 @@ fn index_of(seed: &Seed) -> Index {
 }
 
 /// Sections whose mutations are known to find a defect that is not fixed
-/// here (the JSON-aware mutations leave them alone; reproduced by
-/// `known_defects`, ignored until fixed): the place and why.
-const KNOWN: &[(&str, &str)] = &[
-    (
-        ".stop",
-        "cool: a stop far beyond the run (t-end 4.3e9 for the Maxwell model) is a valid input \
+/// here (the JSON-aware and the byte mutations leave them alone): the
+/// place and why. (The DSMC bounds that were here — the majorant, the
+/// tracers' speed bound and reservoir — are checked on restore now:
+/// [`loose_or_violated_bounds_are_refused`].)
+const KNOWN: &[(&str, &str)] = &[(
+    ".stop",
+    "cool: a stop far beyond the run (t-end 4.3e9 for the Maxwell model) is a valid input \
          (the command takes it too), and a step of a cool run is one sample interval: such a \
          step does not return for hours, and SIGINT waits for it (the steps should be bounded \
          in collisions)",
-    ),
-    (
-        ".tracers.reservoir",
-        "crates/dsmc: Tracers::from_state checks that the reservoir's speeds and weights are \
-         finite and positive, not that they are bounded (Σ w_s ≤ W, c_s within the tracers' \
-         speed bound): a weight of 4e9 or a speed of 1e19 makes the majorant so loose that one \
-         step of the deep run never ends",
-    ),
-    (
-        ".tracers.speed_bound",
-        "crates/dsmc: a tracer speed bound of 1e308 (checked only to be above every tracer's \
-         speed) makes the tracer majorant so loose that one step never ends",
-    ),
-    (
-        ".majorant",
-        "crates/dsmc: the majorant's speed bounds b1, b2 are restored as stored; a bound of \
-         1.8e19 (or a random-stream word copied over it) leaves the acceptance so small that \
-         one step never ends (the restore should check them against the velocities, or \
-         rebuild them)",
-    ),
-];
+)];
 
 /// A random JSON-aware mutation of `tree` (`others`: the other seeds, for
 /// sections taken from another command); its description.
@@ -1347,34 +1328,106 @@ fn mutated_checkpoints_through_the_binary() {
     println!("through the binary: {tally:?}");
 }
 
-/// The defects of [`KNOWN`], reproduced: a reservoir weight of 2³² in a
-/// deep-tail checkpoint (checksum recomputed) must be refused, or the run
-/// must step within its budget. Fails (a step that does not end in 20 s)
-/// until crates/dsmc bounds the reservoir on restore.
+/// The first object of `v` (depth first) that holds `key`.
+fn holder<'a>(v: &'a mut Value, key: &str) -> Option<&'a mut Value> {
+    if v.get(key).is_some() {
+        return Some(v);
+    }
+    match v {
+        Value::Object(m) => m.values_mut().find_map(|x| holder(x, key)),
+        Value::Array(a) => a.iter_mut().find_map(|x| holder(x, key)),
+        _ => None,
+    }
+}
+
+/// The bounds the DSMC restore checks against the restored velocities
+/// (formerly in [`KNOWN`]: a loose bound stalled the run for ever — a
+/// majorant b1 of 1.8·10¹⁹, a tracer speed bound of 10³⁰⁸, a reservoir
+/// weight of 2³² — and a violated one would have biased it silently):
+/// each edit of a real checkpoint (checksum recomputed) is refused with
+/// exit code 2, the message naming the field and the file.
 #[test]
-#[ignore = "known defect of crates/dsmc (see KNOWN)"]
-fn known_defects() {
-    let s = seeds()
-        .iter()
-        .find(|s| {
-            s.name.starts_with("tail-deep") && s.payload.windows(9).any(|w| w == b"reservoir")
-        })
-        .expect("a deep checkpoint with a tracer reservoir");
-    let mut tree = s.tree.clone();
-    let states = tree["run"]["states"].as_object_mut().unwrap();
-    let (_, replicas) = states.iter_mut().next().unwrap();
-    let t = &mut replicas[0][0]["tracers"];
-    assert!(!t["reservoir"].as_array().unwrap().is_empty(), "{}", s.name);
-    t["reservoir"][0][1] = json!(4294967296.0);
-    let bytes = s.sealed(&s.header, &serde_json::to_vec(&tree).unwrap());
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        let _ = tx.send(case(&bytes, 0, Duration::from_millis(300)));
-    });
-    let out = rx
-        .recv_timeout(Duration::from_secs(20))
-        .unwrap_or_else(|_| panic!("{}: did not end within 20 s: {}", s.name, KNOWN[0].1));
-    assert!(!matches!(out, Outcome::Defect(_)), "{out:?}");
+fn loose_or_violated_bounds_are_refused() {
+    type Edit = fn(&mut Value);
+    let cases: &[(&str, &str, &str, Edit)] = &[
+        // b1 far above the velocities' speeds (a stall)
+        ("tail", "majorant", "majorant.b1", |m| {
+            m["b1"] = json!(1.8e19);
+            m["b1_sq"] = json!(3.24e38);
+        }),
+        // b1 not the square root of its square (the bound used would be too small)
+        ("tail", "majorant", "majorant.b1", |m| {
+            m["b1"] = json!(m["b1"].as_f64().unwrap() / 2.0)
+        }),
+        // both bounds halved, consistently: below the largest speeds (a bias)
+        ("tail", "majorant", "majorant.b1", |m| {
+            for k in ["b1", "b2"] {
+                m[k] = json!(m[k].as_f64().unwrap() / 2.0);
+                let sq = format!("{k}_sq");
+                m[&sq] = json!(m[&sq].as_f64().unwrap() / 4.0);
+            }
+        }),
+        ("tail", "majorant", "majorant.b2", |m| {
+            m["b2"] = json!(m["b1"].as_f64().unwrap() * 2.0);
+            m["b2_sq"] = json!(m["b1_sq"].as_f64().unwrap() * 4.0);
+        }),
+        // the tracers' speed bound far above any speed (a stall)
+        ("tail-deep", "reservoir", "speed_bound", |t| {
+            t["speed_bound"] = json!(1e308)
+        }),
+        // the thermal bound below the bath's v_th² (a bias)
+        ("tail-deep", "reservoir", "vth2_bound", |t| {
+            t["vth2_bound"] = json!(t["vth2_bound"].as_f64().unwrap() / 4.0)
+        }),
+        // and far above it (a stall)
+        ("tail-deep", "reservoir", "vth2_bound", |t| {
+            t["vth2_bound"] = json!(1e300)
+        }),
+        // a reservoir weight of 2³² (Σ w_s > W: a stall)
+        ("tail-deep", "reservoir", "reservoir", |t| {
+            t["reservoir"][0][1] = json!(4294967296.0)
+        }),
+        // a reservoir speed far beyond the deepest level (a stall)
+        ("tail-deep", "reservoir", "reservoir", |t| {
+            t["reservoir"][0][0] = json!(1e19)
+        }),
+        // its total not the roots' weight (a bias)
+        ("tail-deep", "reservoir", "reservoir_total", |t| {
+            t["reservoir_total"] = json!(1e300)
+        }),
+    ];
+    for (prefix, key, word, edit) in cases {
+        let s = seeds()
+            .iter()
+            .find(|s| {
+                s.name.starts_with(&format!("{prefix}#"))
+                    && holder(&mut s.tree.clone(), key)
+                        .is_some_and(|h| h[key].as_array().is_none_or(|a| !a.is_empty()))
+            })
+            .unwrap_or_else(|| panic!("no {prefix} checkpoint with a non-empty {key}"));
+        let mut tree = s.tree.clone();
+        let h = holder(&mut tree, if *key == "majorant" { "b1" } else { key }).unwrap();
+        edit(h);
+        let bytes = s.sealed(&s.header, &serde_json::to_vec(&tree).unwrap());
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = tx.send(case(&bytes, 0, Duration::from_millis(100)));
+        });
+        let out = rx
+            .recv_timeout(Duration::from_secs(20))
+            .unwrap_or_else(|_| panic!("{} ({word}): did not end within 20 s", s.name));
+        match out {
+            Outcome::Refused(m) => {
+                assert!(m.contains(word), "{}: {m:?} lacks {word:?}", s.name);
+                assert!(
+                    m.contains("cases/case-0-"),
+                    "{}: {m:?} does not name the file",
+                    s.name
+                );
+            }
+            other => panic!("{} ({word}): {other:?}", s.name),
+        }
+    }
 }
 
 /// The defects the fuzz found, each a mutated checkpoint (checksum
@@ -1433,6 +1486,14 @@ fn found_defects_are_refused() {
         ("tail", "snapshots", "/run/accs/0/sampled", |t| {
             t["run"]["accs"][0]["sampled"] = json!(u64::MAX)
         }),
+        // a radial profile of 65 536 shells: 258 MB held after a quarter
+        // of a second (every sample keeps 16 bytes per shell)
+        (
+            "md-circle-thermal",
+            "radial profile",
+            "/profile/bins",
+            |t| t["profile"]["bins"] = json!(65536),
+        ),
         // a parameter out of range: refused without naming the checkpoint
         ("tail", "warmup", "/run/study/warmup", |t| {
             t["run"]["study"]["warmup"] = json!(-2.0)

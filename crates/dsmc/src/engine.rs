@@ -1,5 +1,6 @@
 //! The DSMC engine: an exact sequential jump chain with a true majorant.
 
+use crate::at_most;
 use crate::config::{Clock, Config, Drive, Init, Kernel};
 use crate::levels::{LevelState, SpeedLevels};
 use crate::majorant::{prefetch, Candidate, Majorant, Selector};
@@ -340,19 +341,63 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             (true, Some(st)) => SpeedLevels::restore(st, &w),
             _ => None,
         };
-        if (hard_sphere && !state.majorant.bounds(&w))
-            || two != levels.is_some()
-            || !state.selector.fits(w.len())
-        {
+        state.majorant.check_restored(&w, hard_sphere)?;
+        if let Some(l) = levels.as_ref() {
+            // MΔ, the bound of the two-stage thinning: Δ is set (to a power
+            // of two ≤ 2·1.25/255 of the largest speed) when the speeds are
+            // at most √max(4·N·d, Σ|w|²) (see `Majorant::check_restored`),
+            // and M ≤ 256: MΔ ≤ 2.52 times that. Looser is a stall, not a bias.
+            let nd = (w.len() * D) as f64;
+            let e: f64 = w.iter().map(norm2).sum();
+            let limit = 2.6 * (crate::majorant::LOOSEST_SQ * nd.max(e)).sqrt();
+            if !at_most(l.bound(), limit) {
+                return Err(ParameterError::out_of_range(
+                    "checkpoint levels (M·2^delta_exp)",
+                    l.bound(),
+                    format!("at most {limit} for these velocities"),
+                ));
+            }
+        }
+        if two != levels.is_some() {
             return Err(ParameterError::Inconsistent(
-                "checkpoint state is inconsistent (majorant, speed levels or selector)".into(),
+                "checkpoint state is inconsistent: its speed levels (levels) do not fit the \
+                 velocities or the kernel"
+                    .into(),
             ));
         }
+        if !state.selector.fits(w.len()) {
+            return Err(ParameterError::Inconsistent(format!(
+                "checkpoint state is inconsistent: its candidate selector (selector: ring, \
+                 positions, lanes) does not fit {} particles",
+                w.len()
+            )));
+        }
+        let exact_w2: f64 = w.iter().map(norm2).sum();
         let sum_w2 = state
             .sum_w2
             .filter(|s| s.is_finite() && *s > 0.0)
-            .unwrap_or_else(|| w.iter().map(norm2).sum());
-        let tracers = state.tracers.map(Tracers::from_state).transpose()?;
+            .unwrap_or(exact_w2);
+        // the running Σ|w|² drifts from the exact sum by rounding only (one
+        // subtraction per collision since the last recomputation, which
+        // every sample, rescaling and kick does): ~10⁻¹⁶ per collision
+        if !at_most((sum_w2 - exact_w2).abs(), 1e-5 * exact_w2) {
+            return Err(ParameterError::out_of_range(
+                "checkpoint sum_w2",
+                sum_w2,
+                format!("Σ|w|² of the velocities, {exact_w2}, to a relative 10⁻⁵"),
+            ));
+        }
+        let tracers = match state.tracers {
+            Some(s) => {
+                let stored_total = s.reservoir_total.is_some();
+                let t = Tracers::from_state(s)?;
+                // (v_th² as the run computes it: `Simulation::vth2`)
+                let vth2 = 2.0 * sum_w2 / (w.len() * D) as f64;
+                t.check_restored(vth2, hard_sphere, stored_total)?;
+                Some(t)
+            }
+            None => None,
+        };
         Ok(Self {
             cfg: *cfg,
             restitution,
@@ -1315,6 +1360,58 @@ mod tests {
         };
         let (one, two) = (slope(false), slope(true));
         assert!((two / one - 1.0).abs() < 0.01, "{one} {two}");
+    }
+
+    /// The restore checks never refuse a true state: states taken after
+    /// every run segment of hard-sphere runs (free cooling at r = 0.2,
+    /// scaled HCS, white noise with tracers, a reservoir and levels) all
+    /// restore, and continue bit for bit.
+    #[test]
+    fn true_states_pass_the_restore_checks() {
+        let drives = [
+            (0.2, Drive::Free),
+            (0.7, Drive::Scaled),
+            (
+                0.8,
+                Drive::WhiteNoise {
+                    xi0_sq: 1.0,
+                    kick_interval: 0.1,
+                },
+            ),
+        ];
+        for (k, &(r, drive)) in drives.iter().enumerate() {
+            let cfg = config(r, drive, 64, 40 + k as u64);
+            let mut sim = Simulation::<3>::new(&cfg, 0).unwrap();
+            if !matches!(drive, Drive::Free) {
+                let levels = Levels::geometric(vec![2.0, 4.0, 8.0], 4.0).unwrap();
+                sim.attach_tracers(TracerConfig::new(16, levels, 4000, Some(4.0)).unwrap())
+                    .unwrap();
+            }
+            let mut tr = Trace::default();
+            for step in 1..=60 {
+                let at = 0.25 * step as f64;
+                if step % 2 == 0 {
+                    sim.run(Axis::CollisionsPerParticle, &[at], &mut tr);
+                } else {
+                    sim.advance(Axis::CollisionsPerParticle, at);
+                }
+                let st = sim.state();
+                let back: EngineState<3> =
+                    serde_json::from_str(&serde_json::to_string(&st).unwrap()).unwrap();
+                let mut resumed = Simulation::<3>::from_state(
+                    &cfg,
+                    cfg.restitution,
+                    back,
+                    sim.held_temperature(),
+                )
+                .unwrap_or_else(|e| panic!("{drive:?} at {at}: {e}"));
+                let mut a = sim.clone();
+                a.advance(Axis::CollisionsPerParticle, at + 0.1);
+                resumed.advance(Axis::CollisionsPerParticle, at + 0.1);
+                assert_eq!(a.clocks(), resumed.clocks());
+            }
+            assert_eq!(sim.clocks().majorant_violations, 0);
+        }
     }
 
     /// Above 8 MiB of velocities the chain has levels, and a state taken

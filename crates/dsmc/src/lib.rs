@@ -101,3 +101,10 @@ pub use engine::{replica_rng, Axis, Clocks, EngineState, Simulation};
 pub use observe::{Moments, Observer, Sample, Snapshot, Trace};
 pub use replicas::{run_replicas, Ensemble};
 pub use tracers::{Levels, TracerConfig, TracerCounters, TracerState, Tracers};
+
+/// x ≤ y, false if either is NaN (the restore checks refuse on
+/// `!at_most(value, limit)`, so that a NaN is refused too).
+#[inline]
+pub(crate) fn at_most(x: f64, y: f64) -> bool {
+    x <= y
+}

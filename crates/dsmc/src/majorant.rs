@@ -3,6 +3,7 @@
 //! SIMD-stepped stream, read ahead to prefetch.
 
 use granular_kinetics::vector::norm2;
+use granular_kinetics::ParameterError;
 use rand::Rng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
@@ -80,12 +81,101 @@ impl Majorant {
         self.b1 + self.b2
     }
 
-    /// True if the bounds hold for `w` (checkpoint validation, tests).
+    /// True if the bounds hold for `w` (tests).
     pub fn bounds<const D: usize>(&self, w: &[[f64; D]]) -> bool {
         let exact = Self::of(w);
         exact.b1_sq <= self.b1_sq && exact.b2_sq <= self.b2_sq && self.b1.is_finite()
     }
+
+    /// Checks bounds restored from a checkpoint against the restored
+    /// velocities `w`; the error names the field.
+    ///
+    /// Always (every update sets them so): b1² and b2² finite and ≥ 0,
+    /// b1 = √b1² and b2 = √b2² exactly, b2 ≤ b1. For the chain that thins
+    /// against them (`thinned`: the hard-sphere kernel) also:
+    ///
+    /// - **at least the exact top-two speeds** of `w`: a smaller bound
+    ///   would accept pairs faster than G with probability 1 instead of
+    ///   |g|/G, a silent bias of the collision rates;
+    /// - **at most [`LOOSEST_SQ`] · max(N·d, Σ|w|²)** (b1²): the bounds grow
+    ///   only by the speeds of the run (b1² ≤ Σ|w|² when it was reached, as
+    ///   a collision creates no energy) and the stored units keep
+    ///   Σ|w|² ≤ 4·N·d between two recomputations (a kick or rescaling
+    ///   recomputes them), so a true state has b1² ≤ 4·N·d or
+    ///   b1² ≤ Σ|w|² — a factor 16 inside this limit. A looser bound is not
+    ///   a bias but a cost: the candidates per collision grow as G/⟨|g|⟩
+    ///   until the next recomputation (N/2 collisions), and a bound of
+    ///   10¹⁹ stalls the run for ever.
+    pub fn check_restored<const D: usize>(
+        &self,
+        w: &[[f64; D]],
+        thinned: bool,
+    ) -> Result<(), ParameterError> {
+        let field = |name: &'static str, value: f64, allowed: String| {
+            Err(ParameterError::out_of_range(name, value, allowed))
+        };
+        for (name, b, sq) in [
+            ("checkpoint majorant.b1", self.b1, self.b1_sq),
+            ("checkpoint majorant.b2", self.b2, self.b2_sq),
+        ] {
+            if !(sq.is_finite() && sq >= 0.0) {
+                return field(name, sq, "a finite square speed ≥ 0 (b_sq)".into());
+            }
+            if b != sq.sqrt() {
+                return field(name, b, format!("the square root of its square {sq}"));
+            }
+        }
+        if self.b2_sq > self.b1_sq {
+            return field(
+                "checkpoint majorant.b2",
+                self.b2,
+                format!("at most b1 = {}", self.b1),
+            );
+        }
+        if !thinned {
+            // (the Maxwell chain never consults them between rescalings)
+            return Ok(());
+        }
+        let exact = Self::of(w);
+        if self.b1_sq < exact.b1_sq {
+            return field(
+                "checkpoint majorant.b1",
+                self.b1,
+                format!("at least the largest speed of the velocities, {}", exact.b1),
+            );
+        }
+        if self.b2_sq < exact.b2_sq {
+            return field(
+                "checkpoint majorant.b2",
+                self.b2,
+                format!(
+                    "at least the second-largest speed of the velocities, {}",
+                    exact.b2
+                ),
+            );
+        }
+        let nd = (w.len() * D) as f64;
+        let e: f64 = w.iter().map(norm2).sum();
+        let limit = LOOSEST_SQ * nd.max(e);
+        if self.b1_sq > limit {
+            return field(
+                "checkpoint majorant.b1",
+                self.b1,
+                format!(
+                    "at most √({LOOSEST_SQ}·max(N·d, Σ|w|²)) = {} for these velocities \
+                     (largest speed {})",
+                    limit.sqrt(),
+                    exact.b1
+                ),
+            );
+        }
+        Ok(())
+    }
 }
+
+/// The loosest b1² a restored [`Majorant`] may hold, in units of
+/// max(N·d, Σ|w|²) (see [`Majorant::check_restored`]).
+pub const LOOSEST_SQ: f64 = 64.0;
 
 /// Interleaved lanes of the candidate stream (see [`Selector`]); part of
 /// the definition of the stream, the same on every machine.
@@ -427,6 +517,58 @@ mod tests {
         assert_eq!(m.bound(), 5.0 + 3.0);
         m.include(10.0);
         assert!((m.bound() - (5.0 + 10f64.sqrt())).abs() < 1e-12);
+    }
+
+    /// A restored majorant must hold the velocities' speeds, be
+    /// self-consistent and not be absurdly loose; each refusal names the field.
+    #[test]
+    fn restored_majorant_is_checked() {
+        let w: Vec<[f64; 2]> = vec![[1.0, 0.0], [0.0, -3.0], [2.0, 2.0], [0.1, 0.1]];
+        let exact = Majorant::of(&w);
+        let name = |m: Majorant, thinned| match m.check_restored(&w, thinned) {
+            Ok(()) => String::new(),
+            Err(ParameterError::OutOfRange { name, .. }) => name.to_string(),
+            Err(e) => panic!("{e}"),
+        };
+        assert_eq!(name(exact, true), "");
+        // grown by a speed of the run: still accepted
+        let mut grown = exact;
+        grown.include(30.0);
+        assert_eq!(name(grown, true), "");
+        // at the limit: 64·max(N·d, Σ|w|²) = 64·max(8, 18.02)
+        let mut loose = exact;
+        loose.include(64.0 * 18.0);
+        assert_eq!(name(loose, true), "");
+        loose.include(64.0 * 18.1);
+        assert_eq!(name(loose, true), "checkpoint majorant.b1");
+        // (the Maxwell chain does not thin against it)
+        assert_eq!(name(loose, false), "");
+        let tight = Majorant {
+            b1: 2.9,
+            b1_sq: 8.41,
+            ..exact
+        };
+        assert_eq!(name(tight, true), "checkpoint majorant.b1");
+        assert_eq!(name(tight, false), "");
+        let low2 = Majorant {
+            b2: 2.0,
+            b2_sq: 4.0,
+            ..exact
+        };
+        assert_eq!(name(low2, true), "checkpoint majorant.b2");
+        let torn = Majorant { b1: 1.0, ..exact };
+        assert_eq!(name(torn, false), "checkpoint majorant.b1");
+        let swapped = Majorant {
+            b2: 4.0,
+            b2_sq: 16.0,
+            ..exact
+        };
+        assert_eq!(name(swapped, false), "checkpoint majorant.b2");
+        let negative = Majorant {
+            b2_sq: -1.0,
+            ..exact
+        };
+        assert_eq!(name(negative, false), "checkpoint majorant.b2");
     }
 
     #[test]

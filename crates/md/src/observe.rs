@@ -608,6 +608,16 @@ impl RadialProfile {
         self.history.len()
     }
 
+    /// True if it has `bins` shells and every sample holds them (a
+    /// restored profile: its averages index every sample by shell).
+    pub fn fits(&self, bins: usize) -> bool {
+        self.bins == bins
+            && self
+                .history
+                .iter()
+                .all(|h| h.1.len() == bins && h.2.len() == bins)
+    }
+
     /// The profile averaged over the samples at times ≥ `t_min` (empty if none).
     pub fn profile(&self) -> Vec<ProfileBin> {
         let from = self

@@ -110,6 +110,7 @@ pub use bands::{Levels, TracerConfig};
 use reservoir::Reservoir;
 pub use state::{Ahead, TracerCounters, TracerState};
 
+use crate::at_most;
 use crate::majorant::{prefetch, uniform_index};
 use granular_kinetics::sampling::{hard_sphere_impulse, unit_vector};
 use granular_kinetics::vector::{norm2, scale, sub};
@@ -205,9 +206,11 @@ impl<const D: usize> Tracers<D> {
     /// Restores a checkpointed state.
     pub(crate) fn from_state(s: TracerState) -> Result<Self, ParameterError> {
         s.config.validate()?;
-        let bad = |why: &str| ParameterError::Inconsistent(format!("tracer state: {why}"));
+        let bad = |why: &str| ParameterError::Inconsistent(format!("checkpoint tracers: {why}"));
         if s.velocities.len() != D * s.weights.len() {
-            return Err(bad("velocity and weight arrays differ in length"));
+            return Err(bad(
+                "velocities and weights differ in length (d per tracer)",
+            ));
         }
         if s.weights.iter().any(|w| !(w.is_finite() && *w > 0.0))
             || s.velocities.iter().any(|x| !x.is_finite())
@@ -216,7 +219,9 @@ impl<const D: usize> Tracers<D> {
                 .iter()
                 .any(|(c, w)| !(c.is_finite() && w.is_finite() && *w > 0.0))
         {
-            return Err(bad("non-finite or non-positive entries"));
+            return Err(bad(
+                "non-finite or non-positive entries (weights, velocities, vth2_bound or reservoir)",
+            ));
         }
         let w: Vec<[f64; D]> = s
             .velocities
@@ -233,7 +238,7 @@ impl<const D: usize> Tracers<D> {
             .map(|(v, &wt)| Tracer::new(v, norm2(&v).sqrt(), wt, 0))
             .collect();
         if tr.iter().any(|t| t.speed > s.speed_bound) {
-            return Err(bad("speed bound violated"));
+            return Err(bad("speed_bound below a tracer's speed"));
         }
         let total: f64 = s.weights.iter().sum();
         Ok(Self {
@@ -251,6 +256,124 @@ impl<const D: usize> Tracers<D> {
             scratch_dead: Vec::new(),
             ahead: s.ahead,
         })
+    }
+
+    /// Checks the bounds of a restored state against the bath (`vth2`: its
+    /// squared thermal speed v_th² now, as the run computes it) and the
+    /// roots; `thinned`: the hard-sphere chain, which thins against s_T,
+    /// v̄_th and the reservoir's speeds. The error names the field.
+    ///
+    /// - **v̄_th² ≥ v_th²** (to a relative 10⁻⁹, for a recomputed Σ|w|²):
+    ///   v̄_th² is v_th² at the last refresh (control, rescaling, kick) and
+    ///   v_th² only falls between refreshes; a smaller v̄_th would let bulk
+    ///   partners above √(z_p)·v̄_th and reservoir partners beyond their
+    ///   bound through (a bias).
+    /// - **The reservoir**: empty without z_p; its total W (the tracers'
+    ///   total at the rebuild, which control sets to the roots M) equal to
+    ///   M to a relative 10⁻⁶; Σ w_s ≤ M (the members are tracers of that
+    ///   total; a weight of 4·10⁹ makes nearly every tracer candidate a
+    ///   reservoir one, redrawn while it would be a removal: a stall);
+    ///   every c_s² ≥ z_p (they were the tracers above z_p).
+    /// - Thinned only, the upper bounds (a looser bound is not a bias but a
+    ///   cost, the tracer candidates grow with it until the next control;
+    ///   10¹⁹ stalls the run for ever): v̄_th² ≤ 64·max(2, v_th²) (the
+    ///   stored units keep v_th² ≤ 8 between refreshes: a factor 16 of
+    ///   margin), and s_T², every tracer's speed² and every c_s²·v̄_th² at
+    ///   most [`Self::z_cap`]·v̄_th², 64 times the deepest of 64, the levels
+    ///   and z_p: a hard-sphere tail falls at least exponentially in the
+    ///   speed, so a tracer 8 times faster than the deepest level is never
+    ///   reached (and s_T, the largest speed since the last control, stays
+    ///   near the speeds reached).
+    ///
+    /// `stored_total`: the state held W (`reservoir_total`; older states
+    /// did not, and restore it as the current total).
+    pub(crate) fn check_restored(
+        &self,
+        vth2: f64,
+        thinned: bool,
+        stored_total: bool,
+    ) -> Result<(), ParameterError> {
+        let bad = |name: &'static str, value: f64, allowed: String| {
+            Err(ParameterError::out_of_range(name, value, allowed))
+        };
+        if !at_most(vth2 * (1.0 - 1e-9), self.vth2_bound) {
+            return bad(
+                "checkpoint tracers.vth2_bound",
+                self.vth2_bound,
+                format!("at least the bath's v_th² = {vth2}"),
+            );
+        }
+        let res = &self.reservoir;
+        if !res.members.is_empty() {
+            let Some(zp) = self.cfg.partner_z else {
+                return Err(ParameterError::Inconsistent(
+                    "checkpoint tracers.reservoir: members without partner_z".into(),
+                ));
+            };
+            let m = self.cfg.roots as f64;
+            if stored_total && !at_most((res.total - m).abs(), 1e-6 * m) {
+                return bad(
+                    "checkpoint tracers.reservoir_total",
+                    res.total,
+                    format!("the roots' total weight {m} (to a relative 10⁻⁶)"),
+                );
+            }
+            let sum: f64 = res.members.iter().map(|m| m.1).sum();
+            if !at_most(sum, m * (1.0 + 1e-6)) {
+                return bad(
+                    "checkpoint tracers.reservoir (Σ of its weights)",
+                    sum,
+                    format!("at most its total W = {m}, the roots' weight"),
+                );
+            }
+            if let Some(&(c, _)) = res
+                .members
+                .iter()
+                .find(|m| !at_most(zp * (1.0 - 1e-9), m.0 * m.0))
+            {
+                return bad(
+                    "checkpoint tracers.reservoir (a speed)",
+                    c,
+                    format!("at least √partner_z = {}", zp.sqrt()),
+                );
+            }
+        }
+        if !thinned {
+            return Ok(());
+        }
+        let vmax = 64.0 * vth2.max(2.0);
+        if !at_most(self.vth2_bound, vmax) {
+            return bad(
+                "checkpoint tracers.vth2_bound",
+                self.vth2_bound,
+                format!("at most 64·max(2, v_th²) = {vmax}"),
+            );
+        }
+        let z = self.z_cap();
+        let cap = (z * self.vth2_bound).sqrt();
+        if !at_most(self.s_t, cap) {
+            return bad(
+                "checkpoint tracers.speed_bound",
+                self.s_t,
+                format!("at most √({z}·v̄_th²) = {cap} (z = {z}, 8² times the deepest level)"),
+            );
+        }
+        // (each tracer's speed is at most s_T: checked by `from_state`)
+        if let Some(&(c, _)) = res.members.iter().find(|m| !at_most(m.0 * m.0, z)) {
+            return bad(
+                "checkpoint tracers.reservoir (a speed)",
+                c,
+                format!("at most √{z} thermal units (8² times the deepest level)"),
+            );
+        }
+        Ok(())
+    }
+
+    /// The deepest z a restored hard-sphere state may hold (see
+    /// [`Self::check_restored`]): 64·max(64, z_L, z_p).
+    fn z_cap(&self) -> f64 {
+        let deepest = self.cfg.levels.z.last().copied().unwrap_or(0.0);
+        64.0 * deepest.max(self.cfg.partner_z.unwrap_or(0.0)).max(64.0)
     }
 
     /// The checkpointable state.

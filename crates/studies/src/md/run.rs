@@ -260,6 +260,12 @@ impl<const D: usize> MdRun<D> {
         at.runner
             .check(sim.counters().collisions)
             .map_err(|e| refused(format!("run plan: {e}")))?;
+        if !at.profile.fits(cp.spec.profile_bins) {
+            return Err(refused(format!(
+                "the radial profile (profile.bins, profile.history) is not of the spec's {} shells",
+                cp.spec.profile_bins
+            )));
+        }
         Ok(Self {
             cfg: *sim.config(),
             synced_collisions: sim.counters().collisions,

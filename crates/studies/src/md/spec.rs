@@ -140,6 +140,11 @@ impl MdSpec {
 /// The most samples of T(t) a run takes (the plan holds them all in memory).
 pub const MAX_SAMPLES: usize = 1_000_000;
 
+/// The most shells of the radial profile (every sample of the profile
+/// keeps 16 bytes per shell: 65 536 shells held 258 MB after a quarter
+/// of a second of a small run, found by tests/fuzz_checkpoint.rs).
+pub const MAX_PROFILE_BINS: usize = 1000;
+
 fn positive(name: &'static str, x: f64) -> Result<f64, ParameterError> {
     check(name, x, |x| x > 0.0, "finite and > 0")
 }
@@ -206,8 +211,14 @@ impl MdSpec {
             |x| x > 0.0 && x <= 1.0,
             "in (0, 1]",
         )?;
-        if self.profile_bins == 0 {
-            return Err(ParameterError::out_of_range("profile-bins", 0, ">= 1"));
+        // every sample keeps 16 bytes per shell (a million shells would
+        // hold gigabytes after a few thousand samples)
+        if !(1..=MAX_PROFILE_BINS).contains(&self.profile_bins) {
+            return Err(ParameterError::out_of_range(
+                "profile-bins",
+                self.profile_bins,
+                format!("in [1, {MAX_PROFILE_BINS}]"),
+            ));
         }
         Ok(())
     }
