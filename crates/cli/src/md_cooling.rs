@@ -230,8 +230,14 @@ fn render(a: &MdCoolingArgs) -> anyhow::Result<()> {
     let path = a.out.join("md-haff.json");
     let text = std::fs::read_to_string(&path)
         .map_err(|e| usage(format!("--render: cannot read {}: {e}", path.display())))?;
-    let v: serde_json::Value = serde_json::from_str(&text)?;
-    let doc: MdCoolingDocument = serde_json::from_value(v["document"].clone())?;
+    let bad = |e: serde_json::Error| {
+        usage(format!(
+            "--render: {} is not the document of an md-cooling study ({e})",
+            path.display()
+        ))
+    };
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(bad)?;
+    let doc: MdCoolingDocument = serde_json::from_value(v["document"].clone()).map_err(bad)?;
     let command = v["regenerate"]
         .as_str()
         .unwrap_or("granular md-cooling")

@@ -54,6 +54,9 @@ pub(crate) fn tick(v: &f64) -> String {
 /// About six "nice" ticks (1, 2, 2.5, 5 × 10^k steps) on [lo, hi].
 pub(crate) fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let span = (hi - lo).abs().max(1e-300);
+    if !span.is_finite() {
+        return Vec::new();
+    }
     let raw = span / 6.0;
     let p = 10f64.powf(raw.log10().floor());
     let step = [1.0, 2.0, 2.5, 5.0, 10.0]
@@ -80,9 +83,13 @@ pub(crate) fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
 /// over one or two, every integer mantissa (or linear ticks) below that, so
 /// that a narrow range still gets at least three labels.
 fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi.is_finite()) {
+        return Vec::new();
+    }
     let decades = (hi / lo).log10();
-    let k0 = lo.log10().floor() as i32;
-    let k1 = hi.log10().ceil() as i32;
+    // (f64 spans 10^±324: a range read from a file cannot ask for more)
+    let k0 = (lo.log10().floor() as i32).max(-330);
+    let k1 = (hi.log10().ceil() as i32).min(330);
     let with = |mantissas: &[f64]| -> Vec<f64> {
         (k0..=k1)
             .flat_map(|k| mantissas.iter().map(move |m| m * 10f64.powi(k)))
@@ -122,12 +129,15 @@ fn drawable(x: f64, log: bool) -> bool {
 fn padded(v: &[f64], log: bool) -> (f64, f64) {
     let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
     let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    // (kept finite and, on a log axis, positive: values near f64's limits
+    // would otherwise give an axis from 0 or to ∞, whose ticks never end)
     if log {
-        let f = (hi / lo).powf(0.04).max(1.05);
-        (lo / f, hi * f)
+        let f = (hi / lo).powf(0.04).clamp(1.05, 1e10);
+        ((lo / f).max(f64::MIN_POSITIVE), (hi * f).min(f64::MAX))
     } else {
         let pad = 0.05 * (hi - lo).max(1e-12 * hi.abs().max(1e-300));
-        (lo - pad, hi + pad)
+        let pad = pad.min(f64::MAX / 4.0);
+        ((lo - pad).max(-f64::MAX), (hi + pad).min(f64::MAX))
     }
 }
 
@@ -514,6 +524,20 @@ mod tests {
         assert_eq!(linear_ticks(0.0, 10.0), vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
         let t = linear_ticks(-0.031, 0.012);
         assert!(t.contains(&0.0) && t.len() >= 3, "{t:?}");
+    }
+
+    /// Values near f64's limits (a report read from a file: issue 24's
+    /// input fuzz put 1e308 into a log-scale figure, whose axis then ran
+    /// from 0 to ∞ and took 22 s of ticks) give a finite axis at once.
+    #[test]
+    fn extreme_values_give_finite_axes() {
+        let (lo, hi) = padded(&[1e-3, 1e308], true);
+        assert!(lo > 0.0 && hi.is_finite(), "{lo} {hi}");
+        assert!(log_ticks(lo, hi).len() <= 400);
+        assert!(log_ticks(0.0, f64::INFINITY).is_empty());
+        let (lo, hi) = padded(&[-1e308, 1e308], false);
+        assert!(lo.is_finite() && hi.is_finite(), "{lo} {hi}");
+        assert!(linear_ticks(lo, hi).len() <= 20);
     }
 
     #[test]
