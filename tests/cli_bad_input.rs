@@ -134,6 +134,18 @@ fn every_command_refuses_bad_input() {
             a("tail --particles 1000000000 --replicas 64 --threads 64"),
             "memory",
         ),
+        // the deep tail's tracer populations count too: at depth 1e-300
+        // split by 2 (1000 levels) the cap is 10^8 tracers per replica
+        // (27 GB each in d = 3), refused before the bulk starts
+        (
+            a("tail --deep --depth 1e-300 --split 2 --max-population 1000 --replicas 4 --particles 10000"),
+            "max-population",
+        ),
+        // ---- phase: its largest runs in flight (72 GiB at X = 3500, η = 0.5)
+        (
+            a("phase --packing-fraction 0.5 --control-range 2,3500 --points 2"),
+            "memory",
+        ),
         // ---- md
         (a("md --restitution 0"), "restitution"),
         (a("md --restitution 1.01"), "restitution"),

@@ -226,6 +226,28 @@ impl DeepSpec {
         ((self.pilot / 4.0).ceil() as usize).max(2)
     }
 
+    /// The most levels the run can place: the given ones, or the
+    /// automatic ones down to Φ̄ = depth/10 (targets split^−ℓ ≥ depth/10,
+    /// at most 1000; see [`levels_from`]).
+    pub fn max_levels(&self) -> usize {
+        match &self.levels {
+            LevelChoice::Given(z) => z.len(),
+            LevelChoice::None => 0,
+            LevelChoice::Auto => {
+                let l = (10.0 / self.depth).ln() / self.split.ln();
+                (l.floor().max(0.0) as usize).min(1000)
+            }
+        }
+    }
+
+    /// The population cap of a replica with the most levels
+    /// ([`Self::max_levels`]): what [`Self::tracer_config`] sets at most.
+    pub fn max_population_per_replica(&self) -> usize {
+        let cap = (self.max_population * self.tracers as f64 * (self.max_levels() + 1) as f64)
+            .min(1e8) as usize;
+        cap.max(self.tracers)
+    }
+
     /// The tracer configuration for `levels` and the partner threshold `zp`.
     pub(crate) fn tracer_config(
         &self,

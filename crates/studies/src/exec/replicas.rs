@@ -36,6 +36,11 @@ pub trait ReplicaRun: Sized {
 
     /// The replicas, the particles per replica and the dimension of a study.
     fn sizes(study: &Self::Study) -> (usize, usize, usize);
+    /// The most tracers a replica of `study` holds (its population cap; 0
+    /// without tracers), for the memory check.
+    fn tracers(_study: &Self::Study) -> usize {
+        0
+    }
     /// Starts the block `block` of the replicas of `study`.
     fn start(study: &Self::Study, block: Range<usize>) -> Result<Self, StudyError>;
     /// Restores a run (a block) from its checkpoint on `threads` threads.
@@ -95,9 +100,10 @@ impl<R: ReplicaRun, G: Group> ReplicaJob<R, G> {
     pub fn start(study: &R::Study, outputs: Value, group: G) -> Result<Self, ExecError> {
         let (replicas, particles, dim) = R::sizes(study);
         let block = group::block_of(&group, replicas)?;
+        let tracers = R::tracers(study);
         let run = agree(
             &group,
-            check_dsmc_memory_block(&group, particles, &block, replicas, dim)
+            check_dsmc_memory_block(&group, particles, &block, replicas, dim, tracers)
                 .and_then(|()| Ok(R::start(study, block)?)),
         )?;
         Ok(Self {

@@ -33,11 +33,27 @@ fn available_memory() -> Option<f64> {
 /// stay in memory (8·d + 1 bytes per particle), and a checkpoint needs a
 /// copy and its text (≈ 3× more).
 pub fn check_dsmc_memory(particles: usize, replicas: usize, dim: usize) -> Result<(), ExecError> {
-    check_dsmc_memory_block(&Solo, particles, &(0..replicas), replicas, dim)
+    check_dsmc_memory_block(&Solo, particles, &(0..replicas), replicas, dim, 0)
+}
+
+/// Bytes per tracer of a deep-tail run in `dim` dimensions, as the
+/// particles' in [`check_dsmc_memory_block`]: the record (d velocities,
+/// speed, weight, two hints: 8·d + 24 bytes) in a vector that may hold
+/// twice its length while it grows, a reservoir member (its speed, weight
+/// and suffix sums, 48 bytes; in d = 2 also 27 series sums, 216 more),
+/// and a checkpoint's copy (velocities and weight) with its text (≈ 3×
+/// more): 4 × (8·d + 8).
+pub fn bytes_per_tracer(dim: usize) -> f64 {
+    let d = dim as f64;
+    let record = 8.0 * d + 24.0;
+    let reservoir = 48.0 + if dim == 2 { 216.0 } else { 0.0 };
+    let saved = 8.0 * d + 8.0;
+    2.0 * record + reservoir + 4.0 * saved
 }
 
 /// [`check_dsmc_memory`] for this rank's `block` of the `replicas` of a
-/// run split over the ranks of an MPI job: its replicas' velocities and
+/// run split over the ranks of an MPI job, with up to `tracers` deep-tail
+/// tracers per replica (the population cap, [`bytes_per_tracer`] each): its replicas' velocities and
 /// their checkpoint (≈ 4× the velocities, as for a whole run), and on
 /// rank 0, which gathers every checkpoint, the others' checkpoint texts
 /// too (≈ 3× their velocities). One process: exactly
@@ -48,22 +64,27 @@ pub fn check_dsmc_memory_block(
     block: &std::ops::Range<usize>,
     replicas: usize,
     dim: usize,
+    tracers: usize,
 ) -> Result<(), ExecError> {
     let per_replica = particles as f64 * (8.0 * dim as f64 + 1.0);
-    let mine = 4.0 * per_replica * block.len() as f64;
+    let t = tracers as f64;
+    let mine = (4.0 * per_replica + t * bytes_per_tracer(dim)) * block.len() as f64;
     let others = if g.is_root() {
-        3.0 * per_replica * (replicas - block.len()) as f64
+        // (the others' checkpoint texts: ≈ 3× their velocities and weights)
+        (3.0 * per_replica + t * 3.0 * (8.0 * dim as f64 + 8.0)) * (replicas - block.len()) as f64
     } else {
         0.0
     };
-    check_memory(
-        mine + others,
-        if g.size() > 1 {
-            "lower --particles or --replicas, or start more ranks on other nodes"
-        } else {
-            "lower --particles or --replicas"
-        },
-    )
+    let remedy = match (g.size() > 1, tracers > 0) {
+        (true, false) => "lower --particles or --replicas, or start more ranks on other nodes",
+        (false, false) => "lower --particles or --replicas",
+        (true, true) => {
+            "lower --particles, --replicas, --tracers or --max-population, or start more ranks \
+             on other nodes"
+        }
+        (false, true) => "lower --particles, --replicas, --tracers or --max-population",
+    };
+    check_memory(mine + others, remedy)
 }
 
 /// The most worker threads a run takes (more would only cost memory and

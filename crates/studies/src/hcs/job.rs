@@ -50,6 +50,11 @@ impl ReplicaRun for HcsRun {
     fn sizes(s: &HcsStudy) -> (usize, usize, usize) {
         (s.replicas, s.particles, s.gas.dim())
     }
+    fn tracers(s: &HcsStudy) -> usize {
+        s.deep
+            .as_ref()
+            .map_or(0, |d| d.max_population_per_replica())
+    }
     fn start(study: &HcsStudy, block: Range<usize>) -> Result<Self, StudyError> {
         HcsRun::new_block(study, block)
     }
