@@ -1062,7 +1062,9 @@ fn fuzz(n: usize, seed_value: u64) {
     let mut bytes_fuzzed = 0usize;
     let mut max_growth = (0usize, 0usize);
     let mut slowest = (Duration::ZERO, String::new());
+    let mut tried = 0;
     for k in 0..n {
+        tried = k + 1;
         let s = &seeds[k % seeds.len()];
         let others: Vec<Seed> = seeds
             .iter()
@@ -1139,7 +1141,7 @@ fn fuzz(n: usize, seed_value: u64) {
         println!("  {count:6}  {cell}");
     }
     println!(
-        "{n} cases (seed {seed_value}) over {} checkpoints in {:.1} s, {bytes_fuzzed} bytes of checkpoint fuzzed; \
+        "{tried} of {n} cases (seed {seed_value}; stopped at a third hang if fewer) over {} checkpoints in {:.1} s, {bytes_fuzzed} bytes of checkpoint fuzzed; \
          largest growth of the live memory {} bytes (file of {} bytes); slowest {:.2} s: {}",
         seeds.len(),
         start.elapsed().as_secs_f64(),
@@ -1494,6 +1496,25 @@ fn found_defects_are_refused() {
             "/profile/bins",
             |t| t["profile"]["bins"] = json!(65536),
         ),
+        // found by the long run (10⁵ cases), each a hang: an engine's
+        // time of −2⁶³ (the Maxwell chain ran for ever towards its first
+        // point), its mean clock's pending units at −10³⁰⁸ (the time ran
+        // backwards), a sampling start of 2³¹ collisions per particle
+        (
+            "cool-maxwell-3d",
+            "clocks.time",
+            "/run/states/d3/1/0/clocks/time",
+            |t| t["run"]["states"]["d3"][1][0]["clocks"]["time"] = json!(i64::MIN),
+        ),
+        (
+            "cool-maxwell-3d",
+            "clocks.pending",
+            "/run/states/d3/2/0/clocks/pending",
+            |t| t["run"]["states"]["d3"][2][0]["clocks"]["pending"] = json!(-1e308),
+        ),
+        ("tail", "sampling_start", "/run/sampling_start", |t| {
+            t["run"]["sampling_start"] = json!(2147483648.0)
+        }),
         // a parameter out of range: refused without naming the checkpoint
         ("tail", "warmup", "/run/study/warmup", |t| {
             t["run"]["study"]["warmup"] = json!(-2.0)

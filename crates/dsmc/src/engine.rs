@@ -342,6 +342,45 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             _ => None,
         };
         state.majorant.check_restored(&w, hard_sphere)?;
+        // the clocks: the time starts at 0 and only grows (from −9.2·10¹⁸
+        // the chain ran for ever towards its first point), and the mean
+        // clock's pending units are a fraction of one wait (−10³⁰⁸ moved
+        // the time backwards for ever): both found by the long fuzz
+        let c = &state.clocks;
+        for (name, v, ok) in [
+            ("checkpoint clocks.time", c.time, c.time >= 0.0),
+            (
+                "checkpoint clocks.reduced_time",
+                c.reduced_time,
+                c.reduced_time >= 0.0,
+            ),
+            (
+                "checkpoint clocks.last_kick",
+                c.last_kick,
+                (0.0..=c.time).contains(&c.last_kick),
+            ),
+            // (to rounding: the Maxwell chain computes them as e·(1 − x))
+            (
+                "checkpoint clocks.pending",
+                c.pending,
+                (-1e-9..=1.0 + 1e-9).contains(&c.pending),
+            ),
+            (
+                "checkpoint clocks.remaining_at_limit",
+                c.remaining_at_limit,
+                c.remaining_at_limit >= -1e-9
+                    && (cfg.clock == Clock::Poisson || c.remaining_at_limit <= 1.0 + 1e-9),
+            ),
+        ] {
+            if !(ok && v.is_finite()) {
+                return Err(ParameterError::out_of_range(
+                    name,
+                    v,
+                    "finite, ≥ 0 (time, reduced time), ≤ the time (last kick), a fraction of \
+                     one wait (pending units)",
+                ));
+            }
+        }
         if let Some(l) = levels.as_ref() {
             // MΔ, the bound of the two-stage thinning: Δ is set (to a power
             // of two ≤ 2·1.25/255 of the largest speed) when the speeds are

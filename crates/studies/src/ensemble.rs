@@ -36,6 +36,17 @@ impl ReplicaStates {
         self.len() == 0
     }
 
+    /// The smallest position of the replicas in collisions per particle
+    /// (2·collisions/`particles`; all replicas are at the same point
+    /// between steps).
+    pub(crate) fn collisions_per_particle(&self, particles: usize) -> f64 {
+        let c = match self {
+            Self::D2(s) => s.iter().map(|x| x.0.clocks.collisions).min(),
+            Self::D3(s) => s.iter().map(|x| x.0.clocks.collisions).min(),
+        };
+        2.0 * c.unwrap_or(0) as f64 / particles.max(1) as f64
+    }
+
     /// The states of blocks of replicas (in block order, covering
     /// 0..`replicas`) joined into those of the whole run.
     pub(crate) fn join(

@@ -150,6 +150,29 @@ impl HcsRun {
                     .into(),
             )));
         }
+        // ... nor ahead of the replicas: a phase started where the replicas
+        // were (the engines stop at the first collision at or past a point),
+        // and sampling_start is the warm-up's end until sampling starts (a
+        // sampling start of 2³¹ collisions per particle in the sampling
+        // phase ran the replicas there first: found by the long checkpoint
+        // fuzz)
+        let position = cp.states.collisions_per_particle(study.particles);
+        let reached = |t: f64| t <= position * (1.0 + 1e-12) + 1e-9;
+        let starts_ok = match (cp.phase, cp.deep.as_ref()) {
+            (Phase::Sampling { .. }, _) => reached(cp.sampling_start),
+            (Phase::Pilot { .. } | Phase::DeepWarmup { .. }, Some(d)) => {
+                reached(d.phase_start) && cp.sampling_start == study.warmup
+            }
+            _ => cp.sampling_start == study.warmup,
+        };
+        if !starts_ok {
+            return Err(StudyError::Parameter(ParameterError::Inconsistent(
+                format!(
+                "checkpoint is inconsistent: its phase starts (sampling_start, deep.phase_start) \
+                 are not where its replicas are ({position} collisions per particle)"
+            ),
+            )));
+        }
         if !ok {
             return Err(bad());
         }
