@@ -141,6 +141,18 @@ impl<const D: usize> MdConfig<D> {
     /// cells), the container's extent from `origin`. More than 2^28 cells
     /// (a container far larger than its particles) is refused, before any
     /// particle is placed.
+    /// Bytes of the engine's cell lists for this configuration (a count
+    /// byte, the primary slots and the spill slots of every cell, 4 bytes a
+    /// slot): a dilute container has far more cells than particles, so the
+    /// memory of a run is not its particles' alone (`md --dim 3 --container
+    /// box --particles 100 --packing-fraction 3e-7`, 1.7·10⁸ cells, asked
+    /// for 3.4 GB at once: found by tests/fuzz_checkpoint.rs).
+    pub fn cell_bytes(&self) -> Result<f64, ParameterError> {
+        let g = self.cell_grid()?;
+        let cap = super::cells::cell_capacity(D, (g.w + 2.0 * g.hyst) / (2.0 * self.radius));
+        Ok(g.cells as f64 * (1.0 + 4.0 * cap.max(super::cells::PRIMARY) as f64))
+    }
+
     pub(super) fn cell_grid(&self) -> Result<CellGrid, ParameterError> {
         let sigma = 2.0 * self.radius;
         let (origin, extent) = match self.container {

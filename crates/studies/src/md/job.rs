@@ -27,11 +27,12 @@ impl<const D: usize> MdJob<D> {
     /// Starts a run of `spec` (after the memory check; `D` must be its
     /// dimension); `outputs`: the front end's data.
     pub fn start(spec: &MdSpec, outputs: Value) -> Result<Self, ExecError> {
-        spec.config::<D>()?;
+        let cfg = spec.config::<D>()?;
         spec.restitution_model().map_err(crate::StudyError::from)?;
         check_memory(
-            spec.particles as f64 * BYTES_PER_PARTICLE,
-            "lower --particles",
+            spec.particles as f64 * BYTES_PER_PARTICLE
+                + cfg.cell_bytes().map_err(crate::StudyError::from)?,
+            "lower --particles, or raise --packing-fraction (a dilute container has many cells)",
         )?;
         Ok(Self {
             run: MdRun::new(spec)?,
@@ -45,6 +46,13 @@ impl<const D: usize> MdJob<D> {
     pub fn resume(path: &Path, format: FormatVersion, body: &[u8]) -> Result<Self, ExecError> {
         let cp = MdCheckpoint::<D>::decode(path, format, body)?;
         let outputs = cp.outputs.clone();
+        // (the memory of the run it holds, before the engine is assembled)
+        let cfg = cp.spec.config::<D>()?;
+        check_memory(
+            cp.spec.particles as f64 * BYTES_PER_PARTICLE
+                + cfg.cell_bytes().map_err(crate::StudyError::from)?,
+            "the checkpoint's run does not fit this machine",
+        )?;
         Ok(Self {
             run: MdRun::resume(path, cp)?,
             outputs,

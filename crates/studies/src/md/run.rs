@@ -246,11 +246,17 @@ impl<const D: usize> MdRun<D> {
                 path.display()
             ))
         };
+        // the state must be the spec's run: its configuration and plan
+        // (what the steps and the document read from the spec); compared
+        // before the engine is assembled (its cells follow from the
+        // configuration: a container edited in one of the two asked for
+        // gigabytes first)
+        let cfg = cp.spec.config::<D>()?;
+        if cfg != at.sim.config {
+            return Err(refused("the engine configuration is not the spec's".into()));
+        }
         let sim = Simulation::from_state_record(at.sim.clone(), restitution)
             .map_err(|e| refused(e.to_string()))?;
-        // the state must be the spec's run: its configuration and plan
-        // (what the steps and the document read from the spec)
-        let cfg = cp.spec.config::<D>()?;
         if cfg != *sim.config() {
             return Err(refused("the engine configuration is not the spec's".into()));
         }
