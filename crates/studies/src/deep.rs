@@ -228,7 +228,7 @@ impl DeepSpec {
 
     /// The most levels the run can place: the given ones, or the
     /// automatic ones down to Φ̄ = depth/10 (targets split^−ℓ ≥ depth/10,
-    /// at most 1000; see [`levels_from`]).
+    /// at most 1000; as the automatic placement caps them).
     pub fn max_levels(&self) -> usize {
         match &self.levels {
             LevelChoice::Given(z) => z.len(),
@@ -241,7 +241,7 @@ impl DeepSpec {
     }
 
     /// The population cap of a replica with the most levels
-    /// ([`Self::max_levels`]): what [`Self::tracer_config`] sets at most.
+    /// ([`Self::max_levels`]): the most that the run's tracer configuration sets.
     pub fn max_population_per_replica(&self) -> usize {
         let cap = (self.max_population * self.tracers as f64 * (self.max_levels() + 1) as f64)
             .min(1e8) as usize;
