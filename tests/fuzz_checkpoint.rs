@@ -922,43 +922,10 @@ enum Outcome {
     Defect(String),
 }
 
-/// Steps `job` until it is done or `budget` is spent: true when done.
-fn step_for<J: Job>(job: &mut J, budget: Duration) -> Result<bool, ExecError> {
-    let start = Instant::now();
-    let mut work = job.initial_work();
-    loop {
-        let t0 = Instant::now();
-        if job.step(job.plan(work))? {
-            return Ok(true);
-        }
-        if start.elapsed() > budget {
-            return Ok(false);
-        }
-        work = granular::studies::pacing::next_work(work, t0.elapsed().as_secs_f64());
-    }
-}
-
 /// Runs a restored job for `budget` and takes its document.
-fn run_restored(r: Restored<'_>, budget: Duration) -> Result<(bool, Value), ExecError> {
-    fn go<J: Job>(
-        mut job: J,
-        budget: Duration,
-        done: impl FnOnce(J) -> Result<Value, ExecError>,
-    ) -> Result<(bool, Value), ExecError> {
-        if step_for(&mut job, budget)? {
-            Ok((true, done(job)?))
-        } else {
-            Ok((false, Job::document(&job)?))
-        }
-    }
-    let fin = "one process";
-    match r {
-        Restored::Cool(j) => go(j, budget, |j| Ok(j.finish()?.expect(fin).document())),
-        Restored::Tail(j) => go(j, budget, |j| Ok(j.finish()?.expect(fin).document())),
-        Restored::Phase(j) => go(j, budget, |j| Ok(j.finish()?.expect(fin).document())),
-        Restored::Md2(j) => go(j, budget, |j| Ok(j.document())),
-        Restored::Md3(j) => go(j, budget, |j| Ok(j.document())),
-    }
+fn run_restored(mut r: Restored<'_>, budget: Duration) -> Result<(bool, Value), ExecError> {
+    let done = r.step_for(budget)?;
+    Ok((done, r.document(done)?))
 }
 
 /// The case `bytes` (a checkpoint file) as `granular resume` takes it.
@@ -984,7 +951,7 @@ fn case(bytes: &[u8], k: usize, budget: Duration) -> Outcome {
         checkpoint: Some(file.with_extension("later")),
         checkpoint_every: None,
     };
-    let ran = std::panic::catch_unwind(|| match restore(&args, &Solo) {
+    let ran = std::panic::catch_unwind(|| match restore(&args, granular_cli::RESUMABLE, &Solo) {
         Err(e) => {
             let code = granular_cli::error::exit_code(&e);
             let msg = format!("{e:#}");

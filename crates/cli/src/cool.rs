@@ -147,6 +147,21 @@ pub fn run(args: CoolArgs, g: &dyn Group) -> anyhow::Result<()> {
     finish(job, outputs, g)
 }
 
+/// How `granular resume` restores a `cool` checkpoint.
+pub const RESUMABLE: crate::resume::Resumable = crate::resume::Resumable {
+    command: "cool",
+    distributed: true,
+    restore: |path, read, threads, over, g| {
+        let (job, outputs) = restore(path, read.map(|r| r.payload.as_slice()), threads, over, g)?;
+        let job = crate::resume::Restoring {
+            job,
+            finish,
+            final_document: |j| Ok(j.finish()?.expect("one process").document()),
+        };
+        Ok((Box::new(job), outputs))
+    },
+};
+
 /// Restores a `cool` run from its checkpoint (read by rank 0: `payload`)
 /// on `threads` threads per rank, with the outputs it writes; in an MPI
 /// job rank 0 shares the replicas out in blocks over the ranks, whatever

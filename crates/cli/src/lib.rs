@@ -91,6 +91,15 @@ pub enum Command {
     Bench(bench::BenchCommand),
 }
 
+/// The commands whose checkpoints `granular resume` restores (each
+/// command's file defines its entry).
+pub const RESUMABLE: &[resume::Resumable] = &[
+    cool::RESUMABLE,
+    tail::RESUMABLE,
+    phase::RESUMABLE,
+    md::RESUMABLE,
+];
+
 /// Runs the command line from `std::env::args` and maps errors to exit
 /// codes; in an MPI job (feature `mpi`) every rank runs it, rank 0 alone
 /// prints, and all end with the same code.
@@ -208,7 +217,7 @@ pub fn run(cli: Cli, g: &dyn Group) -> anyhow::Result<()> {
     }
     match cli.command {
         Command::Cool(a) => cool::run(a, g),
-        Command::Resume(a) => resume::run(a, g),
+        Command::Resume(a) => resume::run(a, RESUMABLE, g),
         Command::Tail(a) => tail::run(a, g),
         Command::TailSurvey(a) => survey::run(a, g),
         Command::Md(a) => md::run(a),

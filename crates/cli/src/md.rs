@@ -182,6 +182,16 @@ fn start<const D: usize>(spec: &MdSpec, outputs: RunOutputs) -> anyhow::Result<(
     finish(MdJob::<D>::start(spec, outputs.to_value())?, outputs)
 }
 
+/// How `granular resume` restores an `md` checkpoint (one process).
+pub const RESUMABLE: crate::resume::Resumable = crate::resume::Resumable {
+    command: "md",
+    distributed: false,
+    restore: |path, read, _threads, over, _g| {
+        let r = read.expect("read by the one process");
+        restore(path, r.format, &r.payload, over)
+    },
+};
+
 /// Restores an `md` run from its checkpoint payload, with the outputs it
 /// writes.
 pub fn restore(
@@ -190,19 +200,19 @@ pub fn restore(
     body: &[u8],
     over: &crate::driver::ResumeOverrides,
 ) -> anyhow::Result<(crate::resume::Restored<'static>, RunOutputs)> {
-    use crate::resume::{refused, Restored};
+    use crate::resume::refused;
     let outputs = |o: &Value| RunOutputs::resumed(o, path, over);
     Ok(
         match granular_studies::md::run::payload_dim(path, body).map_err(|e| refused(path, e))? {
             2 => {
                 let job = MdJob::<2>::resume(path, format, body).map_err(|e| refused(path, e))?;
                 let o = outputs(job.outputs())?;
-                (Restored::Md2(job), o)
+                (restoring(job), o)
             }
             3 => {
                 let job = MdJob::<3>::resume(path, format, body).map_err(|e| refused(path, e))?;
                 let o = outputs(job.outputs())?;
-                (Restored::Md3(job), o)
+                (restoring(job), o)
             }
             d => {
                 return Err(usage(format!(
@@ -212,6 +222,15 @@ pub fn restore(
             }
         },
     )
+}
+
+/// A restored run as `granular resume` drives it.
+fn restoring<const D: usize>(job: MdJob<D>) -> crate::resume::Restored<'static> {
+    Box::new(crate::resume::Restoring {
+        job,
+        finish: |j, outputs, _g| finish(j, outputs),
+        final_document: |j| Ok(j.document()),
+    })
 }
 
 /// Runs to the end (checkpointing, interruptible), then writes the outputs.

@@ -201,6 +201,22 @@ pub fn run_cli(args: PhaseArgs, g: &dyn Group) -> anyhow::Result<()> {
     finish(job, outputs, g)
 }
 
+/// How `granular resume` restores a `phase` checkpoint.
+pub const RESUMABLE: crate::resume::Resumable = crate::resume::Resumable {
+    command: "phase",
+    distributed: true,
+    restore: |path, read, threads, over, g| {
+        let payload = read.map(|r| (r.format, r.payload.as_slice()));
+        let (job, outputs) = restore(path, payload, threads, over, g)?;
+        let job = crate::resume::Restoring {
+            job,
+            finish,
+            final_document: |j| Ok(j.finish()?.expect("one process").document()),
+        };
+        Ok((Box::new(job), outputs))
+    },
+};
+
 /// Restores a `phase` sweep from its checkpoint (read by rank 0:
 /// `payload` in `format`) with `nthreads` threads per rank, with the
 /// outputs it writes, for any number of ranks: the runs left are assigned

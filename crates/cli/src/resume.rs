@@ -1,15 +1,14 @@
 //! `granular resume FILE`: continues the run of a checkpoint (written by
 //! `--checkpoint` or on Ctrl-C), whatever command wrote it.
 
-use crate::driver::RunOutputs;
+use crate::driver::{ResumeOverrides, RunOutputs};
 use crate::error::usage;
-use crate::{common, cool, md, phase, ranks, tail};
-use granular_studies::cooling::CoolJob;
-use granular_studies::exec::checkpoint;
+use crate::{common, ranks};
 use granular_studies::exec::group::{Channel, Group};
-use granular_studies::hcs::HcsJob;
-use granular_studies::md::MdJob;
-use granular_studies::phase::sweep::SweepJob;
+use granular_studies::exec::{checkpoint, ExecError, Job};
+use serde_json::Value;
+use std::path::Path;
+use std::time::{Duration, Instant};
 
 /// Flags of `granular resume`.
 #[derive(Debug, clap::Args)]
@@ -33,42 +32,100 @@ pub struct ResumeArgs {
 }
 
 /// A run restored from its checkpoint: the job of its command, ready to be
-/// driven to its end ([`Restored::finish`]). `granular resume` is
-/// [`restore`] then [`Restored::finish`]; the two are apart so that the
-/// decoders and the restore checks can be exercised on their own
-/// (tests/fuzz_checkpoint.rs steps the restored jobs with a time budget).
-pub enum Restored<'g> {
-    /// A `cool` run (this rank's block of its replicas).
-    Cool(CoolJob<&'g dyn Group>),
-    /// A `tail` run (this rank's block of its replicas).
-    Tail(HcsJob<&'g dyn Group>),
-    /// A `phase` sweep (this rank's share of its runs).
-    Phase(SweepJob<&'g dyn Group>),
-    /// An `md` run of disks (one process).
-    Md2(MdJob<2>),
-    /// An `md` run of spheres (one process).
-    Md3(MdJob<3>),
-}
-
-impl Restored<'_> {
+/// driven to its end ([`Resumed::finish`]). `granular resume` is
+/// [`restore`] then `finish`; the two are apart so that the decoders and
+/// the restore checks can be exercised on their own (tests/fuzz_checkpoint.rs
+/// steps the restored jobs with a time budget: [`Resumed::step_for`]).
+pub trait Resumed {
     /// Runs the job to its end (checkpointing, interruptible), then writes
     /// its `outputs` (rank 0).
-    pub fn finish(self, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
-        match self {
-            Restored::Cool(job) => cool::finish(job, outputs, g),
-            Restored::Tail(job) => tail::finish(job, outputs, g),
-            Restored::Phase(job) => phase::finish(job, outputs, g),
-            Restored::Md2(job) => md::finish(job, outputs),
-            Restored::Md3(job) => md::finish(job, outputs),
+    fn finish(self: Box<Self>, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()>;
+    /// Steps the job until it is done or `budget` is spent: true when done.
+    fn step_for(&mut self, budget: Duration) -> Result<bool, ExecError>;
+    /// The document: the completed run's when `done`, else the partial one.
+    fn document(self: Box<Self>, done: bool) -> Result<Value, ExecError>;
+}
+
+/// A restored run of any command.
+pub type Restored<'g> = Box<dyn Resumed + 'g>;
+
+/// A command's restored job with what `granular resume` does at its end:
+/// the [`Resumed`] of every command.
+pub struct Restoring<J> {
+    /// The job.
+    pub job: J,
+    /// Drives it to its end and writes its outputs (the command's own).
+    pub finish: fn(J, RunOutputs, &dyn Group) -> anyhow::Result<()>,
+    /// The document of the completed job.
+    pub final_document: fn(J) -> Result<Value, ExecError>,
+}
+
+impl<J: Job> Resumed for Restoring<J> {
+    fn finish(self: Box<Self>, outputs: RunOutputs, g: &dyn Group) -> anyhow::Result<()> {
+        (self.finish)(self.job, outputs, g)
+    }
+    fn step_for(&mut self, budget: Duration) -> Result<bool, ExecError> {
+        step_for(&mut self.job, budget)
+    }
+    fn document(self: Box<Self>, done: bool) -> Result<Value, ExecError> {
+        if done {
+            (self.final_document)(self.job)
+        } else {
+            Job::document(&self.job)
         }
     }
 }
 
+/// Decodes and checks a checkpoint (`path`; `read`: the file as rank 0
+/// read it, None on the other ranks) and restores its run on `threads`
+/// threads per rank with the outputs it writes.
+pub type RestoreFn = for<'g> fn(
+    &Path,
+    Option<&checkpoint::Read>,
+    usize,
+    &ResumeOverrides,
+    &'g dyn Group,
+) -> anyhow::Result<(Restored<'g>, RunOutputs)>;
+
+/// How the checkpoints of one command are restored (the commands' list:
+/// [`crate::RESUMABLE`], given to [`restore`]; each command's file defines
+/// its entry, so this file names no command).
+pub struct Resumable {
+    /// The command that writes the checkpoints.
+    pub command: &'static str,
+    /// Whether an MPI job can resume it.
+    pub distributed: bool,
+    /// Its restore.
+    pub restore: RestoreFn,
+}
+
+/// Steps `job` until it is done or `budget` is spent: true when done (the
+/// steps adapt to the measured speed, as the executor's do).
+pub fn step_for<J: Job>(job: &mut J, budget: Duration) -> Result<bool, ExecError> {
+    let start = Instant::now();
+    let mut work = job.initial_work();
+    loop {
+        let t0 = Instant::now();
+        if job.step(job.plan(work))? {
+            return Ok(true);
+        }
+        if start.elapsed() > budget {
+            return Ok(false);
+        }
+        work = granular_studies::pacing::next_work(work, t0.elapsed().as_secs_f64());
+    }
+}
+
 /// Reads the checkpoint of `a` (rank 0 alone in an MPI job, which shares
-/// the replicas out over the ranks) and restores its run with the outputs
+/// the replicas out over the ranks) and restores its run with the entry of
+/// its command in `commands` ([`crate::RESUMABLE`]) with the outputs
 /// it writes (`a`'s overrides applied): every check of the file, of its
 /// payload and of the state it holds, before any work.
-pub fn restore<'g>(a: &ResumeArgs, g: &'g dyn Group) -> anyhow::Result<(Restored<'g>, RunOutputs)> {
+pub fn restore<'g>(
+    a: &ResumeArgs,
+    commands: &[Resumable],
+    g: &'g dyn Group,
+) -> anyhow::Result<(Restored<'g>, RunOutputs)> {
     let threads = ranks::agree(g, common::threads(a.threads))?;
     let read = g.is_root().then(|| checkpoint::read(&a.file));
     let (command, read) = match read {
@@ -77,39 +134,23 @@ pub fn restore<'g>(a: &ResumeArgs, g: &'g dyn Group) -> anyhow::Result<(Restored
         None => (Ok(String::new()), None),
     };
     let command: String = ranks::share(g, g.is_root().then_some(command), Channel::Setup)?;
-    let payload = read.as_ref().map(|r| r.payload.as_slice());
-    let over = crate::driver::ResumeOverrides {
+    let over = ResumeOverrides {
         outputs: a.outputs.clone(),
         checkpoint: a.checkpoint.clone(),
         checkpoint_every: a.checkpoint_every,
     };
-    let file = &a.file;
-    Ok(match command.as_str() {
-        "cool" => {
-            let (job, o) = cool::restore(file, payload, threads, &over, g)?;
-            (Restored::Cool(job), o)
-        }
-        "tail" => {
-            let (job, o) = tail::restore(file, payload, threads, &over, g)?;
-            (Restored::Tail(job), o)
-        }
-        "phase" => {
-            let payload = read.as_ref().map(|r| (r.format, r.payload.as_slice()));
-            let (job, o) = phase::restore(file, payload, threads, &over, g)?;
-            (Restored::Phase(job), o)
-        }
-        "md" if g.size() == 1 => {
-            let r = read.expect("read by this process");
-            md::restore(file, r.format, &r.payload, &over)?
-        }
-        "md" => return Err(crate::error::not_distributed("resume of an md run")),
-        other => {
-            return Err(usage(format!(
-                "checkpoint {} is of command `{other}`, which cannot be resumed by this build",
-                file.display()
-            )))
-        }
-    })
+    let Some(entry) = commands.iter().find(|r| r.command == command) else {
+        return Err(usage(format!(
+            "checkpoint {} is of command `{command}`, which cannot be resumed by this build",
+            a.file.display()
+        )));
+    };
+    if g.size() > 1 && !entry.distributed {
+        return Err(crate::error::not_distributed(&format!(
+            "resume of an {command} run"
+        )));
+    }
+    (entry.restore)(&a.file, read.as_ref(), threads, &over, g)
 }
 
 /// A checkpoint refused by the restore checks behind its decoder (a state
@@ -127,8 +168,8 @@ pub fn refused(path: &std::path::Path, e: impl Into<anyhow::Error>) -> anyhow::E
 }
 
 /// Continues the run stored in a checkpoint: [`restore`], then
-/// [`Restored::finish`].
-pub fn run(a: ResumeArgs, g: &dyn Group) -> anyhow::Result<()> {
-    let (job, outputs) = restore(&a, g)?;
+/// [`Resumed::finish`].
+pub fn run(a: ResumeArgs, commands: &[Resumable], g: &dyn Group) -> anyhow::Result<()> {
+    let (job, outputs) = restore(&a, commands, g)?;
     job.finish(outputs, g)
 }

@@ -120,6 +120,7 @@ fn run_case(
                 checkpoint: None,
                 checkpoint_every: None,
             },
+            &[crate::tail::RESUMABLE],
             g,
         )?;
     } else {
