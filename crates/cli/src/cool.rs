@@ -153,12 +153,7 @@ pub const RESUMABLE: crate::resume::Resumable = crate::resume::Resumable {
     distributed: true,
     restore: |path, read, threads, over, g| {
         let (job, outputs) = restore(path, read.map(|r| r.payload.as_slice()), threads, over, g)?;
-        let job = crate::resume::Restoring {
-            job,
-            finish,
-            final_document: |j| Ok(j.finish()?.expect("one process").document()),
-        };
-        Ok((Box::new(job), outputs))
+        Ok((crate::resume::restoring_replicas(job, finish), outputs))
     },
 };
 

@@ -4,7 +4,9 @@
 use crate::driver::{ResumeOverrides, RunOutputs};
 use crate::error::usage;
 use crate::{common, ranks};
+use granular_studies::catalog::IntoOutput;
 use granular_studies::exec::group::{Channel, Group};
+use granular_studies::exec::replicas::{ReplicaJob, ReplicaRun};
 use granular_studies::exec::{checkpoint, ExecError, Job};
 use serde_json::Value;
 use std::path::Path;
@@ -49,13 +51,17 @@ pub trait Resumed {
 /// A restored run of any command.
 pub type Restored<'g> = Box<dyn Resumed + 'g>;
 
+/// A command's end of a run: drives the job to its end and writes its
+/// outputs.
+pub type FinishFn<J> = fn(J, RunOutputs, &dyn Group) -> anyhow::Result<()>;
+
 /// A command's restored job with what `granular resume` does at its end:
 /// the [`Resumed`] of every command.
 pub struct Restoring<J> {
     /// The job.
     pub job: J,
     /// Drives it to its end and writes its outputs (the command's own).
-    pub finish: fn(J, RunOutputs, &dyn Group) -> anyhow::Result<()>,
+    pub finish: FinishFn<J>,
     /// The document of the completed job.
     pub final_document: fn(J) -> Result<Value, ExecError>,
 }
@@ -97,6 +103,23 @@ pub struct Resumable {
     pub distributed: bool,
     /// Its restore.
     pub restore: RestoreFn,
+}
+
+/// A restored replica run (`cool`, `tail`) with its command's `finish`;
+/// its final document is its completed run's ([`IntoOutput`]).
+pub fn restoring_replicas<'g, R>(
+    job: ReplicaJob<R, &'g dyn Group>,
+    finish: FinishFn<ReplicaJob<R, &'g dyn Group>>,
+) -> Restored<'g>
+where
+    R: ReplicaRun + 'g,
+    R::Finished: IntoOutput,
+{
+    Box::new(Restoring {
+        job,
+        finish,
+        final_document: |j| Ok(j.finish()?.expect("one process").into_output().document),
+    })
 }
 
 /// Steps `job` until it is done or `budget` is spent: true when done (the
