@@ -255,6 +255,106 @@ fn sigint_writes_checkpoint_and_partial_results() {
     sigint_then_resume(args);
 }
 
+/// A `cool` run on the time axis with few, long sample intervals (≈ 1 s of
+/// wall-clock time each): its steps are bounded in collisions, so its checkpoints (and SIGINT) fall
+/// between two sample points, and resume bit for bit.
+fn cool_time_args(json: &Path) -> Vec<String> {
+    strings(
+        &[
+            "cool",
+            "--model",
+            "maxwell",
+            "--particles",
+            "20000",
+            "--replicas",
+            "2",
+            "--t-end",
+            "1200",
+            "--samples",
+            "4",
+            "--quiet",
+            "--threads",
+            "1",
+            "--seed",
+            "13",
+        ],
+        json,
+    )
+}
+
+#[test]
+fn cool_time_axis_sigkill_and_sigint_between_sample_points_resume_identically() {
+    sigkill_then_resume(cool_time_args);
+    sigint_then_resume(cool_time_args);
+}
+
+/// A valid but far stop (`--t-end 4.3e9` of the Maxwell model: hours of
+/// one sample interval) is interrupted at once: the steps are bounded in
+/// collisions, so SIGINT ends the run with code 130 (not hours later), a
+/// partial JSON and a checkpoint between two sample points, which resumes
+/// (and is interrupted at once again).
+#[test]
+fn cool_far_stop_acts_on_sigint_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, ck) = (dir.path().join("far.json"), dir.path().join("far.ck"));
+    let args = strings(
+        &[
+            "cool",
+            "--model",
+            "maxwell",
+            "--particles",
+            "2000",
+            "--replicas",
+            "2",
+            "--t-end",
+            "4.3e9",
+            "--samples",
+            "10",
+            "--quiet",
+            "--threads",
+            "1",
+        ],
+        &json,
+    );
+    let mut child = spawn_with_checkpoint(args, &ck);
+    assert!(wait_for(&ck, &mut child), "no checkpoint");
+    std::thread::sleep(Duration::from_millis(100));
+    let (out, took) = interrupt(child);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    // hours before the steps were bounded; a fraction of a second now (a
+    // wide margin for a loaded machine)
+    assert!(
+        took < Duration::from_secs(10),
+        "took {took:?} to act on SIGINT"
+    );
+    let partial = doc(&json);
+    assert_eq!(partial["partial"], true, "{partial}");
+    assert_eq!(partial["parameters"]["stop"]["value"], 4.3e9, "{partial}");
+    // the checkpoint (between the first two sample points) resumes, and
+    // the resumed run is interrupted at once too
+    let before = std::fs::read(&ck).unwrap();
+    let mut child = Command::new(BIN)
+        .args(["resume", ck.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while std::fs::read(&ck).unwrap() == before && start.elapsed() < Duration::from_secs(60) {
+        assert!(child.try_wait().unwrap().is_none(), "the resumed run ended");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let (out, took) = interrupt(child);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(
+        took < Duration::from_secs(10),
+        "took {took:?} to act on SIGINT"
+    );
+    assert_eq!(doc(&json)["partial"], true);
+}
+
 /// The same for `tail`: its accumulators (φ histogram blocks, cooling-rate
 /// blocks) are part of the checkpoint.
 #[test]

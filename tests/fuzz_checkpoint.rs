@@ -579,16 +579,12 @@ fn index_of(seed: &Seed) -> Index {
 
 /// Sections whose mutations are known to find a defect that is not fixed
 /// here (the JSON-aware and the byte mutations leave them alone): the
-/// place and why. (The DSMC bounds that were here — the majorant, the
-/// tracers' speed bound and reservoir — are checked on restore now:
-/// [`loose_or_violated_bounds_are_refused`].)
-const KNOWN: &[(&str, &str)] = &[(
-    ".stop",
-    "cool: a stop far beyond the run (t-end 4.3e9 for the Maxwell model) is a valid input \
-         (the command takes it too), and a step of a cool run is one sample interval: such a \
-         step does not return for hours, and SIGINT waits for it (the steps should be bounded \
-         in collisions)",
-)];
+/// place and why. None now: the DSMC bounds that were here (the majorant,
+/// the tracers' speed bound and reservoir) are checked on restore
+/// ([`loose_or_violated_bounds_are_refused`]), and a `cool` run's far stop
+/// (`.stop`, a valid input: `--t-end 4.3e9` of the Maxwell model made one
+/// step of hours) is run in steps bounded in collisions.
+const KNOWN: &[(&str, &str)] = &[];
 
 /// A random JSON-aware mutation of `tree` (`others`: the other seeds, for
 /// sections taken from another command); its description.

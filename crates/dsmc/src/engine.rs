@@ -588,16 +588,46 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     pub fn run<O: Observer<D>>(&mut self, axis: Axis, points: &[f64], observer: &mut O) {
         for &p in points {
             self.advance(axis, p);
-            let time = match axis {
-                Axis::Time => p.max(self.clocks.time),
-                Axis::CollisionsPerParticle => self.clocks.time,
-            };
-            let (sample, view) = self.sample(time);
-            observer.observe(&sample, &view.snapshot(&self.w, self.tracers.as_ref()));
-            if let Some(mut t) = self.tracers.take() {
-                t.control(self.vth2(), &mut self.rng);
-                self.tracers = Some(t);
+            self.observe_here(axis, p, observer);
+        }
+    }
+
+    /// [`Simulation::run`] with at most `max_collisions` collisions more:
+    /// observes the points of `points` it reaches and returns how many it
+    /// observed; if that is fewer than `points.len()` it stopped right after
+    /// its last allowed collision, between two points. Calling it again with
+    /// the points not yet observed continues bit for bit as if it had not
+    /// stopped (the chain stops after a collision exactly as it does on the
+    /// collisions axis), so a run's result does not depend on the bound.
+    pub fn run_at_most<O: Observer<D>>(
+        &mut self,
+        axis: Axis,
+        points: &[f64],
+        observer: &mut O,
+        max_collisions: u64,
+    ) -> usize {
+        let cap = self.clocks.collisions.saturating_add(max_collisions);
+        for (k, &p) in points.iter().enumerate() {
+            if !self.advance_capped(axis, p, cap) {
+                return k;
             }
+            self.observe_here(axis, p, observer);
+        }
+        points.len()
+    }
+
+    /// Observes point `p` of `axis`, reached (then, with tracers, their
+    /// population control).
+    fn observe_here<O: Observer<D>>(&mut self, axis: Axis, p: f64, observer: &mut O) {
+        let time = match axis {
+            Axis::Time => p.max(self.clocks.time),
+            Axis::CollisionsPerParticle => self.clocks.time,
+        };
+        let (sample, view) = self.sample(time);
+        observer.observe(&sample, &view.snapshot(&self.w, self.tracers.as_ref()));
+        if let Some(mut t) = self.tracers.take() {
+            t.control(self.vth2(), &mut self.rng);
+            self.tracers = Some(t);
         }
     }
 
@@ -606,23 +636,33 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// On the time axis the state reached is the state at time `until` (the
     /// state is constant between candidates; the next candidate lies beyond).
     pub fn advance(&mut self, axis: Axis, until: f64) {
+        self.advance_capped(axis, until, u64::MAX);
+    }
+
+    /// [`Simulation::advance`], stopping once the run has had `cap`
+    /// collisions in all (right after that collision): true if it reached
+    /// `until`, false if it stopped at the cap before.
+    fn advance_capped(&mut self, axis: Axis, until: f64, cap: u64) -> bool {
         let n = self.w.len() as f64;
         loop {
             let (t_limit, c_limit) = match axis {
                 Axis::Time => {
                     if self.clocks.time >= until {
-                        return;
+                        return true;
                     }
-                    (until.min(self.clocks.next_kick), u64::MAX)
+                    (until.min(self.clocks.next_kick), cap)
                 }
                 Axis::CollisionsPerParticle => {
                     let c = (until * n / 2.0).ceil().max(0.0) as u64;
                     if self.clocks.collisions >= c {
-                        return;
+                        return true;
                     }
-                    (self.clocks.next_kick, c)
+                    (self.clocks.next_kick, c.min(cap))
                 }
             };
+            if self.clocks.collisions >= cap {
+                return false;
+            }
             let hit_time = match self.cfg.kernel {
                 Kernel::HardSphere => self.hard_sphere_chain(t_limit, c_limit),
                 Kernel::Maxwell { frequency } => self.maxwell_chain(frequency, t_limit, c_limit),
@@ -646,7 +686,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                     if self.cfg.clock == Clock::Poisson {
                         self.clocks.time = until;
                     }
-                    return;
+                    return true;
                 }
             }
         }
@@ -1450,6 +1490,49 @@ mod tests {
                 assert_eq!(a.clocks(), resumed.clocks());
             }
             assert_eq!(sim.clocks().majorant_violations, 0);
+        }
+    }
+
+    /// A run bounded in collisions per call ([`Simulation::run_at_most`]),
+    /// stopping between sample points and called again, gives the bits of
+    /// the run in one call: both axes, both kernels, both clocks, with
+    /// white-noise kicks.
+    #[test]
+    fn runs_bounded_in_collisions_continue_bit_for_bit() {
+        let gas = GasProperties::dilute(3, 1.0, 1.0, 1.0).unwrap();
+        let kick = Drive::WhiteNoise {
+            xi0_sq: 1.0,
+            kick_interval: 0.3,
+        };
+        let maxwell = Kernel::Maxwell { frequency: 1.5 };
+        for (kernel, drive) in [
+            (Kernel::HardSphere, Drive::Free),
+            (Kernel::HardSphere, kick),
+            (maxwell, Drive::Free),
+            (maxwell, kick),
+        ] {
+            for clock in [Clock::Mean, Clock::Poisson] {
+                let init = Init::Maxwell { temperature: 1.0 };
+                let cfg = Config::new(gas, 0.7, kernel, drive, init, 300, clock, 9).unwrap();
+                for axis in [Axis::Time, Axis::CollisionsPerParticle] {
+                    let pts: Vec<f64> = (1..=12).map(|k| 0.4 * k as f64).collect();
+                    let mut one = Simulation::<3>::new(&cfg, 0).unwrap();
+                    let mut t1 = Trace::default();
+                    one.run(axis, &pts, &mut t1);
+                    let mut cut = Simulation::<3>::new(&cfg, 0).unwrap();
+                    let mut t2 = Trace::default();
+                    let (mut k, mut calls) = (0, 0);
+                    while k < pts.len() {
+                        k += cut.run_at_most(axis, &pts[k..], &mut t2, 23);
+                        calls += 1;
+                    }
+                    let what = format!("{kernel:?} {drive:?} {clock:?} {axis:?}");
+                    assert!(calls > 2 * pts.len(), "{what}: {calls} calls");
+                    assert_eq!(t1, t2, "{what}");
+                    assert_eq!(one.clocks(), cut.clocks(), "{what}");
+                    assert!(one.w.iter().zip(cut.w.iter()).all(|(a, b)| a == b));
+                }
+            }
         }
     }
 

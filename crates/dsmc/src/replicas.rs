@@ -134,6 +134,35 @@ impl<const D: usize> Ensemble<D> {
         });
     }
 
+    /// [`Ensemble::observe_points`] in steps of bounded work: replica k
+    /// goes on from point `from[k]` of `points` (the points before it it has
+    /// observed), observing each point it reaches, with at most
+    /// `max_collisions` collisions ([`Simulation::run_at_most`]); `from[k]`
+    /// becomes the index of its next point. The replicas may so stand at
+    /// different points (or between two) after a call; calls continue bit
+    /// for bit, so the result does not depend on the bound.
+    pub fn observe_points_at_most<O: Observer<D> + Send>(
+        &mut self,
+        axis: Axis,
+        points: &[f64],
+        from: &mut [usize],
+        observers: &mut [O],
+        max_collisions: u64,
+    ) {
+        assert_eq!(observers.len(), self.sims.len(), "one observer per replica");
+        assert_eq!(from.len(), self.sims.len(), "one position per replica");
+        let sims = &mut self.sims;
+        self.pool.install(|| {
+            sims.par_iter_mut()
+                .zip(observers.par_iter_mut())
+                .zip(from.par_iter_mut())
+                .for_each(|((sim, obs), k)| {
+                    let start = (*k).min(points.len());
+                    *k = start + sim.run_at_most(axis, &points[start..], obs, max_collisions);
+                });
+        });
+    }
+
     /// Advances every replica to `until` on `axis` in parallel, without observing.
     pub fn advance_all(&mut self, axis: Axis, until: f64) {
         let sims = &mut self.sims;

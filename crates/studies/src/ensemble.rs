@@ -137,6 +137,23 @@ impl AnyEnsemble {
         }
     }
 
+    /// Advances replica k from point `from[k]` through `points`, observer k
+    /// observing, with at most `max_collisions` collisions each (see
+    /// [`Ensemble::observe_points_at_most`]).
+    pub(crate) fn observe_points_at_most<O: Observer<2> + Observer<3> + Send>(
+        &mut self,
+        axis: Axis,
+        points: &[f64],
+        from: &mut [usize],
+        observers: &mut [O],
+        max_collisions: u64,
+    ) {
+        match self {
+            Self::D2(e) => e.observe_points_at_most(axis, points, from, observers, max_collisions),
+            Self::D3(e) => e.observe_points_at_most(axis, points, from, observers, max_collisions),
+        }
+    }
+
     /// Advances all replicas to `until` without observing.
     pub(crate) fn advance_all(&mut self, axis: Axis, until: f64) {
         match self {

@@ -1,7 +1,8 @@
 //! A run cut into steps of any size gives the bits of the same run in one
 //! piece: the CLI cuts long runs into steps of a fraction of a second (so
 //! that Ctrl-C acts at once at any N), and the result must not depend on
-//! the machine's speed. Also: a checkpoint taken in the middle of the
+//! the machine's speed (on the time axis the steps are bounded in
+//! collisions, so a step may end between two sample points). Also: a checkpoint taken in the middle of the
 //! tail's warm-up (which holds the initial state) resumes to the same bits.
 
 use granular_studies::cooling::{CoolingRun, CoolingStudy, Model, Stop};
@@ -84,17 +85,22 @@ fn cooling_in_pieces_is_bit_identical() {
         for work in [0.013, 0.7, 5.0] {
             let mut run = CoolingRun::new(&s).unwrap();
             let mut between = false;
+            let mut steps = 0;
             while !run.advance(work).unwrap() {
                 between |= !run.at_sample_point();
-                // a checkpoint exists at sample points only
-                assert_eq!(run.checkpoint().is_some(), run.at_sample_point());
+                steps += 1;
+                if steps % 7 == 3 {
+                    // a checkpoint taken anywhere resumes bit for bit
+                    let cp = serde_json::to_string(&run.checkpoint()).unwrap();
+                    let cp = serde_json::from_str(&cp).unwrap();
+                    run = CoolingRun::resume(cp, 1 + steps % 2).unwrap();
+                }
             }
-            // (between sample points only on the collisions axis, small steps)
-            assert_eq!(
-                between,
-                matches!(stop, Stop::CollisionsPerParticle(_)) && work < 0.4,
-                "{stop:?} work {work}"
-            );
+            // small steps stop between sample points on either axis (on the
+            // time axis: bounded in collisions)
+            if work < 0.1 {
+                assert!(between, "{stop:?} work {work}");
+            }
             assert_eq!(
                 format!("{:?}", run.finish().unwrap()),
                 one,

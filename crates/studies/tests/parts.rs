@@ -33,7 +33,10 @@ fn cooling_blocks(s: &CoolingStudy, blocks: &[Range<usize>]) -> Vec<CoolingRun> 
         .collect()
 }
 
-/// Steps every block with the plan of block 0 until done or `max_steps`.
+/// Steps every block with the plan of block 0 until all are done or
+/// `max_steps` (on the time axis the collision bound of a step may leave
+/// one block short of the end and not another: a complete block's step
+/// does nothing).
 fn lockstep(runs: &mut [CoolingRun], work: f64, max_steps: usize) -> bool {
     for _ in 0..max_steps {
         let plan = runs[0].plan(work);
@@ -41,8 +44,7 @@ fn lockstep(runs: &mut [CoolingRun], work: f64, max_steps: usize) -> bool {
             .iter_mut()
             .map(|r| r.advance_planned(plan).unwrap())
             .collect();
-        assert!(done.iter().all(|&d| d == done[0]), "blocks out of step");
-        if done[0] {
+        if done.iter().all(|&d| d) {
             return true;
         }
     }
@@ -74,15 +76,12 @@ fn cooling_in_blocks_is_bit_identical_and_resumes_in_other_blocks() {
         // a part alone has no result of its own
         assert!(runs[1].result().is_err());
 
-        // interrupted at a sample point, checkpointed as 3 blocks, joined,
+        // interrupted after 7 steps (between sample points, the blocks
+        // perhaps at different points), checkpointed as 3 blocks, joined,
         // resumed as 2 blocks (and as one run): the same bits
         let mut runs = cooling_blocks(&s, &blocks);
         assert!(!lockstep(&mut runs, work, 7));
-        while !runs[0].at_sample_point() {
-            assert!(!lockstep(&mut runs, work, 1));
-        }
-        let cp = CoolingCheckpoint::join(runs.iter().map(|r| r.checkpoint().unwrap()).collect())
-            .unwrap();
+        let cp = CoolingCheckpoint::join(runs.iter().map(|r| r.checkpoint()).collect()).unwrap();
         let text = serde_json::to_string(&cp).unwrap();
         assert!(
             !text.contains("first_replica"),

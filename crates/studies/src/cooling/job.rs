@@ -9,8 +9,8 @@ use super::{CoolingStudy, CoolingTrace};
 use crate::arrays;
 use crate::catalog::{self, CatalogError, Inputs, IntoOutput, Output, Run, Study, Table};
 use crate::exec::checkpoint::{self, Read};
-use crate::exec::group::Group;
 use crate::exec::group::Solo;
+use crate::exec::group::{Channel, Group};
 use crate::exec::replicas::{ReplicaJob, ReplicaRun};
 use crate::exec::{with_traffic, ExecError};
 use crate::StudyError;
@@ -93,18 +93,27 @@ impl ReplicaRun for CoolingRun {
     fn plan(&self, work: f64) -> CoolingStep {
         CoolingRun::plan(self, work)
     }
-    fn step(&mut self, plan: CoolingStep, _: &dyn Group) -> Result<bool, StudyError> {
-        self.advance_planned(plan)
+    fn step(&mut self, plan: CoolingStep, group: &dyn Group) -> Result<bool, StudyError> {
+        let done = self.advance_planned(plan);
+        if group.size() == 1 || !matches!(plan, CoolingStep::Points { .. }) {
+            return done;
+        }
+        // on the time axis the collision bound of a step may stop the
+        // replicas of one rank short of the last point and not another's:
+        // the run is complete when every rank's block is (every rank calls
+        // this, whatever its outcome, so that none waits for another)
+        let open = group.max_u64(&[u64::from(!matches!(done, Ok(true)))], Channel::Control);
+        done.map(|d| d && open[0] == 0)
     }
     fn fraction_done(&self) -> f64 {
         CoolingRun::fraction_done(self)
     }
     fn at_exact_point(&self) -> bool {
-        self.at_sample_point()
+        // a checkpoint resumes bit for bit between any two steps
+        true
     }
     fn checkpoint(&self) -> Result<CoolingCheckpoint, ExecError> {
-        CoolingRun::checkpoint(self)
-            .ok_or_else(|| ExecError::Failed("no checkpoint between two sample points".into()))
+        Ok(CoolingRun::checkpoint(self))
     }
     fn part(&self) -> CoolingPart {
         CoolingRun::part(self)

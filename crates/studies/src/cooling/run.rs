@@ -11,8 +11,8 @@ use granular_kinetics::ParameterError;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
-/// A resumable snapshot of a cooling run, taken between sample points:
-/// restoring it continues bit for bit. A snapshot of a block of replicas
+/// A resumable snapshot of a cooling run, taken between any two steps (at
+/// a sample point or between two): restoring it continues bit for bit. A snapshot of a block of replicas
 /// (a part of a run, [`CoolingRun::new_block`]) holds that block; the
 /// blocks' snapshots [`CoolingCheckpoint::join`] into the whole run's, and
 /// [`CoolingCheckpoint::split`] shares it out into any blocks again.
@@ -20,7 +20,9 @@ use std::ops::Range;
 pub struct CoolingCheckpoint {
     /// The study (all inputs).
     pub study: CoolingStudy,
-    /// Index of the next sample point.
+    /// Index of the next sample point of the replicas furthest behind (on
+    /// the time axis the replicas may stand at different points: each
+    /// trace holds the points its replica has observed).
     pub next: usize,
     /// The first replica of the snapshot (0 for a whole run; absent in
     /// files of whole runs).
@@ -30,6 +32,15 @@ pub struct CoolingCheckpoint {
     pub traces: Vec<Trace>,
     /// The engine states.
     pub states: ReplicaStates,
+}
+
+/// The traces cut to their first `points` samples (the points that all
+/// replicas have).
+fn truncated(mut traces: Vec<Trace>, points: usize) -> Vec<Trace> {
+    for t in &mut traces {
+        t.samples.truncate(points);
+    }
+    traces
 }
 
 pub(crate) fn is_zero(k: &usize) -> bool {
@@ -51,15 +62,16 @@ impl CoolingCheckpoint {
         self.first_replica..self.first_replica + self.traces.len()
     }
 
-    /// Joins the snapshots of the blocks of a run, taken at the same point
-    /// and given in block order, into the snapshot of the whole run.
+    /// Joins the snapshots of the blocks of a run, taken after the same
+    /// step and given in block order, into the snapshot of the whole run.
     pub fn join(parts: Vec<CoolingCheckpoint>) -> Result<Self, StudyError> {
         let first = parts::first_of_same_run(
             &parts,
-            |p, first| same_study(&p.study, &first.study) && p.next == first.next,
-            "different studies or sample points",
+            |p, first| same_study(&p.study, &first.study),
+            "different studies",
         )?;
-        let (study, next) = (first.study, first.next);
+        let study = first.study;
+        let next = parts.iter().map(|p| p.next).min().unwrap_or(0);
         let mut traces = Vec::new();
         let mut states = Vec::new();
         for p in parts {
@@ -101,16 +113,24 @@ impl CoolingCheckpoint {
 
 /// Where one step of a cooling run goes: planned by [`CoolingRun::plan`],
 /// taken by [`CoolingRun::advance_planned`]. The parts of a run split
-/// over processes take the plan of the part that holds replica 0, so that
-/// they all stand at the same point after every step.
+/// over processes take the plan of the part that holds replica 0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum CoolingStep {
     /// On the collisions axis: to this many collisions per particle,
     /// through the sample points up to it.
     Collisions(f64),
-    /// Through the sample points before this index.
-    Points(usize),
+    /// On the time axis: through the sample points before index `end`,
+    /// each replica with at most `collisions` collisions per particle, so
+    /// that a step stays short however far apart the points are (a replica
+    /// stopped by the bound stands between two points; the next step goes
+    /// on from there, bit for bit).
+    Points {
+        /// One past the last sample point of the step.
+        end: usize,
+        /// The most collisions per particle of a replica in the step.
+        collisions: f64,
+    },
 }
 
 /// The samples of a block of replicas of a cooling run: what a part of a
@@ -130,16 +150,20 @@ pub struct CoolingPart {
 }
 
 impl CoolingPart {
-    /// Joins the parts of a run (same point, block order) into the whole.
+    /// Joins the parts of a run (taken after the same step, block order)
+    /// into the whole, at the sample points that all of them have.
     pub fn join(parts: Vec<CoolingPart>) -> Result<Self, StudyError> {
         let first = parts::first_of_same_run(
             &parts,
-            |p, first| same_study(&p.study, &first.study) && p.next == first.next,
-            "different studies or sample points",
+            |p, first| same_study(&p.study, &first.study),
+            "different studies",
         )?;
-        let (study, next) = (first.study, first.next);
+        let study = first.study;
+        let next = parts.iter().map(|p| p.next).min().unwrap_or(0);
         let traces = parts::join_blocks(
-            parts.into_iter().map(|p| (p.replicas, p.traces)),
+            parts
+                .into_iter()
+                .map(|p| (p.replicas, truncated(p.traces, next))),
             study.replicas,
         )?;
         Ok(Self {
@@ -188,7 +212,7 @@ impl CoolingPart {
 
 /// A cooling run in progress: advance it with [`CoolingRun::step`] (one
 /// sample point) or [`CoolingRun::advance`] (a given amount of work),
-/// checkpoint it at sample points, finish it for the result. A run of a
+/// checkpoint it between any two steps, finish it for the result. A run of a
 /// block of the replicas ([`CoolingRun::new_block`]) is a part of a run
 /// split over processes (see [`crate::parts`]).
 pub struct CoolingRun {
@@ -249,16 +273,27 @@ impl CoolingRun {
         if cp.next > points.len() || block.is_empty() || block.end > study.replicas {
             return Err(bad("sample index or replica count"));
         }
-        if cp.traces.iter().any(|t| t.samples.len() != cp.next) {
+        if cp
+            .traces
+            .iter()
+            .any(|t| !(cp.next..=points.len()).contains(&t.samples.len()))
+        {
             return Err(bad("trace lengths"));
         }
+        let next = cp.traces.iter().map(|t| t.samples.len()).min().unwrap_or(0);
+        // between two points on the collisions axis: where the replicas stand
+        let position = cp.states.collisions_per_particle(study.particles);
+        let last = next.checked_sub(1).map_or(0.0, |k| points[k]);
+        let between =
+            (axis == Axis::CollisionsPerParticle && next < points.len() && position > last)
+                .then_some(position);
         let ensemble = AnyEnsemble::from_states(&cfg, cp.states, block.len(), threads)?;
         Ok(Self {
             study,
             axis,
             points,
-            next: cp.next,
-            between: None,
+            next,
+            between,
             traces: cp.traces,
             replicas: block,
             ensemble,
@@ -278,6 +313,11 @@ impl CoolingRun {
     /// Fraction of the run done: sample points, and on the collisions axis
     /// the part of the interval to the next point already simulated.
     pub fn fraction_done(&self) -> f64 {
+        if self.axis == Axis::Time {
+            // the points each replica has observed
+            let seen: usize = self.traces.iter().map(|t| t.samples.len()).sum();
+            return seen as f64 / (self.traces.len() * self.points.len()) as f64;
+        }
         let part = match (self.between, self.next) {
             (Some(c), k) if k > 0 && k < self.points.len() => {
                 let (a, b) = (self.points[k - 1], self.points[k]);
@@ -288,10 +328,10 @@ impl CoolingRun {
         (self.next as f64 + part) / self.points.len() as f64
     }
 
-    /// True when the run stands at a sample point, where a checkpoint
-    /// resumes bit for bit ([`CoolingRun::checkpoint`]).
+    /// True when all replicas stand at the same sample point (a
+    /// checkpoint resumes bit for bit anywhere: [`CoolingRun::checkpoint`]).
     pub fn at_sample_point(&self) -> bool {
-        self.between.is_none()
+        self.between.is_none() && self.traces.iter().all(|t| t.samples.len() == self.next)
     }
 
     /// True when every sample point has been taken.
@@ -305,7 +345,7 @@ impl CoolingRun {
         if self.is_done() {
             return Ok(true);
         }
-        self.observe_through(self.next + 1);
+        self.observe_through(self.next + 1, u64::MAX);
         Ok(self.is_done())
     }
 
@@ -314,13 +354,14 @@ impl CoolingRun {
     /// collisions per particle beyond the current position, stopping
     /// between two points if the next one is further; on the time axis
     /// through as many sample points as took about that much work so far
-    /// (at least one). Returns true when the run is complete.
+    /// (at least one), each replica with at most `work` collisions per
+    /// particle (stopping between two points if the next is further).
+    /// Returns true when the run is complete.
     ///
     /// The result does not depend on how the run is cut into calls: the
     /// engine stops exactly after a given number of collisions and continues
-    /// from there as if it had not stopped (tested), and on the time axis
-    /// calls end at sample points only. A checkpoint, however, needs a sample
-    /// point ([`CoolingRun::at_sample_point`]).
+    /// from there as if it had not stopped (tested), and a checkpoint taken
+    /// between two calls resumes bit for bit.
     pub fn advance(&mut self, work: f64) -> Result<bool, StudyError> {
         self.advance_planned(self.plan(work))
     }
@@ -331,6 +372,7 @@ impl CoolingRun {
     /// replica 0 plans for all).
     pub fn plan(&self, work: f64) -> CoolingStep {
         let work = crate::ensemble::step_work(work);
+        let len = self.points.len();
         match self.axis {
             Axis::CollisionsPerParticle => {
                 let here = self
@@ -340,14 +382,18 @@ impl CoolingRun {
             }
             Axis::Time => {
                 // collisions per particle per sample interval so far
-                let per_point = match self.traces[0].samples.last() {
-                    Some(s) if self.next > 1 && s.collisions_per_particle > 0.0 => {
-                        s.collisions_per_particle / (self.next - 1) as f64
+                let seen = &self.traces[0].samples;
+                let per_point = match seen.last() {
+                    Some(s) if seen.len() > 1 && s.collisions_per_particle > 0.0 => {
+                        s.collisions_per_particle / (seen.len() - 1) as f64
                     }
                     _ => f64::INFINITY,
                 };
                 let k = ((work / per_point).floor() as usize).max(1);
-                CoolingStep::Points((self.next + k).min(self.points.len()))
+                CoolingStep::Points {
+                    end: self.next.saturating_add(k).min(len),
+                    collisions: work,
+                }
             }
         }
     }
@@ -363,39 +409,50 @@ impl CoolingRun {
             (Axis::CollisionsPerParticle, CoolingStep::Collisions(target)) => {
                 let end = crate::ensemble::points_through(&self.points, self.next, target);
                 if end > self.next {
-                    self.observe_through(end);
+                    self.observe_through(end, u64::MAX);
                 } else {
                     self.ensemble.advance_all(self.axis, target);
                     self.between = Some(target);
                 }
             }
-            (Axis::Time, CoolingStep::Points(end)) if end > self.next => {
-                self.observe_through(end.min(self.points.len()));
+            (Axis::Time, CoolingStep::Points { end, collisions }) if end > self.next => {
+                // pair collisions: N/2 per collision per particle (at least one)
+                let work = crate::ensemble::step_work(collisions);
+                let cap = (work * self.study.particles as f64 / 2.0).ceil().max(1.0) as u64;
+                self.observe_through(end.min(self.points.len()), cap);
             }
             _ => {}
         }
         Ok(self.is_done())
     }
 
-    /// Advances all replicas through the sample points up to index `end`
-    /// (exclusive) and records them.
-    fn observe_through(&mut self, end: usize) {
-        self.ensemble
-            .observe_points(self.axis, &self.points[self.next..end], &mut self.traces);
-        self.next = end;
+    /// Advances every replica from the sample points it has observed
+    /// through those up to index `end` (exclusive), recording them, with at
+    /// most `cap` pair collisions each (a replica stopped by it stands
+    /// between two points).
+    fn observe_through(&mut self, end: usize, cap: u64) {
+        let mut from: Vec<usize> = self.traces.iter().map(|t| t.samples.len()).collect();
+        self.ensemble.observe_points_at_most(
+            self.axis,
+            &self.points[..end],
+            &mut from,
+            &mut self.traces,
+            cap,
+        );
+        self.next = from.into_iter().min().unwrap_or(end);
         self.between = None;
     }
 
-    /// A checkpoint of the run as it stands, if it stands at a sample point
-    /// (None between two: see [`CoolingRun::at_sample_point`]).
-    pub fn checkpoint(&self) -> Option<CoolingCheckpoint> {
-        self.at_sample_point().then(|| CoolingCheckpoint {
+    /// A checkpoint of the run as it stands (anywhere between two steps:
+    /// it resumes bit for bit).
+    pub fn checkpoint(&self) -> CoolingCheckpoint {
+        CoolingCheckpoint {
             study: self.study,
             next: self.next,
             first_replica: self.replicas.start,
             traces: self.traces.clone(),
             states: self.ensemble.states(),
-        })
+        }
     }
 
     /// The samples so far of this run's replicas (what a part contributes
@@ -405,14 +462,15 @@ impl CoolingRun {
             study: self.study,
             next: self.next,
             replicas: self.replicas.clone(),
-            traces: self.traces.clone(),
+            traces: truncated(self.traces.clone(), self.next),
         }
     }
 
-    /// The replica-averaged trace so far, without any fit (what a run keeps
-    /// when the analysis of its trace fails; of a part's replicas only).
+    /// The replica-averaged trace so far (at the points all replicas
+    /// have), without any fit (what a run keeps when the analysis of its
+    /// trace fails; of a part's replicas only).
     pub fn trace(&self) -> CoolingTrace {
-        average(&self.traces)
+        average(&truncated(self.traces.clone(), self.next))
     }
 
     /// The analysis of the samples so far (a partial result if the run is
