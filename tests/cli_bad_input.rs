@@ -91,6 +91,13 @@ fn every_command_refuses_bad_input() {
             a("cool --particles 1000000000 --replicas 64 --threads 64"),
             "memory",
         ),
+        // the sample buffers count too (10^6 points per replica, their
+        // checkpoint copies and text: 508 GiB for 1000 replicas of 10
+        // particles), naming --samples
+        (
+            a("cool --samples 1000000 --replicas 1000 --particles 10 --collisions 1"),
+            "--samples",
+        ),
         // ---- tail
         (a("tail --restitution 0"), "restitution"),
         (a("tail --restitution 2"), "restitution"),
@@ -144,6 +151,13 @@ fn every_command_refuses_bad_input() {
         // ---- phase: its largest runs in flight (72 GiB at X = 3500, η = 0.5)
         (
             a("phase --packing-fraction 0.5 --control-range 2,3500 --points 2"),
+            "memory",
+        ),
+        // and the cells of its runs: 64 dilute boxes in flight, 1.7·10^5
+        // particles (83 MB) but 2.5·10^8 cells (7 GB) each — 462 GiB,
+        // where the particles alone made 5 GiB
+        (
+            a("phase --dim 3 --packing-fraction 0.00035 --control-range 0.1,0.105 --points 8 --threads 64"),
             "memory",
         ),
         // ---- md

@@ -223,6 +223,17 @@ mod with_mpi {
         identical_for_1_2_3_ranks(line);
     }
 
+    /// On the time axis the steps are bounded in collisions per replica, so
+    /// the ranks' blocks may stand at different sample points after a step
+    /// and end at different steps (the ranks agree on the completion): the
+    /// JSON is still the single-process one.
+    #[test]
+    fn cool_time_axis_json_is_identical_for_1_2_3_ranks() {
+        let line = "cool --model maxwell --particles 2000 --replicas 4 --t-end 40 --samples 10 \
+                    --quiet --threads 1 --seed 8";
+        identical_for_1_2_3_ranks(line);
+    }
+
     /// The runs of a phase sweep are spread over the ranks by cost (not in
     /// blocks) and gathered in job order: the document, boundary fits and
     /// bootstrap included, is the single-process one.

@@ -71,6 +71,9 @@ static LIVE: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
 /// The case being run (for the message of a refused allocation).
 static CASE: AtomicUsize = AtomicUsize::new(usize::MAX);
+/// The memory estimate of the run the current case restored (bytes; 0 if
+/// none): what the run may hold, checked against the machine on restore.
+static ESTIMATE: AtomicUsize = AtomicUsize::new(0);
 
 impl Capped {
     fn refuse(size: usize) -> *mut u8 {
@@ -918,8 +921,10 @@ enum Outcome {
     Defect(String),
 }
 
-/// Runs a restored job for `budget` and takes its document.
+/// Runs a restored job for `budget` and takes its document (its memory
+/// estimate in [`ESTIMATE`]).
 fn run_restored(mut r: Restored<'_>, budget: Duration) -> Result<(bool, Value), ExecError> {
+    ESTIMATE.store(r.memory_estimate() as usize, Ordering::Relaxed);
     let done = r.step_for(budget)?;
     Ok((done, r.document(done)?))
 }
@@ -1039,20 +1044,21 @@ fn fuzz(n: usize, seed_value: u64) {
         let len = bytes.len();
         let t0 = Instant::now();
         // each case on a thread of its own: one that hangs is left behind
-        let (tx, rx) = mpsc::channel::<(Outcome, usize)>();
+        let (tx, rx) = mpsc::channel::<(Outcome, usize, usize)>();
         let b = bytes.clone();
         std::thread::Builder::new()
             .name(CASE_THREAD.into())
             .spawn(move || {
                 CASE.store(k, Ordering::Relaxed);
+                ESTIMATE.store(0, Ordering::Relaxed);
                 let base = LIVE.load(Ordering::Relaxed);
                 PEAK.store(base, Ordering::Relaxed);
                 let out = case(&b, k, budget);
                 let grew = PEAK.load(Ordering::Relaxed).saturating_sub(base);
-                let _ = tx.send((out, grew));
+                let _ = tx.send((out, grew, ESTIMATE.load(Ordering::Relaxed)));
             })
             .unwrap();
-        let Ok((out, grew)) = rx.recv_timeout(limit) else {
+        let Ok((out, grew, estimate)) = rx.recv_timeout(limit) else {
             defects.push(format!(
                 "case {k} ({}: {what}) did not end within {limit:?} [{}]",
                 s.name,
@@ -1070,11 +1076,13 @@ fn fuzz(n: usize, seed_value: u64) {
         }
         // the decoders hold a few copies of the file's tree at most; a run
         // restored holds its state (bounded by the file too) and what its
-        // steps and documents allocate
+        // steps and documents allocate, within its memory estimate (a
+        // `cool` run's samples: as many as its study asks for, not bounded
+        // by the file — 65 536 samples held 72 MB for a file of 50 KB)
         if grew > max_growth.0 {
             max_growth = (grew, len);
         }
-        if grew > 64 * len + (64 << 20) {
+        if grew > 64 * len + (64 << 20) + estimate {
             defects.push(format!(
                 "case {k} ({}: {what}): the live memory grew by {grew} bytes for a file of {len}",
                 s.name

@@ -46,6 +46,10 @@ pub trait Resumed {
     fn step_for(&mut self, budget: Duration) -> Result<bool, ExecError>;
     /// The document: the completed run's when `done`, else the partial one.
     fn document(self: Box<Self>, done: bool) -> Result<Value, ExecError>;
+    /// The memory the restored run is estimated to hold at most, in bytes
+    /// ([`Job::memory_estimate`]; what the restore checked against the
+    /// machine's).
+    fn memory_estimate(&self) -> f64;
 }
 
 /// A restored run of any command.
@@ -79,6 +83,9 @@ impl<J: Job> Resumed for Restoring<J> {
         } else {
             Job::document(&self.job)
         }
+    }
+    fn memory_estimate(&self) -> f64 {
+        self.job.memory_estimate()
     }
 }
 

@@ -302,6 +302,20 @@ fn config<const D: usize>(spec: &RunSpec) -> Result<MdConfig<D>, StudyError> {
         .with_seed(spec.seed))
 }
 
+/// The memory a run of `spec` holds while it runs, in bytes: its
+/// particles ([`crate::md::run::BYTES_PER_PARTICLE`] each) and its
+/// engine's cell lists ([`MdConfig::cell_bytes`]: a dilute box has many
+/// cells per particle — `phase --dim 3 --packing-fraction 0.004` has
+/// 2.5·10⁸ cells for 2·10⁶ particles).
+pub fn run_bytes(spec: &RunSpec) -> Result<f64, StudyError> {
+    let cells = match spec.dim {
+        2 => config::<2>(spec)?.cell_bytes()?,
+        3 => config::<3>(spec)?.cell_bytes()?,
+        d => return Err(ParameterError::out_of_range("dim", d, "2 or 3").into()),
+    };
+    Ok(spec.particles as f64 * crate::md::run::BYTES_PER_PARTICLE + cells)
+}
+
 /// Checks the engine configuration of a run (the box, its cells, the
 /// particle number) without starting it.
 pub fn check_run(spec: &RunSpec) -> Result<(), StudyError> {

@@ -21,6 +21,18 @@ use std::path::Path;
 /// A cooling run driven by the executor.
 pub type CoolJob<G> = ReplicaJob<CoolingRun, G>;
 
+/// Bytes per sample point and replica of a cooling run, for the memory
+/// check: the sample in the replica's trace (112 bytes) and its copy in a
+/// checkpoint or a document's part, and the checkpoint's text (≈ 320
+/// bytes: 14 numbers).
+pub const BYTES_PER_SAMPLE: f64 = 2.0 * std::mem::size_of::<granular_dsmc::Sample>() as f64 + 320.0;
+
+/// Bytes per sample point of the whole run (rank 0), for the memory check:
+/// the replica-averaged point and the documents made of it (the JSON tree
+/// of the trace, its text, the CSV) — measured: 10⁶ points of one replica
+/// peaked at 1.2 GB.
+pub const BYTES_PER_POINT: f64 = 1536.0;
+
 /// A completed cooling run (rank 0).
 #[derive(Debug, Clone)]
 pub struct CoolFinished {
@@ -62,6 +74,10 @@ impl ReplicaRun for CoolingRun {
 
     fn sizes(s: &CoolingStudy) -> (usize, usize, usize) {
         (s.replicas, s.particles, s.gas.dim())
+    }
+    fn samples_held(s: &CoolingStudy) -> (f64, f64) {
+        let points = s.samples as f64 + 1.0;
+        (points * BYTES_PER_SAMPLE, points * BYTES_PER_POINT)
     }
     fn start(study: &CoolingStudy, block: Range<usize>) -> Result<Self, StudyError> {
         CoolingRun::new_block(study, block)

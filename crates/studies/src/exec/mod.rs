@@ -173,6 +173,12 @@ pub trait Job {
     fn document(&self) -> Result<Value, ExecError>;
     /// The processes that run the job.
     fn group(&self) -> &dyn Group;
+    /// The memory the job is estimated to hold at most, in bytes (the
+    /// estimate that the check up front compares with the machine's; 0
+    /// for a job without one).
+    fn memory_estimate(&self) -> f64 {
+        0.0
+    }
 }
 
 /// What a front end does while a run is driven: shows progress, says

@@ -9,7 +9,7 @@
 
 use super::checkpoint::{self, RunCheckpoint};
 use super::group::{self, agree, gather_join, Channel, Group, GroupPool};
-use super::resources::check_dsmc_memory_block;
+use super::resources::{check_dsmc_memory_block, dsmc_block_bytes, Held};
 use super::{ExecError, Job};
 use crate::StudyError;
 use serde::de::DeserializeOwned;
@@ -40,6 +40,12 @@ pub trait ReplicaRun: Sized {
     /// without tracers), for the memory check.
     fn tracers(_study: &Self::Study) -> usize {
         0
+    }
+    /// The bytes of samples a replica of `study` holds, and those of the
+    /// whole run on rank 0, for the memory check (a cooling run's traces;
+    /// none by default).
+    fn samples_held(_study: &Self::Study) -> (f64, f64) {
+        (0.0, 0.0)
     }
     /// Starts the block `block` of the replicas of `study`.
     fn start(study: &Self::Study, block: Range<usize>) -> Result<Self, StudyError>;
@@ -100,10 +106,9 @@ impl<R: ReplicaRun, G: Group> ReplicaJob<R, G> {
     pub fn start(study: &R::Study, outputs: Value, group: G) -> Result<Self, ExecError> {
         let (replicas, particles, dim) = R::sizes(study);
         let block = group::block_of(&group, replicas)?;
-        let tracers = R::tracers(study);
         let run = agree(
             &group,
-            check_dsmc_memory_block(&group, particles, &block, replicas, dim, tracers)
+            check_dsmc_memory_block(&group, particles, &block, replicas, dim, held::<R>(study))
                 .and_then(|()| Ok(R::start(study, block)?)),
         )?;
         Ok(Self {
@@ -123,13 +128,41 @@ impl<R: ReplicaRun, G: Group> ReplicaJob<R, G> {
         group: G,
     ) -> Result<Self, ExecError> {
         let cp = group::scatter_checkpoint(&group, read, R::checkpoint_replicas, R::split)?;
-        let run = agree(&group, R::resume(cp.run, threads).map_err(Into::into))?;
+        // the run restored, then the memory it will hold (its samples, say,
+        // which grow after the restore) checked as a new run's
+        let run = agree(
+            &group,
+            R::resume(cp.run, threads)
+                .map_err(ExecError::from)
+                .and_then(|run| {
+                    let (replicas, particles, dim) = R::sizes(run.study());
+                    let held = held::<R>(run.study());
+                    check_dsmc_memory_block(&group, particles, &run.block(), replicas, dim, held)
+                        .map(|()| run)
+                }),
+        )?;
         Ok(Self {
             run,
             outputs: cp.outputs,
             start: Instant::now(),
             group,
         })
+    }
+
+    /// The memory estimate of this rank's block, in bytes (what the check
+    /// up front compares with the machine's memory).
+    pub fn memory_estimate(&self) -> f64 {
+        let study = self.run.study();
+        let (replicas, particles, dim) = R::sizes(study);
+        let block = self.run.block();
+        dsmc_block_bytes(
+            &self.group,
+            particles,
+            &block,
+            replicas,
+            dim,
+            held::<R>(study),
+        )
     }
 
     /// The run (this rank's block).
@@ -215,6 +248,19 @@ impl<R: ReplicaRun, G: Group> Job for ReplicaJob<R, G> {
     }
     fn group(&self) -> &dyn Group {
         &self.group
+    }
+    fn memory_estimate(&self) -> f64 {
+        ReplicaJob::memory_estimate(self)
+    }
+}
+
+/// What the replicas of a run of `study` hold besides their particles.
+fn held<R: ReplicaRun>(study: &R::Study) -> Held {
+    let (samples_per_replica, samples_whole) = R::samples_held(study);
+    Held {
+        tracers: R::tracers(study),
+        samples_per_replica,
+        samples_whole,
     }
 }
 

@@ -33,7 +33,14 @@ fn available_memory() -> Option<f64> {
 /// stay in memory (8·d + 1 bytes per particle), and a checkpoint needs a
 /// copy and its text (≈ 3× more).
 pub fn check_dsmc_memory(particles: usize, replicas: usize, dim: usize) -> Result<(), ExecError> {
-    check_dsmc_memory_block(&Solo, particles, &(0..replicas), replicas, dim, 0)
+    check_dsmc_memory_block(
+        &Solo,
+        particles,
+        &(0..replicas),
+        replicas,
+        dim,
+        Held::default(),
+    )
 }
 
 /// Bytes per tracer of a deep-tail run in `dim` dimensions, as the
@@ -51,40 +58,79 @@ pub fn bytes_per_tracer(dim: usize) -> f64 {
     2.0 * record + reservoir + 4.0 * saved
 }
 
-/// [`check_dsmc_memory`] for this rank's `block` of the `replicas` of a
-/// run split over the ranks of an MPI job, with up to `tracers` deep-tail
-/// tracers per replica (the population cap, [`bytes_per_tracer`] each): its replicas' velocities and
-/// their checkpoint (≈ 4× the velocities, as for a whole run), and on
-/// rank 0, which gathers every checkpoint, the others' checkpoint texts
-/// too (≈ 3× their velocities). One process: exactly
-/// [`check_dsmc_memory`].
+/// What the replicas of a DSMC run hold besides their particles, for
+/// [`check_dsmc_memory_block`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Held {
+    /// The most deep-tail tracers a replica holds (its population cap,
+    /// [`bytes_per_tracer`] each; 0 without tracers).
+    pub tracers: usize,
+    /// Bytes of samples a replica holds (a cooling run's trace, with its
+    /// copies in a checkpoint and the checkpoint's text).
+    pub samples_per_replica: f64,
+    /// Bytes of samples rank 0 holds for the whole run (a cooling run's
+    /// replica-averaged trace and its documents).
+    pub samples_whole: f64,
+}
+
+/// The memory estimate, in bytes, of this rank's `block` of the
+/// `replicas` of a DSMC run (`particles` each in `dim` dimensions, with
+/// what they hold besides, `held`) split over the ranks of `g`: its
+/// replicas' velocities and their checkpoint (≈ 4× the velocities, as for
+/// a whole run), their tracers and samples, and on rank 0, which gathers
+/// every checkpoint and the documents, the others' checkpoint texts (≈ 3×
+/// their velocities and tracers, as much as their samples) and the whole
+/// run's samples.
+pub fn dsmc_block_bytes(
+    g: &dyn Group,
+    particles: usize,
+    block: &std::ops::Range<usize>,
+    replicas: usize,
+    dim: usize,
+    held: Held,
+) -> f64 {
+    let per_replica = particles as f64 * (8.0 * dim as f64 + 1.0);
+    let t = held.tracers as f64;
+    let mine = (4.0 * per_replica + t * bytes_per_tracer(dim) + held.samples_per_replica)
+        * block.len() as f64;
+    let others = if g.is_root() {
+        // (the others' checkpoint texts: ≈ 3× their velocities and weights)
+        (3.0 * per_replica + t * 3.0 * (8.0 * dim as f64 + 8.0) + held.samples_per_replica)
+            * replicas.saturating_sub(block.len()) as f64
+            + held.samples_whole
+    } else {
+        0.0
+    };
+    mine + others
+}
+
+/// [`check_memory`] for this rank's `block` of the `replicas` of a DSMC
+/// run ([`dsmc_block_bytes`]), naming what to lower: the particles and
+/// replicas, the tracers' caps of a deep tail, the samples of a run that
+/// holds them, more ranks of an MPI job. One process, nothing held
+/// besides the particles: exactly [`check_dsmc_memory`].
 pub fn check_dsmc_memory_block(
     g: &dyn Group,
     particles: usize,
     block: &std::ops::Range<usize>,
     replicas: usize,
     dim: usize,
-    tracers: usize,
+    held: Held,
 ) -> Result<(), ExecError> {
-    let per_replica = particles as f64 * (8.0 * dim as f64 + 1.0);
-    let t = tracers as f64;
-    let mine = (4.0 * per_replica + t * bytes_per_tracer(dim)) * block.len() as f64;
-    let others = if g.is_root() {
-        // (the others' checkpoint texts: ≈ 3× their velocities and weights)
-        (3.0 * per_replica + t * 3.0 * (8.0 * dim as f64 + 8.0)) * (replicas - block.len()) as f64
-    } else {
-        0.0
-    };
-    let remedy = match (g.size() > 1, tracers > 0) {
-        (true, false) => "lower --particles or --replicas, or start more ranks on other nodes",
-        (false, false) => "lower --particles or --replicas",
-        (true, true) => {
-            "lower --particles, --replicas, --tracers or --max-population, or start more ranks \
-             on other nodes"
-        }
-        (false, true) => "lower --particles, --replicas, --tracers or --max-population",
-    };
-    check_memory(mine + others, remedy)
+    let bytes = dsmc_block_bytes(g, particles, block, replicas, dim, held);
+    let mut flags = vec!["--particles", "--replicas"];
+    if held.tracers > 0 {
+        flags.extend(["--tracers", "--max-population"]);
+    }
+    if held.samples_per_replica > 0.0 || held.samples_whole > 0.0 {
+        flags.push("--samples");
+    }
+    let (last, first) = flags.split_last().expect("flags");
+    let mut remedy = format!("lower {} or {last}", first.join(", "));
+    if g.size() > 1 {
+        remedy.push_str(", or start more ranks on other nodes");
+    }
+    check_memory(bytes, &remedy)
 }
 
 /// The most worker threads a run takes (more would only cost memory and

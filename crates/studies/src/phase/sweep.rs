@@ -315,11 +315,15 @@ impl<G: Group> SweepJob<G> {
             .map(|i| cost_units(&jobs[i]) as f64)
             .sum();
         // the memory of the runs in flight at once: this rank's largest
-        let mut sizes: Vec<f64> = mine.iter().map(|&i| jobs[i].particles as f64).collect();
+        // (particles and cells)
+        let mut sizes = mine
+            .iter()
+            .map(|&i| super::run_bytes(&jobs[i]))
+            .collect::<Result<Vec<f64>, _>>()?;
         sizes.sort_by(|a, b| b.total_cmp(a));
         let peak: f64 = sizes.iter().take(nthreads).sum();
         crate::exec::resources::check_memory(
-            peak * crate::md::run::BYTES_PER_PARTICLE,
+            peak,
             "lower --control-range or --threads, or raise --packing-fraction",
         )?;
         let pool = rayon::ThreadPoolBuilder::new()
