@@ -1486,6 +1486,21 @@ fn found_defects_are_refused() {
         ("tail", "sampling_start", "/run/sampling_start", |t| {
             t["run"]["sampling_start"] = json!(2147483648.0)
         }),
+        // found by the long run of this build (10⁵ cases): a deep tail's
+        // first sample of the sampling dropped (exit code 1 at the end: "no
+        // snapshots were taken"), a deep pilot's study without its deep
+        // spec (a panic when the pilot ended)
+        (
+            "tail-deep",
+            "first and last samples",
+            "/run/accs/1/first/collisions",
+            |t| {
+                t["run"]["accs"][1].as_object_mut().unwrap().remove("first");
+            },
+        ),
+        ("tail-deep", "without deep", "/run/deep/phase_start", |t| {
+            t["run"]["study"]["deep"] = Value::Null
+        }),
         // a parameter out of range: refused without naming the checkpoint
         ("tail", "warmup", "/run/study/warmup", |t| {
             t["run"]["study"]["warmup"] = json!(-2.0)

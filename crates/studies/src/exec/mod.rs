@@ -17,9 +17,11 @@
 //! work a step takes, so an interrupt is seen within a fraction of a
 //! second at any system size. The cut of a run into steps never changes
 //! its result (each job guarantees it). Where a run cannot be checkpointed
-//! exactly in the middle of a step (DSMC between two sample points) the
-//! partial results are written at once and the run is completed to the
-//! next exact point before the checkpoint is written.
+//! exactly in the middle of a step ([`Job::at_exact_point`] false; every
+//! run of `cool`, `tail`, `md` and `phase` is exact between any two steps
+//! now, `cool` since its steps on the time axis are bounded in collisions)
+//! the partial results are written at once and the run is completed to
+//! the next exact point before the checkpoint is written.
 //!
 //! The ranks of an MPI job ([`group`]) run the same loop in lockstep:
 //! rank 0 plans each step for all, after each step they agree on one

@@ -128,6 +128,15 @@ impl ReplicaAcc {
         if bins.into_iter().any(|b| *b != s.bins) {
             return Err("histogram bins not the study's".into());
         }
+        // the first and the last sample of the sampling come together, the
+        // first not after the last (a first sample dropped: "no snapshots
+        // were taken" with exit code 1 at the end, found by the long
+        // checkpoint fuzz; a first ahead: an overflow)
+        match (&self.first, &self.prev) {
+            (None, None) => {}
+            (Some(a), Some(b)) if a.collisions <= b.collisions && a.candidates <= b.candidates => {}
+            _ => return Err("first and last samples of the sampling not in order".into()),
+        }
         let d = s.gas.dim();
         let histograms = self
             .pilot

@@ -125,6 +125,19 @@ impl HcsRun {
         {
             return Err(bad());
         }
+        // a deep sampler's state or phase in a study without its deep spec
+        // (`study.deep` = null in a pilot: a panic when the pilot ended,
+        // found by the long checkpoint fuzz)
+        if study.deep.is_none()
+            && (cp.deep.is_some()
+                || matches!(cp.phase, Phase::Pilot { .. } | Phase::DeepWarmup { .. }))
+        {
+            return Err(StudyError::Parameter(ParameterError::Inconsistent(
+                "checkpoint is inconsistent: a deep sampler's state or phase in a study without \
+                 deep"
+                    .into(),
+            )));
+        }
         let ok = match cp.phase {
             Phase::Warmup { done } => done <= study.warmup,
             Phase::Pilot { stage, next } => {
