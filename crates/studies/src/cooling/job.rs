@@ -9,8 +9,8 @@ use super::{CoolingStudy, CoolingTrace};
 use crate::arrays;
 use crate::catalog::{self, CatalogError, Inputs, IntoOutput, Output, Run, Study, Table};
 use crate::exec::checkpoint::{self, Read};
-use crate::exec::group::Group;
 use crate::exec::group::Solo;
+use crate::exec::group::{Channel, Group};
 use crate::exec::replicas::{ReplicaJob, ReplicaRun};
 use crate::exec::{with_traffic, ExecError};
 use crate::StudyError;
@@ -20,6 +20,18 @@ use std::path::Path;
 
 /// A cooling run driven by the executor.
 pub type CoolJob<G> = ReplicaJob<CoolingRun, G>;
+
+/// Bytes per sample point and replica of a cooling run, for the memory
+/// check: the sample in the replica's trace (112 bytes) and its copy in a
+/// checkpoint or a document's part, and the checkpoint's text (≈ 320
+/// bytes: 14 numbers).
+pub const BYTES_PER_SAMPLE: f64 = 2.0 * std::mem::size_of::<granular_dsmc::Sample>() as f64 + 320.0;
+
+/// Bytes per sample point of the whole run (rank 0), for the memory check:
+/// the replica-averaged point and the documents made of it (the JSON tree
+/// of the trace, its text, the CSV) — measured: 10⁶ points of one replica
+/// peaked at 1.2 GB.
+pub const BYTES_PER_POINT: f64 = 1536.0;
 
 /// A completed cooling run (rank 0).
 #[derive(Debug, Clone)]
@@ -63,6 +75,10 @@ impl ReplicaRun for CoolingRun {
     fn sizes(s: &CoolingStudy) -> (usize, usize, usize) {
         (s.replicas, s.particles, s.gas.dim())
     }
+    fn samples_held(s: &CoolingStudy) -> (f64, f64) {
+        let points = s.samples as f64 + 1.0;
+        (points * BYTES_PER_SAMPLE, points * BYTES_PER_POINT)
+    }
     fn start(study: &CoolingStudy, block: Range<usize>) -> Result<Self, StudyError> {
         CoolingRun::new_block(study, block)
     }
@@ -93,18 +109,27 @@ impl ReplicaRun for CoolingRun {
     fn plan(&self, work: f64) -> CoolingStep {
         CoolingRun::plan(self, work)
     }
-    fn step(&mut self, plan: CoolingStep, _: &dyn Group) -> Result<bool, StudyError> {
-        self.advance_planned(plan)
+    fn step(&mut self, plan: CoolingStep, group: &dyn Group) -> Result<bool, StudyError> {
+        let done = self.advance_planned(plan);
+        if group.size() == 1 || !matches!(plan, CoolingStep::Points { .. }) {
+            return done;
+        }
+        // on the time axis the collision bound of a step may stop the
+        // replicas of one rank short of the last point and not another's:
+        // the run is complete when every rank's block is (every rank calls
+        // this, whatever its outcome, so that none waits for another)
+        let open = group.max_u64(&[u64::from(!matches!(done, Ok(true)))], Channel::Control);
+        done.map(|d| d && open[0] == 0)
     }
     fn fraction_done(&self) -> f64 {
         CoolingRun::fraction_done(self)
     }
     fn at_exact_point(&self) -> bool {
-        self.at_sample_point()
+        // a checkpoint resumes bit for bit between any two steps
+        true
     }
     fn checkpoint(&self) -> Result<CoolingCheckpoint, ExecError> {
-        CoolingRun::checkpoint(self)
-            .ok_or_else(|| ExecError::Failed("no checkpoint between two sample points".into()))
+        Ok(CoolingRun::checkpoint(self))
     }
     fn part(&self) -> CoolingPart {
         CoolingRun::part(self)

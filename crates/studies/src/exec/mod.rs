@@ -17,9 +17,11 @@
 //! work a step takes, so an interrupt is seen within a fraction of a
 //! second at any system size. The cut of a run into steps never changes
 //! its result (each job guarantees it). Where a run cannot be checkpointed
-//! exactly in the middle of a step (DSMC between two sample points) the
-//! partial results are written at once and the run is completed to the
-//! next exact point before the checkpoint is written.
+//! exactly in the middle of a step ([`Job::at_exact_point`] false; every
+//! run of `cool`, `tail`, `md` and `phase` is exact between any two steps
+//! now, `cool` since its steps on the time axis are bounded in collisions)
+//! the partial results are written at once and the run is completed to
+//! the next exact point before the checkpoint is written.
 //!
 //! The ranks of an MPI job ([`group`]) run the same loop in lockstep:
 //! rank 0 plans each step for all, after each step they agree on one
@@ -173,6 +175,12 @@ pub trait Job {
     fn document(&self) -> Result<Value, ExecError>;
     /// The processes that run the job.
     fn group(&self) -> &dyn Group;
+    /// The memory the job is estimated to hold at most, in bytes (the
+    /// estimate that the check up front compares with the machine's; 0
+    /// for a job without one).
+    fn memory_estimate(&self) -> f64 {
+        0.0
+    }
 }
 
 /// What a front end does while a run is driven: shows progress, says
