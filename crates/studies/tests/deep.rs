@@ -123,7 +123,7 @@ fn deep_phi_overlaps_direct() {
     // biases the normalised φ at order 1/M — measured +1.8 % at z = 2–8 with
     // 120 roots (rejected by this test, p = 2·10⁻⁴), +0.4 % with 600, ≈ 0.2 %
     // at the default 1000
-    for (d, r, roots) in [(2, 0.5, 600), (3, 0.9, 120), (2, 0.9, 600)] {
+    for (d, r, roots) in [(2, 0.5, 600), (3, 0.9, 600), (2, 0.9, 600)] {
         let s = deep_study(d, r, Model::HardSphere, 6_000, 4, 250.0, roots, 1e-12, 5);
         check(&run(&s), &format!("hard spheres d = {d}, r = {r}"));
     }

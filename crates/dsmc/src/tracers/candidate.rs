@@ -68,25 +68,28 @@ impl<const D: usize> Tracers<D> {
 
     /// Implicit capture at a candidate of tracer `t`: its weight is
     /// multiplied by 1 − p, p the probability that the candidate is a
-    /// removal by a reservoir partner faster than `far` times the tracer's
-    /// speed, and such candidates are then redrawn (the candidate is drawn
-    /// conditioned on not being one). E[w'] = w(1 − p): the same expected
-    /// weighted measure as the random removal, without the jumps of the
-    /// total weight that removing a whole tracer causes (they bias the
-    /// normalised estimate Σw1[z ∈ bin]/Σw at order 1/M). p needs the
-    /// isotropic mean of |v − u| over the faster partners: the Maxwell model
-    /// has no |g| (`far` = 1); for hard spheres in d = 3 it is exactly
-    /// |u| + |v|²/(3|u|) (`far` = 1); for hard disks it is |u|·₂F₁(−½, −½;
-    /// 1; |v|²/|u|²), summed as a series for partners more than twice as
-    /// fast (`far` = 2), while partners up to twice as fast still remove at
-    /// random. `bound` is the per-tracer candidate rate B (units of λ'; the
-    /// Maxwell model: unused). Returns `far` (∞ without a reservoir:
-    /// nothing captured).
+    /// removal by a reservoir partner faster than the returned speed c_cap
+    /// (thermal units, at least the tracer's), and such candidates are then
+    /// redrawn (the candidate is drawn conditioned on not being one); the
+    /// partners between the tracer's speed and c_cap still remove at random.
+    /// E[w'] = w(1 − p): the same expected weighted measure as the random
+    /// removal, without the jumps of the total weight that removing a whole
+    /// tracer causes (they bias the normalised estimate Σw1[z ∈ bin]/Σw at
+    /// order 1/M). p needs the isotropic mean of |v − u| over the captured
+    /// partners: the Maxwell model has no |g|; for hard spheres in d = 3 it
+    /// is exactly |u| + |v|²/(3|u|), summed over the members above the edge
+    /// c_cap of the tracer's cell of [`Reservoir::capture_cell`] (a table
+    /// lookup, no search); for hard disks it is |u|·₂F₁(−½, −½; 1;
+    /// |v|²/|u|²), summed as a series for partners more than twice as fast
+    /// (c_cap = 2x, a search from the tracer's hint). `bound` is the rate
+    /// bound of the tracer's candidates, b_t of [`Self::hs_own_bound`]
+    /// (units of λ'; at least its speed, which the negligible-p shortcut
+    /// needs; the Maxwell model: unused). Returns c_cap (∞ without a
+    /// reservoir: nothing captured).
     pub(super) fn capture(&mut self, t: usize, vth2: f64, bound: f64, maxwell: bool) -> f64 {
         if !self.res_active() {
             return f64::INFINITY;
         }
-        let far = if maxwell || D == 3 { 1.0 } else { 2.0 };
         let vth = vth2.sqrt();
         let x = self.tr[t].speed / vth;
         let negligible = if maxwell {
@@ -95,52 +98,55 @@ impl<const D: usize> Tracers<D> {
             self.reservoir.x_negligible
         };
         if x >= negligible {
-            // p < 2^−54: 1 − p is exactly 1 (see Reservoir::x_negligible)
-            return far;
+            // p < 2^−54 for all partners faster than the tracer (twice as
+            // fast, disks): 1 − p is exactly 1 (see Reservoir::x_negligible)
+            return if maxwell || D == 3 { x } else { 2.0 * x };
         }
-        let hint = self.tr[t].res;
-        let (p, i) = if maxwell {
-            let ([s0, _, _], i) = self.reservoir.faster_than(x, hint);
-            (s0 / (1.0 + self.reservoir.frac_w), i)
-        } else if D == 3 {
-            let ([_, s1, sm1], i) = self.reservoir.faster_than(x, hint);
-            (vth * (s1 + x * x * sm1 / 3.0) / bound, i)
+        let (p, c_cap) = if maxwell || D == 3 {
+            let cell = self.reservoir.capture_cell(x);
+            let [s0, s1, sm1] = cell.above;
+            let p = if maxwell {
+                s0 / (1.0 + self.reservoir.frac_w)
+            } else {
+                vth * (s1 + x * x * sm1 / 3.0) / bound
+            };
+            (p, cell.c)
         } else {
-            let (m, i) = self.reservoir.disk_mean_far(x, hint);
-            (vth * m / bound, i)
+            let (m, i) = self.reservoir.disk_mean_far(x, self.tr[t].res);
+            self.tr[t].res = i;
+            (vth * m / bound, 2.0 * x)
         };
         let tr = &mut self.tr[t];
-        tr.res = i;
         tr.weight *= (1.0 - p).max(0.0);
-        far
+        c_cap
     }
 
     /// The start of every tracer candidate: counts it, merges the light
     /// tracers when due (None: the population changed, the candidate ends),
-    /// else picks its tracer and applies the implicit capture (`bound`,
-    /// `maxwell`: see [`Self::capture`]). Returns the tracer and the squared
-    /// speed above which a reservoir partner is redrawn.
+    /// else picks its tracer.
     #[inline]
-    fn begin_candidate<G: Rng + ?Sized>(
-        &mut self,
-        vth2: f64,
-        bound: f64,
-        maxwell: bool,
-        rng: &mut G,
-    ) -> Option<(usize, f64)> {
+    fn begin_candidate<G: Rng + ?Sized>(&mut self, vth2: f64, rng: &mut G) -> Option<usize> {
         self.counters.candidates += 1;
         if self.merge_due(vth2, rng) {
             return None;
         }
-        let t = self.pick(rng);
-        let far = self.capture(t, vth2, bound, maxwell);
-        Some((t, far * far * self.tr[t].speed * self.tr[t].speed))
+        Some(self.pick(rng))
     }
 
     /// One hard-sphere tracer candidate against the bulk `bulk` (stored
     /// units) with bulk speed bound `b1` and squared thermal speed `vth2`.
     /// Returns true if the total tracer rate changed (split, removal,
     /// emission or a new speed bound).
+    ///
+    /// **Two stages.** The candidates come at the common rate λ'B per tracer
+    /// (B with the largest speed s_T, [`Self::hs_bound`]); the first stage
+    /// keeps one with probability b_t/B, b_t the same bound with the
+    /// tracer's own speed ([`Self::hs_own_bound`]), decided on the tracer's
+    /// record alone. The kept candidates are a Poisson stream of rate λ'b_t,
+    /// which bounds the tracer's true rate as B does: the capture and the
+    /// partner are drawn against b_t (the first stage refuses about half
+    /// the candidates of a deep run, before any reservoir lookup or partner
+    /// load).
     pub(crate) fn hs_candidate<R: Restitution, G: Rng + ?Sized>(
         &mut self,
         bulk: &[[f64; D]],
@@ -149,20 +155,28 @@ impl<const D: usize> Tracers<D> {
         restitution: &R,
         rng: &mut G,
     ) -> bool {
-        let Some((t, s2)) = self.begin_candidate(vth2, self.hs_bound(b1), false, rng) else {
+        let Some(t) = self.begin_candidate(vth2, rng) else {
             return true;
         };
-        let outcome = loop {
-            let o = self.hs_partner(t, bulk, b1, vth2, rng);
-            match o {
-                Some((u, true)) if norm2(&u) > s2 => continue,
-                _ => break o,
+        let own = self.hs_own_bound(self.tr[t].speed, b1);
+        // x < b_t: kept, and then uniform on [0, b_t) (the first partner draw)
+        let mut x = rng.random::<f64>() * self.hs_bound(b1);
+        let outcome = if x < own {
+            let c_cap = self.capture(t, vth2, own, false);
+            loop {
+                let o = self.hs_partner(t, x, own, bulk, b1, vth2, rng);
+                match o {
+                    Some((_, Some(c))) if c > c_cap => x = rng.random::<f64>() * own,
+                    _ => break o,
+                }
             }
+        } else {
+            None
         };
         match outcome {
             Some((partner, fast)) => {
                 let p = hard_sphere_impulse(&sub(&self.tr[t].v, &partner), rng);
-                self.collide(t, partner, fast, &p, vth2, restitution, rng)
+                self.collide(t, partner, fast.is_some(), &p, vth2, restitution, rng)
             }
             // the band is checked at every candidate: the bath's cooling
             // moves z up between collisions, and late splits cost
@@ -171,42 +185,52 @@ impl<const D: usize> Tracers<D> {
         }
     }
 
-    /// The partner of tracer `t`'s hard-sphere candidate if it is accepted,
-    /// and whether it is a reservoir (fast) partner.
+    /// The partner of tracer `t`'s hard-sphere candidate for the uniform
+    /// `x` ∈ [0, `own`) (`own` = b_t, [`Self::hs_own_bound`]) if it is
+    /// accepted, and for a reservoir (fast) partner its member's speed c_s
+    /// (thermal units): for x below s + s_p (s the tracer's speed) a
+    /// uniform bulk partner, accepted with probability |g|/(s + s_p);
+    /// beyond, a reservoir member drawn with probability ∝ w_s(s + c_s v̄_th),
+    /// accepted with probability |g|/(s + c_s v̄_th).
+    #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(super) fn hs_partner<G: Rng + ?Sized>(
         &mut self,
         t: usize,
+        x: f64,
+        own: f64,
         bulk: &[[f64; D]],
         b1: f64,
         vth2: f64,
         rng: &mut G,
-    ) -> Option<([f64; D], bool)> {
-        let a = self.s_t + self.bulk_bound(b1);
-        let x = rng.random::<f64>() * self.hs_bound(b1);
+    ) -> Option<([f64; D], Option<f64>)> {
+        let s = self.tr[t].speed;
+        let a = s + self.bulk_bound(b1);
+        debug_assert!(x < own);
         if x < a {
             let wj = self.bulk_pick(bulk, rng);
             if self.in_reservoir_range(&wj, vth2) || x * x >= norm2(&sub(&self.tr[t].v, &wj)) {
                 return None;
             }
-            Some((wj, false))
+            Some((wj, None))
         } else {
             let (by_w, by_wc) = (
                 self.reservoir.by_w.as_ref()?,
                 self.reservoir.by_wc.as_ref()?,
             );
-            let s = if x - a < self.s_t * self.reservoir.frac_w {
+            let m = if x - a < s * self.reservoir.frac_w {
                 by_w.sample(rng)
             } else {
                 by_wc.sample(rng)
             };
-            let bound = self.s_t + self.reservoir.entries[s].c * self.vth2_bound.sqrt();
-            let u = self.reservoir_partner(s, vth2.sqrt(), rng);
+            let c = self.reservoir.entries[m].c;
+            let bound = s + c * self.vth2_bound.sqrt();
+            let u = self.reservoir_partner(m, vth2.sqrt(), rng);
             let acc = rng.random::<f64>() * bound;
             if acc * acc >= norm2(&sub(&self.tr[t].v, &u)) {
                 return None;
             }
-            Some((u, true))
+            Some((u, Some(c)))
         }
     }
 
@@ -219,24 +243,24 @@ impl<const D: usize> Tracers<D> {
         restitution: &R,
         rng: &mut G,
     ) -> bool {
-        let Some((t, s2)) = self.begin_candidate(vth2, 1.0, true, rng) else {
+        let Some(t) = self.begin_candidate(vth2, rng) else {
             return true;
         };
+        let c_cap = self.capture(t, vth2, 1.0, true);
         let per_tracer = self.maxwell_rate() / self.tr.len() as f64;
         let partner = loop {
             let x = rng.random::<f64>() * per_tracer;
             let o = if x < 1.0 {
                 let wj = self.bulk_pick(bulk, rng);
-                (!self.in_reservoir_range(&wj, vth2)).then_some((wj, false))
+                (!self.in_reservoir_range(&wj, vth2)).then_some((wj, None))
             } else {
-                self.reservoir
-                    .by_w
-                    .as_ref()
-                    .map(|by_w| by_w.sample(rng))
-                    .map(|s| (self.reservoir_partner(s, vth2.sqrt(), rng), true))
+                self.reservoir.by_w.as_ref().map(|by_w| by_w.sample(rng)).map(|m| {
+                    let c = self.reservoir.entries[m].c;
+                    (self.reservoir_partner(m, vth2.sqrt(), rng), Some(c))
+                })
             };
             match o {
-                Some((u, true)) if norm2(&u) > s2 => continue,
+                Some((_, Some(c))) if c > c_cap => continue,
                 _ => break o,
             }
         };
@@ -244,7 +268,7 @@ impl<const D: usize> Tracers<D> {
             Some((partner, fast)) => {
                 let n: [f64; D] = unit_vector(rng);
                 let gn = granular_kinetics::vector::dot(&sub(&self.tr[t].v, &partner), &n);
-                self.collide(t, partner, fast, &scale(gn, &n), vth2, restitution, rng)
+                self.collide(t, partner, fast.is_some(), &scale(gn, &n), vth2, restitution, rng)
             }
             None => self.check_split(t, vth2),
         }

@@ -60,7 +60,10 @@
 //! (*implicit capture*: at each candidate the tracer's weight is multiplied
 //! by 1 − p, p the probability that the candidate would be a removal, and
 //! the candidate is drawn conditioned on not being one — exact where p has
-//! a closed form, see [`Tracers`]'s `capture`), and an emitted tracer
+//! a closed form, for the partners beyond the edge of the tracer's cell of
+//! a 2048-cell table over the reservoir's speeds (d = 3 and the Maxwell
+//! model; d = 2: beyond twice the tracer's speed), see [`Tracers`]'s
+//! `capture`; the few partners between remove at random), and an emitted tracer
 //! lighter than 1/8 of its band's target survives Russian roulette at 1/8
 //! of the target (merged later, exactly).
 //!
@@ -70,12 +73,15 @@
 //! the last refresh), and |v_t − u_s| ≤ s_T + c_s v̄_th for reservoir
 //! partners. A candidate picks a tracer uniformly (rate λ'B per tracer with
 //! B = s_T + s_p + (s_T W_p + v̄_th Σ_res w_s c_s)/W, W_p the reservoir's
-//! weight), then with a uniform x ∈ [0, B): for x < s_T + s_p a uniform bulk
-//! particle, accepted with probability |g|/(s_T + s_p) (and refused if it
+//! weight) and a uniform x ∈ [0, B); it is kept if x < b_t, the same bound
+//! with the tracer's own speed s in place of s_T (a first stage decided on
+//! the tracer's record alone, which refuses about half of a deep run's
+//! candidates). Then, x being uniform on [0, b_t): for x < s + s_p a uniform
+//! bulk particle, accepted with probability |g|/(s + s_p) (and refused if it
 //! lies in the reservoir's range z ≥ z_p); otherwise a reservoir member
-//! drawn with probability ∝ w_s(s_T + c_s v̄_th) (two alias tables),
-//! accepted with probability |g|/(s_T + c_s v̄_th). Every tracer–partner
-//! pair then collides at exactly λ'|g| times the partner's mass in ν.
+//! drawn with probability ∝ w_s(s + c_s v̄_th) (two alias tables), accepted
+//! with probability |g|/(s + c_s v̄_th). Every tracer–partner pair then
+//! collides at exactly λ'|g| times the partner's mass in ν.
 //!
 //! # Splitting and merging (weight windows)
 //!
@@ -150,8 +156,9 @@ struct Tracer<const D: usize> {
     /// The band when last looked at (a hint: the band of the current z is
     /// found by walking from it, usually zero steps).
     band: u32,
-    /// The reservoir index found by the last capture lookup (a hint in the
-    /// same way; [`NO_HINT`] after a rebuild of the reservoir).
+    /// The reservoir index found by the last capture lookup of a hard disk
+    /// (a hint in the same way; [`NO_HINT`] after a rebuild of the
+    /// reservoir).
     res: u32,
 }
 
@@ -462,6 +469,21 @@ impl<const D: usize> Tracers<D> {
         let a = self.s_t + self.bulk_bound(b1);
         if self.res_active() {
             a + self.s_t * self.reservoir.frac_w + self.vth2_bound.sqrt() * self.reservoir.frac_wc
+        } else {
+            a
+        }
+    }
+
+    /// The bound b_t of the hard-sphere candidate rate of one tracer of
+    /// speed `speed` (units of λ', stored speed units): B with the tracer's
+    /// own speed in place of s_T, s + s_p + (s W_p + v̄_th Σ w_s c_s)/W ≤ B,
+    /// since |v_t − v_j| ≤ s + s_p for the bulk partners used and
+    /// |v_t − u_s| ≤ s + c_s v̄_th for the reservoir's.
+    #[inline]
+    fn hs_own_bound(&self, speed: f64, b1: f64) -> f64 {
+        let a = speed + self.bulk_bound(b1);
+        if self.res_active() {
+            a + speed * self.reservoir.frac_w + self.vth2_bound.sqrt() * self.reservoir.frac_wc
         } else {
             a
         }

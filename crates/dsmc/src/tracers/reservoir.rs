@@ -27,6 +27,13 @@ pub(super) struct Reservoir {
     pub(super) grid: Vec<u32>,
     /// Cell width h of the grid.
     pub(super) grid_h: f64,
+    /// The capture table: for cell k of width `cap_h` over [0, c_max],
+    /// its upper edge (k + 1)·h (∞ for the last entry) and the suffix sums
+    /// of [`Self::entries`] over the members faster than it (see
+    /// [`Self::capture_cell`]).
+    pub(super) cap: Vec<Entry>,
+    /// Cell width of [`Self::cap`].
+    pub(super) cap_h: f64,
     /// Tracers at least this fast (thermal units) have a removal
     /// probability p < 2^−55 per candidate, so that 1 − p rounds to exactly
     /// 1: the implicit capture is skipped for them (bit for bit the same).
@@ -46,6 +53,12 @@ pub(super) struct Entry {
     pub(super) c: f64,
     pub(super) above: [f64; 3],
 }
+
+/// Cells of the capture table (32 B each: 64 KiB, cache-resident). The
+/// members within one cell above a tracer remove at random instead of by
+/// weight: about β·c_max/CAPTURE_CELLS of the removal probability (≈ 3 %
+/// for a deep hard-sphere run).
+const CAPTURE_CELLS: usize = 2048;
 
 /// Terms of the series of the isotropic mean |v − u| in d = 2 for
 /// |u| ≥ 2|v| (see [`Tracers::capture`]): the remainder is below 10⁻¹⁶.
@@ -100,6 +113,16 @@ impl Reservoir {
         let grid = (0..=cells)
             .map(|k| members.partition_point(|m| m.0 <= k as f64 * grid_h) as u32)
             .collect();
+        // the capture table: the sums over the members above each cell edge
+        let cap_h = c_max / CAPTURE_CELLS as f64;
+        let cap: Vec<Entry> = (1..=CAPTURE_CELLS)
+            .map(|k| k as f64 * cap_h)
+            .chain([f64::INFINITY])
+            .map(|c| Entry {
+                c,
+                above: above[members.partition_point(|m| m.0 <= c)],
+            })
+            .collect();
         // the smallest member speed from which the removal probability
         // bounds stay below 2^−55 (they fall with x)
         let eps = 2f64.powi(-55);
@@ -137,6 +160,8 @@ impl Reservoir {
             above_disk,
             grid,
             grid_h,
+            cap,
+            cap_h,
         }
     }
 
@@ -173,12 +198,18 @@ impl Reservoir {
         self.first_above(x)
     }
 
-    /// The suffix sums over the members faster than x (thermal units) and
-    /// the index of the first of them, searched from `hint`.
+    /// The capture cell of speed x (thermal units): the first entry of the
+    /// capture table whose edge c is at least x, with the suffix sums over
+    /// the members faster than c (all faster than x; those in (x, c] are
+    /// not among them). The edges ascend to ∞, so the walk ends; it starts
+    /// at the cell of x and steps at most once (rounding of x/h).
     #[inline]
-    pub(super) fn faster_than(&self, x: f64, hint: u32) -> ([f64; 3], u32) {
-        let i = self.first_above_from(x, hint);
-        (self.entries[i].above, i as u32)
+    pub(super) fn capture_cell(&self, x: f64) -> &Entry {
+        let mut k = ((x / self.cap_h) as usize).min(self.cap.len() - 1);
+        while self.cap[k].c < x {
+            k += 1;
+        }
+        &self.cap[k]
     }
 
     /// d = 2: Σ_{c_k > 2x} (w_k/W) c_k ₂F₁(−½, −½; 1; (x/c_k)²), the
