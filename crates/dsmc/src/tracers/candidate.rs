@@ -254,10 +254,14 @@ impl<const D: usize> Tracers<D> {
                 let wj = self.bulk_pick(bulk, rng);
                 (!self.in_reservoir_range(&wj, vth2)).then_some((wj, None))
             } else {
-                self.reservoir.by_w.as_ref().map(|by_w| by_w.sample(rng)).map(|m| {
-                    let c = self.reservoir.entries[m].c;
-                    (self.reservoir_partner(m, vth2.sqrt(), rng), Some(c))
-                })
+                self.reservoir
+                    .by_w
+                    .as_ref()
+                    .map(|by_w| by_w.sample(rng))
+                    .map(|m| {
+                        let c = self.reservoir.entries[m].c;
+                        (self.reservoir_partner(m, vth2.sqrt(), rng), Some(c))
+                    })
             };
             match o {
                 Some((_, Some(c))) if c > c_cap => continue,
@@ -268,7 +272,15 @@ impl<const D: usize> Tracers<D> {
             Some((partner, fast)) => {
                 let n: [f64; D] = unit_vector(rng);
                 let gn = granular_kinetics::vector::dot(&sub(&self.tr[t].v, &partner), &n);
-                self.collide(t, partner, fast.is_some(), &scale(gn, &n), vth2, restitution, rng)
+                self.collide(
+                    t,
+                    partner,
+                    fast.is_some(),
+                    &scale(gn, &n),
+                    vth2,
+                    restitution,
+                    rng,
+                )
             }
             None => self.check_split(t, vth2),
         }
