@@ -213,6 +213,16 @@ fn interrupt(child: Child) -> (std::process::Output, Duration) {
     (out, sent.elapsed())
 }
 
+/// [`interrupt`], which must end the run with exit code 130 within `limit`;
+/// the output.
+fn interrupted_within(child: Child, limit: Duration) -> std::process::Output {
+    let (out, took) = interrupt(child);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(took < limit, "took {took:?} to act on SIGINT");
+    out
+}
+
 /// Interrupts the run with SIGINT: exit code 130, a final checkpoint and
 /// partial results marked as such; the resumed run ends as the uninterrupted one.
 fn sigint_then_resume(args: fn(&Path) -> Vec<String>) {
@@ -319,15 +329,9 @@ fn cool_far_stop_acts_on_sigint_at_once() {
     let mut child = spawn_with_checkpoint(args, &ck);
     assert!(wait_for(&ck, &mut child), "no checkpoint");
     std::thread::sleep(Duration::from_millis(100));
-    let (out, took) = interrupt(child);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
     // hours before the steps were bounded; a fraction of a second now (a
     // wide margin for a loaded machine)
-    assert!(
-        took < Duration::from_secs(10),
-        "took {took:?} to act on SIGINT"
-    );
+    interrupted_within(child, Duration::from_secs(10));
     let partial = doc(&json);
     assert_eq!(partial["partial"], true, "{partial}");
     assert_eq!(partial["parameters"]["stop"]["value"], 4.3e9, "{partial}");
@@ -345,13 +349,7 @@ fn cool_far_stop_acts_on_sigint_at_once() {
         assert!(child.try_wait().unwrap().is_none(), "the resumed run ended");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let (out, took) = interrupt(child);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
-    assert!(
-        took < Duration::from_secs(10),
-        "took {took:?} to act on SIGINT"
-    );
+    interrupted_within(child, Duration::from_secs(10));
     assert_eq!(doc(&json)["partial"], true);
 }
 
@@ -675,13 +673,7 @@ fn early_sigint(args: fn(&Path) -> Vec<String>, after: Duration) -> serde_json::
     let mut child = spawn_with_checkpoint(args(&json), &ck);
     assert!(wait_for(&ck, &mut child), "no checkpoint");
     std::thread::sleep(after);
-    let (out, took) = interrupt(child);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
-    assert!(
-        took < Duration::from_secs(2),
-        "took {took:?} to act on SIGINT"
-    );
+    interrupted_within(child, Duration::from_secs(2));
     partial_then_resumed(&json, &ck, &expected)
 }
 
@@ -742,10 +734,8 @@ fn sigint_during_the_setup_ends_at_once() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(150));
-    let (out, took) = interrupt(child);
+    let out = interrupted_within(child, Duration::from_secs(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
-    assert!(took < Duration::from_secs(2), "took {took:?}");
     assert!(err.contains("nothing was simulated"), "{err}");
     let partial = doc(&json);
     assert_eq!(partial["partial"], true);

@@ -269,11 +269,12 @@ impl Selector {
         }
     }
 
-    /// Makes at least `k` (≤ `RING − CHUNK`) candidates available.
+    /// Makes at least `k` (≤ `RING − CHUNK`) candidates available (more
+    /// than one chunk from an empty ring: a fresh or restored selector).
     #[inline(always)]
     pub fn ensure(&mut self, k: usize) {
         debug_assert!(k <= RING - CHUNK);
-        if self.filled - self.pos < k as u64 {
+        while self.filled - self.pos < k as u64 {
             self.refill();
         }
     }
