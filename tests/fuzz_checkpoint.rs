@@ -1501,6 +1501,22 @@ fn found_defects_are_refused() {
         ("tail-deep", "without deep", "/run/deep/phase_start", |t| {
             t["run"]["study"]["deep"] = Value::Null
         }),
+        // found by the short run under overflow checks (`scripts/test
+        // checked`): a counter set to 2⁶⁴ − 1 that the next event or merge
+        // added to (a silent wrap in a release build) — an MD particle's
+        // trajectory changes and collisions, a deep pilot's bin count
+        ("md-box-3d", "trajectory-change", "/sim/changes/0", |t| {
+            t["sim"]["changes"][0] = json!(u64::MAX)
+        }),
+        ("md-box", "twice the", "/sim/collisions/1", |t| {
+            t["sim"]["collisions"][1] = json!(u64::MAX)
+        }),
+        (
+            "tail-deep",
+            "bin counts",
+            "/run/accs/0/pilot/blocks/0/counts/0",
+            |t| t["run"]["accs"][0]["pilot"]["blocks"][0]["counts"][0] = json!(u64::MAX),
+        ),
         // a parameter out of range: refused without naming the checkpoint
         ("tail", "warmup", "/run/study/warmup", |t| {
             t["run"]["study"]["warmup"] = json!(-2.0)

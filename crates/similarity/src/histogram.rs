@@ -268,6 +268,12 @@ impl ScaledDistribution {
             self.max_blocks,
             self.blocks.len(),
             self.z_max,
+        )?;
+        check_counts(
+            self.blocks
+                .iter()
+                .chain(std::iter::once(&self.current))
+                .map(|b| (&b.counts[..], b.samples, b.snapshots)),
         )
     }
 
@@ -787,7 +793,12 @@ impl WeightedDistribution {
         if self.z_sum.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
             return Err(invalid("a weighted Σ w z that is not finite and ≥ 0"));
         }
-        Ok(())
+        check_counts(
+            self.blocks
+                .iter()
+                .chain(std::iter::once(&self.current))
+                .map(|b| (&b.counts[..], b.samples, b.snapshots)),
+        )
     }
 
     /// Bin specification.
@@ -946,6 +957,32 @@ fn check_blocking(
     if !(z_max.is_finite() && z_max >= 0.0) {
         return Err(invalid(format!(
             "largest z = {z_max} must be finite and ≥ 0"
+        )));
+    }
+    Ok(())
+}
+
+/// The counts of blocks `(counts per bin, samples, snapshots)`: each block's
+/// bins sum to its samples (every sample falls in one bin), and the samples
+/// and snapshots of all blocks stay below 2⁶² — a count set near 2⁶⁴ by
+/// hand overflowed at the next merge of blocks (found by the checkpoint
+/// fuzz under overflow checks: a silent wrap in a release build).
+fn check_counts<'a>(blocks: impl Iterator<Item = (&'a [u64], u64, u64)>) -> Result<()> {
+    const LIMIT: u128 = 1 << 62;
+    let (mut samples, mut snapshots) = (0u128, 0u128);
+    for (counts, n, s) in blocks {
+        let binned: u128 = counts.iter().map(|&c| c as u128).sum();
+        if binned != n as u128 {
+            return Err(invalid(format!(
+                "a block whose bin counts sum to {binned}, not its {n} samples"
+            )));
+        }
+        samples += n as u128;
+        snapshots += s as u128;
+    }
+    if samples > LIMIT || snapshots > LIMIT {
+        return Err(invalid(format!(
+            "{samples} samples in {snapshots} snapshots: more than 2^62"
         )));
     }
     Ok(())

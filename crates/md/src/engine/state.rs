@@ -79,6 +79,74 @@ fn inconsistent(what: impl Into<String>) -> MdError {
     ParameterError::Inconsistent(format!("MD state: {}", what.into())).into()
 }
 
+/// The largest count a restored state may hold: 2⁶² events (centuries of
+/// work at 10⁸ events per second), far from the 2⁶⁴ − 1 at which the
+/// engine's additions overflow.
+const COUNT_LIMIT: u64 = 1 << 62;
+
+/// The counters of a state against each other: every particle's trajectory
+/// changes and collisions below [`COUNT_LIMIT`], the collisions of all
+/// particles twice the pair collisions (each collision counts for both
+/// partners), every kind of event at most all events, the collapse window
+/// the engine's own (10 max(N, 1000) events) with its next check within one
+/// window ahead and its start not after now. A counter set to 2⁶⁴ − 1 by
+/// hand was added to at the next event (found by the checkpoint fuzz under
+/// overflow checks: a silent wrap in a release build).
+fn check_counters<const D: usize>(state: &MdState<D>) -> Result<(), MdError> {
+    let c = &state.counters;
+    if c.events > COUNT_LIMIT {
+        return Err(inconsistent(format!("{} events: more than 2^62", c.events)));
+    }
+    let kinds = [
+        ("pair collisions", c.collisions),
+        ("wall collisions", c.wall_collisions),
+        ("cell crossings", c.cell_crossings),
+        ("stale events", c.stale_events),
+    ];
+    if let Some((what, k)) = kinds.iter().find(|(_, k)| *k > c.events) {
+        return Err(inconsistent(format!(
+            "{k} {what} of {} events in all",
+            c.events
+        )));
+    }
+    if c.tc_elastic > c.collisions {
+        return Err(inconsistent(format!(
+            "{} elastic (TC) collisions of {} pair collisions",
+            c.tc_elastic, c.collisions
+        )));
+    }
+    if state.changes.iter().any(|&k| k > COUNT_LIMIT) {
+        return Err(inconsistent("a trajectory-change count above 2^62"));
+    }
+    let per_particle: u128 = state.collisions.iter().map(|&k| k as u128).sum();
+    if per_particle != 2 * c.collisions as u128 {
+        return Err(inconsistent(format!(
+            "the particles' collisions sum to {per_particle}, not twice the {} pair collisions",
+            c.collisions
+        )));
+    }
+    let window = 10 * state.config.particles.max(1000) as u64;
+    if state.window != window
+        || state.next_check <= c.events
+        || state.next_check - c.events > window
+        || state.window_start_collisions > c.collisions
+        || !(state.window_start_time <= state.now)
+    {
+        return Err(inconsistent(format!(
+            "collapse window {} (next check at event {}, from {} collisions, time {}) \
+             is not {window} events ahead of event {} at {} collisions, time {}",
+            state.window,
+            state.next_check,
+            state.window_start_collisions,
+            state.window_start_time,
+            c.events,
+            c.collisions,
+            state.now
+        )));
+    }
+    Ok(())
+}
+
 impl<const D: usize, R: Restitution> Simulation<D, R> {
     /// Brings the simulation to its canonical form at the current time:
     /// advances every particle to `now` and rebuilds the cell lists, the
@@ -193,6 +261,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
                 )));
             }
         }
+        check_counters(&state)?;
         let mut seen = vec![false; n];
         for &e in &state.ids {
             let e = e as usize;
