@@ -353,6 +353,57 @@ fn cool_far_stop_acts_on_sigint_at_once() {
     assert_eq!(doc(&json)["partial"], true);
 }
 
+/// A `phase` sweep whose runs take minutes each (4 runs of ≈ 2400 disks to
+/// 400 collisions per particle, ≈ 4 min each on one core) acts on SIGINT
+/// within its batch: exit code 130 at once with a partial document and a
+/// checkpoint (without a run finished) that resumes and is interrupted at
+/// once too. Before the runs asked for interrupts every 2¹⁶ events the
+/// sweep went on to the end of its batch (minutes here, hours for runs of
+/// 10⁶ particles and more).
+#[test]
+fn phase_acts_on_sigint_inside_a_batch() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, ck) = (dir.path().join("big.json"), dir.path().join("big.ck"));
+    let args = strings(
+        &[
+            "phase",
+            "--points",
+            "2",
+            "--replicas",
+            "1",
+            "--control-range",
+            "30,31",
+            "--packing-fraction",
+            "0.02",
+            "--restitution-range",
+            "0.99,0.995",
+            "--windows",
+            "25,400",
+            "--adaptive-rounds",
+            "0",
+            "--no-controls",
+            "--quiet",
+            "--threads",
+            "1",
+        ],
+        &json,
+    );
+    let child = spawn_with_checkpoint(args, &ck);
+    std::thread::sleep(Duration::from_millis(1500));
+    interrupted_within(child, Duration::from_secs(10));
+    let partial = doc(&json);
+    assert_eq!(partial["partial"], true, "{partial}");
+    let child = Command::new(BIN)
+        .args(["resume", ck.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    interrupted_within(child, Duration::from_secs(10));
+    assert_eq!(doc(&json)["partial"], true);
+}
+
 /// The same for `tail`: its accumulators (φ histogram blocks, cooling-rate
 /// blocks) are part of the checkpoint.
 #[test]

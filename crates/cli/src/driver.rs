@@ -285,6 +285,9 @@ impl Monitor for Terminal<'_> {
     fn interrupts(&mut self) -> usize {
         crate::interrupt::interrupts()
     }
+    fn interrupt_probe(&self) -> Option<fn() -> usize> {
+        Some(crate::interrupt::interrupts)
+    }
     fn wants_partial(&self) -> bool {
         self.outputs.json.is_some()
     }

@@ -328,12 +328,29 @@ pub fn check_run(spec: &RunSpec) -> Result<(), StudyError> {
 
 /// Runs one cooling system and classifies its windows.
 pub fn run(spec: &RunSpec, th: &Thresholds) -> Result<RunResult, StudyError> {
+    run_unless(spec, th, &|| false).map(|r| r.expect("a run that is never cancelled ends"))
+}
+
+/// [`run`], cancelled (`Ok(None)`) as soon as `cancel` returns true: it
+/// is asked every [`CANCEL_EVENTS`] events, so a sweep's largest runs
+/// (10⁶ particles and more, minutes each) act on an interrupt within a
+/// fraction of a second. A cancelled run leaves nothing behind; run again,
+/// it gives the same result (a run is a function of its spec alone).
+pub fn run_unless(
+    spec: &RunSpec,
+    th: &Thresholds,
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> Result<Option<RunResult>, StudyError> {
     match spec.dim {
-        2 => run_dim::<2>(spec, th),
-        3 => run_dim::<3>(spec, th),
+        2 => run_dim::<2>(spec, th, cancel),
+        3 => run_dim::<3>(spec, th, cancel),
         d => Err(ParameterError::out_of_range("dim", d, "2 or 3").into()),
     }
 }
+
+/// Events between two questions of [`run_unless`]'s `cancel` (≈ 0.1 s of
+/// work at most).
+pub const CANCEL_EVENTS: u64 = 1 << 16;
 
 /// Rescale the velocities to T = 1 when T falls below this (an exact
 /// symmetry of hard spheres, with the TC model too: its t_c is rescaled
@@ -351,7 +368,11 @@ pub fn run(spec: &RunSpec, th: &Thresholds) -> Result<RunResult, StudyError> {
 /// first `--tc 1e-5` sweep stalled.
 const RESCALE_BELOW: f64 = 1e-6;
 
-fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult, StudyError> {
+fn run_dim<const D: usize>(
+    spec: &RunSpec,
+    th: &Thresholds,
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> Result<Option<RunResult>, StudyError> {
     if spec.windows.is_empty() || spec.windows.windows(2).any(|w| w[1] <= w[0]) {
         return Err(ParameterError::Inconsistent(
             "windows must be non-empty and strictly increasing".into(),
@@ -373,6 +394,9 @@ fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult,
     };
     let mut sim =
         Simulation::new(cfg, ConstantRestitution::new(spec.restitution)?).map_err(md_error)?;
+    if cancel() {
+        return Ok(None);
+    }
     let n = spec.particles as f64;
     let tau_end = *spec.windows.last().expect("non-empty");
     let step = 1.0 / spec.samples_per_collision;
@@ -386,9 +410,10 @@ fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult,
     loop {
         let target_tau = (k as f64 * step).min(tau_end);
         let target = (target_tau * n / 2.0).round() as u64;
-        match advance(&mut sim, target) {
-            Ok(true) => {}
-            Ok(false) => {
+        match advance(&mut sim, target, cancel) {
+            Ok(None) => return Ok(None),
+            Ok(Some(true)) => {}
+            Ok(Some(false)) => {
                 // the gas stopped colliding (e.g. a few rigid clusters
                 // streaming past each other): the remaining windows see the
                 // state reached here
@@ -462,7 +487,7 @@ fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult,
             }
         })
         .collect();
-    Ok(RunResult {
+    Ok(Some(RunResult {
         box_side: side,
         control: control_parameter(D, spec.particles, side, spec.radius),
         collisions: sim.counters().collisions,
@@ -470,7 +495,7 @@ fn run_dim<const D: usize>(spec: &RunSpec, th: &Thresholds) -> Result<RunResult,
         stalled_at,
         windows,
         spec: spec.clone(),
-    })
+    }))
 }
 
 /// Records the order parameters of every view it sees (the collapsed state).
@@ -493,16 +518,20 @@ pub const STALL_EVENTS_PER_COLLISION: u64 = 200;
 fn advance<const D: usize>(
     sim: &mut Simulation<D, ConstantRestitution>,
     target: u64,
-) -> Result<bool, MdError> {
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> Result<Option<bool>, MdError> {
     let c0 = *sim.counters();
     let budget = target.saturating_sub(c0.collisions);
     let cap = c0.events + STALL_EVENTS_PER_COLLISION * budget + 10 * sim.len() as u64;
     while sim.counters().collisions < target {
         if sim.counters().events >= cap || !sim.step()? {
-            return Ok(false);
+            return Ok(Some(false));
+        }
+        if sim.counters().events % CANCEL_EVENTS == 0 && cancel() {
+            return Ok(None);
         }
     }
-    Ok(true)
+    Ok(Some(true))
 }
 
 fn empty_sample() -> OrderSample {

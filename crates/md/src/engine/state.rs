@@ -130,7 +130,8 @@ fn check_counters<const D: usize>(state: &MdState<D>) -> Result<(), MdError> {
         || state.next_check <= c.events
         || state.next_check - c.events > window
         || state.window_start_collisions > c.collisions
-        || !(state.window_start_time <= state.now)
+        || state.window_start_time.is_nan()
+        || state.window_start_time > state.now
     {
         return Err(inconsistent(format!(
             "collapse window {} (next check at event {}, from {} collisions, time {}) \

@@ -181,6 +181,11 @@ pub trait Job {
     fn memory_estimate(&self) -> f64 {
         0.0
     }
+    /// Hands the job `probe`, this process's interrupt count readable from
+    /// any thread ([`Monitor::interrupt_probe`]), for a job whose steps may
+    /// be long to cut one short where it can go on exactly (the default:
+    /// steps are short, the executor acts between them).
+    fn watch_interrupts(&mut self, _probe: fn() -> usize) {}
 }
 
 /// What a front end does while a run is driven: shows progress, says
@@ -191,6 +196,12 @@ pub trait Monitor {
     /// How many interrupts (SIGINT, SIGTERM, `KeyboardInterrupt`) this
     /// process has seen so far.
     fn interrupts(&mut self) -> usize;
+    /// The same count as a function any thread may call during a step
+    /// (given to the job by [`Job::watch_interrupts`]); None: the job is
+    /// interrupted between steps only.
+    fn interrupt_probe(&self) -> Option<fn() -> usize> {
+        None
+    }
     /// True if the partial results of an interrupted run are kept (the
     /// same on every rank: their document is collective).
     fn wants_partial(&self) -> bool {
@@ -326,6 +337,9 @@ pub fn drive<J: Job>(
     checkpoints: &Checkpoints,
     monitor: &mut dyn Monitor,
 ) -> Result<(), ExecError> {
+    if let Some(probe) = monitor.interrupt_probe() {
+        job.watch_interrupts(probe);
+    }
     let mut schedule = Schedule::every(checkpoints.every);
     let mut due = false;
     let mut failing = false;

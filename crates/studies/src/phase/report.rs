@@ -8,7 +8,7 @@
 use super::adaptive::Adaptive;
 use super::long_time::{extrapolate, LongTime, WindowExponent};
 use super::{
-    critical_control, fit_boundaries, reclassify, run, summarise_points, threshold_variants,
+    critical_control, fit_boundaries, reclassify, run_unless, summarise_points, threshold_variants,
     Boundaries, ExponentSystematics, Grid, PointSummary, RunResult, RunSpec, Thresholds,
 };
 use crate::json::{est, num};
@@ -268,11 +268,19 @@ pub fn by_decreasing_cost(jobs: &[RunSpec]) -> Vec<usize> {
 }
 
 /// Runs the jobs `which` of `jobs` in parallel on the current rayon pool
-/// (default thresholds); the results in the order of `which`. Each result
-/// is a function of its job alone, so the pool's size changes nothing.
-pub fn run_batch(jobs: &[RunSpec], which: &[usize]) -> Vec<(usize, Result<RunResult, StudyError>)> {
+/// (default thresholds); the results in the order of `which`, `None` for
+/// the runs that `cancel` cut short ([`run_unless`]). Each result is a
+/// function of its job alone, so the pool's size changes nothing.
+pub fn run_batch(
+    jobs: &[RunSpec],
+    which: &[usize],
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> Vec<(usize, Result<Option<RunResult>, StudyError>)> {
     let th = Thresholds::default();
-    which.par_iter().map(|&i| (i, run(&jobs[i], &th))).collect()
+    which
+        .par_iter()
+        .map(|&i| (i, run_unless(&jobs[i], &th, cancel)))
+        .collect()
 }
 
 fn point_json(p: &PointSummary) -> Value {

@@ -1,8 +1,11 @@
 //! A sweep in progress as the executor ([`crate::exec`]) drives it: each
 //! step runs the next batch of this process's runs in parallel (largest
-//! first), so an interrupt acts after the batch in progress, and any point
-//! between batches is exact (the checkpoint holds the finished runs; the
-//! rest are rerun from their seeds, bit-identically).
+//! first); any point between batches is exact (the checkpoint holds the
+//! finished runs; the rest are rerun from their seeds, bit-identically).
+//! An interrupt cuts the runs of the batch in progress short (they ask for
+//! it every [`crate::phase::CANCEL_EVENTS`] events, given the front end's
+//! probe by [`crate::exec::Job::watch_interrupts`]): they are rerun from
+//! their start after a resume.
 //!
 //! In an MPI job the runs are assigned to the ranks by cost
 //! ([`crate::parts::balanced`]), and rank 0 gathers the finished ones for
@@ -144,6 +147,8 @@ pub struct SweepJob<G: Group> {
     wall_before: f64,
     start: Instant,
     group: G,
+    /// This process's interrupt count ([`Job::watch_interrupts`]).
+    interrupts: Option<fn() -> usize>,
 }
 
 /// A completed sweep (rank 0).
@@ -252,6 +257,7 @@ impl<G: Group> SweepJob<G> {
             wall_before,
             start: Instant::now(),
             group,
+            interrupts: None,
         })
     }
 
@@ -454,15 +460,22 @@ impl<G: Group> Job for SweepJob<G> {
             .take(self.batch)
             .collect();
         let jobs = &self.jobs;
-        let out = self.pool.install(|| report::run_batch(jobs, &next));
+        // an interrupt cuts the batch's runs short (they run again, from
+        // their start, after a resume): the executor acts on it at once
+        let probe = self.interrupts;
+        let cancel = move || probe.is_some_and(|p| p() > 0);
+        let out = self
+            .pool
+            .install(|| report::run_batch(jobs, &next, &cancel));
         let mut failed = None;
         let mut finished = 0;
         for (i, r) in out {
             match r {
-                Ok(r) => {
+                Ok(Some(r)) => {
                     finished += cost_units(&jobs[i]);
                     self.results[i] = Some(r);
                 }
+                Ok(None) => {}
                 Err(e) => failed = failed.or(Some(e)),
             }
         }
@@ -486,6 +499,9 @@ impl<G: Group> Job for SweepJob<G> {
     }
     fn initial_work(&self) -> f64 {
         1.0
+    }
+    fn watch_interrupts(&mut self, probe: fn() -> usize) {
+        self.interrupts = Some(probe);
     }
     fn fraction_done(&self) -> f64 {
         self.done_cost / self.total_cost().max(1.0)
