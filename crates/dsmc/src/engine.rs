@@ -5,7 +5,7 @@ use crate::config::{Clock, Config, Drive, Init, Kernel};
 use crate::levels::{LevelState, SpeedLevels};
 use crate::majorant::{prefetch, Candidate, Majorant, Selector};
 use crate::observe::{Moments, Observer, Sample, Snapshot};
-use crate::tracers::{Levels, Rescaling, TracerConfig, TracerState, Tracers};
+use crate::tracers::{Bath, Levels, Rescaling, TracerConfig, TracerState, Tracers};
 use granular_kinetics::memory::{self, HugeVec};
 use granular_kinetics::sampling::{hard_sphere_impulse, maxwellian, uniform_cube, unit_vector};
 use granular_kinetics::vector::{norm2, sub};
@@ -933,6 +933,7 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             s_c: 0.0,
             k: 0,
             k_max: 0,
+            bath: None,
         };
         hs.rates();
         hs.restart(hs.clocks.pending);
@@ -988,8 +989,8 @@ impl<const D: usize, R: Restitution> Simulation<D, R> {
             self.clocks.candidates += 1;
             if let Some(t) = tr.as_mut() {
                 if self.rng.random::<f64>() * rate >= bulk_rate {
-                    let vth2 = self.vth2();
-                    if t.maxwell_candidate(&self.w, vth2, &self.restitution, &mut self.rng) {
+                    let bath = Bath::of(self.vth2());
+                    if t.maxwell_candidate(&self.w, bath, &self.restitution, &mut self.rng) {
                         rate = bulk_rate + omega * t.maxwell_rate();
                     }
                     continue;
@@ -1116,6 +1117,9 @@ struct HardSphere<'a, const D: usize, R: Restitution> {
     k: u64,
     /// The candidates that fit before `t_limit`.
     k_max: u64,
+    /// The bath's thermal speed for the tracers (`None`: the bulk's energy
+    /// changed since it was computed).
+    bath: Option<Bath>,
 }
 
 impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
@@ -1227,6 +1231,7 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
         let de_w = out.energy_loss_per_mass;
         self.clocks.energy_dissipated += dissipated(de_w, self.scaled, self.e_factor, *self.sum_w2);
         *self.sum_w2 -= 2.0 * de_w;
+        self.bath = None;
         let mut reweighed = match self.lv.as_mut() {
             Some(lv) if TWO => {
                 let (Some(li), Some(lj)) = (lv.level(si), lv.level(sj)) else {
@@ -1291,9 +1296,10 @@ impl<const D: usize, R: Restitution> HardSphere<'_, D, R> {
             if let Some(t) = self.tr.as_mut() {
                 if self.rng.random::<f64>() * self.rate.total >= self.rate.bulk {
                     // a tracer candidate; only the tracers can change
-                    let vth2 = 2.0 * *self.sum_w2 / self.nd;
+                    let (sum_w2, nd) = (*self.sum_w2, self.nd);
+                    let bath = *self.bath.get_or_insert_with(|| Bath::of(2.0 * sum_w2 / nd));
                     let b1 = self.majorant.b1();
-                    if t.hs_candidate(self.w, b1, vth2, self.restitution, &mut *self.rng) {
+                    if t.hs_candidate(self.w, b1, bath, self.restitution, &mut *self.rng) {
                         if !poisson {
                             self.clocks.commit(
                                 self.t_c,

@@ -86,11 +86,11 @@ impl<const D: usize> Tracers<D> {
     /// (units of λ'; at least its speed, which the negligible-p shortcut
     /// needs; the Maxwell model: unused). Returns c_cap (∞ without a
     /// reservoir: nothing captured).
-    pub(super) fn capture(&mut self, t: usize, vth2: f64, bound: f64, maxwell: bool) -> f64 {
+    pub(super) fn capture(&mut self, t: usize, bath: Bath, bound: f64, maxwell: bool) -> f64 {
         if !self.res_active() {
             return f64::INFINITY;
         }
-        let vth = vth2.sqrt();
+        let vth = bath.vth;
         let x = self.tr[t].speed / vth;
         let negligible = if maxwell {
             self.reservoir.x_negligible_maxwell
@@ -134,7 +134,7 @@ impl<const D: usize> Tracers<D> {
     }
 
     /// One hard-sphere tracer candidate against the bulk `bulk` (stored
-    /// units) with bulk speed bound `b1` and squared thermal speed `vth2`.
+    /// units) with bulk speed bound `b1` and the bath's thermal speed `bath`.
     /// Returns true if the total tracer rate changed (split, removal,
     /// emission or a new speed bound).
     ///
@@ -151,10 +151,11 @@ impl<const D: usize> Tracers<D> {
         &mut self,
         bulk: &[[f64; D]],
         b1: f64,
-        vth2: f64,
+        bath: Bath,
         restitution: &R,
         rng: &mut G,
     ) -> bool {
+        let vth2 = bath.vth2;
         let Some(t) = self.begin_candidate(vth2, rng) else {
             return true;
         };
@@ -162,9 +163,9 @@ impl<const D: usize> Tracers<D> {
         // x < b_t: kept, and then uniform on [0, b_t) (the first partner draw)
         let mut x = rng.random::<f64>() * self.hs_bound(b1);
         let outcome = if x < own {
-            let c_cap = self.capture(t, vth2, own, false);
+            let c_cap = self.capture(t, bath, own, false);
             loop {
-                let o = self.hs_partner(t, x, own, bulk, b1, vth2, rng);
+                let o = self.hs_partner(t, x, own, bulk, b1, bath, rng);
                 match o {
                     Some((_, Some(c))) if c > c_cap => x = rng.random::<f64>() * own,
                     _ => break o,
@@ -201,9 +202,10 @@ impl<const D: usize> Tracers<D> {
         own: f64,
         bulk: &[[f64; D]],
         b1: f64,
-        vth2: f64,
+        bath: Bath,
         rng: &mut G,
     ) -> Option<([f64; D], Option<f64>)> {
+        let vth2 = bath.vth2;
         let s = self.tr[t].speed;
         let a = s + self.bulk_bound(b1);
         debug_assert!(x < own);
@@ -224,8 +226,8 @@ impl<const D: usize> Tracers<D> {
                 by_wc.sample(rng)
             };
             let c = self.reservoir.entries[m].c;
-            let bound = s + c * self.vth2_bound.sqrt();
-            let u = self.reservoir_partner(m, vth2.sqrt(), rng);
+            let bound = s + c * self.vth.v;
+            let u = self.reservoir_partner(m, bath.vth, rng);
             let acc = rng.random::<f64>() * bound;
             if acc * acc >= norm2(&sub(&self.tr[t].v, &u)) {
                 return None;
@@ -239,14 +241,15 @@ impl<const D: usize> Tracers<D> {
     pub(crate) fn maxwell_candidate<R: Restitution, G: Rng + ?Sized>(
         &mut self,
         bulk: &[[f64; D]],
-        vth2: f64,
+        bath: Bath,
         restitution: &R,
         rng: &mut G,
     ) -> bool {
+        let vth2 = bath.vth2;
         let Some(t) = self.begin_candidate(vth2, rng) else {
             return true;
         };
-        let c_cap = self.capture(t, vth2, 1.0, true);
+        let c_cap = self.capture(t, bath, 1.0, true);
         let per_tracer = self.maxwell_rate() / self.tr.len() as f64;
         let partner = loop {
             let x = rng.random::<f64>() * per_tracer;
@@ -260,7 +263,7 @@ impl<const D: usize> Tracers<D> {
                     .map(|by_w| by_w.sample(rng))
                     .map(|m| {
                         let c = self.reservoir.entries[m].c;
-                        (self.reservoir_partner(m, vth2.sqrt(), rng), Some(c))
+                        (self.reservoir_partner(m, bath.vth, rng), Some(c))
                     })
             };
             match o {

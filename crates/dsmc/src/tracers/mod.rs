@@ -133,7 +133,7 @@ pub struct Tracers<const D: usize> {
     cfg: TracerConfig,
     tr: Vec<Tracer<D>>,
     s_t: f64,
-    vth2_bound: f64,
+    vth: ThermalBound,
     reservoir: Reservoir,
     counters: TracerCounters,
     /// Candidates since the light tracers were last merged.
@@ -160,6 +160,51 @@ struct Tracer<const D: usize> {
     /// (a hint in the same way; [`NO_HINT`] after a rebuild of the
     /// reservoir).
     res: u32,
+}
+
+/// The bound v̄_th² ≥ v_th² of the bath's squared thermal speed, with the
+/// square roots every candidate needs (v̄_th and √(z_p) v̄_th), taken once
+/// when the bound changes instead of at every candidate (the same numbers
+/// bit for bit).
+#[derive(Debug, Clone, Copy)]
+struct ThermalBound {
+    /// v̄_th².
+    v2: f64,
+    /// v̄_th.
+    v: f64,
+    /// √(z_p v̄_th²) (∞ without partners from the reservoir).
+    s_p: f64,
+}
+
+impl ThermalBound {
+    fn new(v2: f64, partner_z: Option<f64>) -> Self {
+        Self {
+            v2,
+            v: v2.sqrt(),
+            s_p: partner_z.map_or(f64::INFINITY, |zp| (zp * v2).sqrt()),
+        }
+    }
+}
+
+/// The bath's squared thermal speed v_th² = 2⟨w²⟩/d as the run computes it,
+/// and v_th: the square root is taken once per change of the bulk's energy,
+/// not at every tracer candidate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Bath {
+    /// v_th².
+    pub(crate) vth2: f64,
+    /// v_th = √(v_th²).
+    pub(crate) vth: f64,
+}
+
+impl Bath {
+    /// The bath of squared thermal speed `vth2`.
+    pub(crate) fn of(vth2: f64) -> Self {
+        Self {
+            vth2,
+            vth: vth2.sqrt(),
+        }
+    }
 }
 
 /// A reservoir index hint that is not set.
@@ -189,6 +234,7 @@ impl<const D: usize> Tracers<D> {
     /// `vth2` is the bath's current squared thermal speed.
     pub(crate) fn new(cfg: TracerConfig, seeds: Vec<[f64; D]>, vth2: f64) -> Self {
         let m = seeds.len();
+        let vth = ThermalBound::new(vth2, cfg.partner_z);
         let mut t = Self {
             cfg,
             tr: seeds
@@ -196,7 +242,7 @@ impl<const D: usize> Tracers<D> {
                 .map(|v| Tracer::new(v, norm2(&v).sqrt(), 1.0, 0))
                 .collect(),
             s_t: 0.0,
-            vth2_bound: vth2,
+            vth,
             reservoir: Reservoir::default(),
             counters: TracerCounters::default(),
             since_merge: 0,
@@ -248,15 +294,17 @@ impl<const D: usize> Tracers<D> {
             return Err(bad("speed_bound below a tracer's speed"));
         }
         let total: f64 = s.weights.iter().sum();
+        let vth = ThermalBound::new(s.vth2_bound, s.config.partner_z);
         Ok(Self {
             reservoir: Reservoir::new(
                 s.reservoir,
                 s.reservoir_total.filter(|w| *w > 0.0).unwrap_or(total),
+                D == 2,
             ),
             cfg: s.config,
             tr,
             s_t: s.speed_bound,
-            vth2_bound: s.vth2_bound,
+            vth,
             counters: s.counters,
             since_merge: s.since_merge,
             scratch_groups: Vec::new(),
@@ -303,10 +351,10 @@ impl<const D: usize> Tracers<D> {
         let bad = |name: &'static str, value: f64, allowed: String| {
             Err(ParameterError::out_of_range(name, value, allowed))
         };
-        if !at_most(vth2 * (1.0 - 1e-9), self.vth2_bound) {
+        if !at_most(vth2 * (1.0 - 1e-9), self.vth.v2) {
             return bad(
                 "checkpoint tracers.vth2_bound",
-                self.vth2_bound,
+                self.vth.v2,
                 format!("at least the bath's v_th² = {vth2}"),
             );
         }
@@ -349,15 +397,15 @@ impl<const D: usize> Tracers<D> {
             return Ok(());
         }
         let vmax = 64.0 * vth2.max(2.0);
-        if !at_most(self.vth2_bound, vmax) {
+        if !at_most(self.vth.v2, vmax) {
             return bad(
                 "checkpoint tracers.vth2_bound",
-                self.vth2_bound,
+                self.vth.v2,
                 format!("at most 64·max(2, v_th²) = {vmax}"),
             );
         }
         let z = self.z_cap();
-        let cap = (z * self.vth2_bound).sqrt();
+        let cap = (z * self.vth.v2).sqrt();
         if !at_most(self.s_t, cap) {
             return bad(
                 "checkpoint tracers.speed_bound",
@@ -390,7 +438,7 @@ impl<const D: usize> Tracers<D> {
             velocities: self.tr.iter().flat_map(|t| t.v).collect(),
             weights: self.weights(),
             speed_bound: self.s_t,
-            vth2_bound: self.vth2_bound,
+            vth2_bound: self.vth.v2,
             reservoir: self.reservoir.members.clone(),
             counters: self.counters,
             reservoir_total: Some(self.reservoir.total),
@@ -457,7 +505,7 @@ impl<const D: usize> Tracers<D> {
     #[inline]
     fn bulk_bound(&self, b1: f64) -> f64 {
         match self.cfg.partner_z {
-            Some(zp) if self.reservoir.is_active() => b1.min((zp * self.vth2_bound).sqrt()),
+            Some(_) if self.reservoir.is_active() => b1.min(self.vth.s_p),
             _ => b1,
         }
     }
@@ -468,7 +516,7 @@ impl<const D: usize> Tracers<D> {
     fn hs_bound(&self, b1: f64) -> f64 {
         let a = self.s_t + self.bulk_bound(b1);
         if self.res_active() {
-            a + self.s_t * self.reservoir.frac_w + self.vth2_bound.sqrt() * self.reservoir.frac_wc
+            a + self.s_t * self.reservoir.frac_w + self.vth.v * self.reservoir.frac_wc
         } else {
             a
         }
@@ -483,7 +531,7 @@ impl<const D: usize> Tracers<D> {
     fn hs_own_bound(&self, speed: f64, b1: f64) -> f64 {
         let a = speed + self.bulk_bound(b1);
         if self.res_active() {
-            a + speed * self.reservoir.frac_w + self.vth2_bound.sqrt() * self.reservoir.frac_wc
+            a + speed * self.reservoir.frac_w + self.vth.v * self.reservoir.frac_wc
         } else {
             a
         }

@@ -106,7 +106,7 @@ impl<const D: usize> Tracers<D> {
     /// bound to the bath's current value.
     pub(super) fn tighten(&mut self, vth2: f64) {
         self.s_t = self.tr.iter().map(|t| t.speed).fold(0.0, f64::max);
-        self.vth2_bound = vth2;
+        self.vth = ThermalBound::new(vth2, self.cfg.partner_z);
     }
 
     /// Population control at an observation point: merges the light tracers
@@ -234,7 +234,7 @@ impl<const D: usize> Tracers<D> {
                 (z >= zp).then(|| (z.sqrt(), t.weight))
             })
             .collect();
-        self.reservoir = Reservoir::new(members, self.total_weight());
+        self.reservoir = Reservoir::new(members, self.total_weight(), D == 2);
         for t in self.tr.iter_mut() {
             t.res = NO_HINT;
         }

@@ -79,7 +79,12 @@ pub(super) fn disk_coefficients() -> [f64; DISK_TERMS] {
 }
 
 impl Reservoir {
-    pub(super) fn new(mut members: Vec<(f64, f64)>, total_weight: f64) -> Self {
+    /// The reservoir of `members` (c_s, w_s) for the total tracer weight
+    /// `total_weight`; `disks`: also the series sums and the index grid of
+    /// the hard-disk capture ([`Self::disk_mean_far`], d = 2 only — in
+    /// d = 3 they were built at every control point and never read: about
+    /// a tenth of a deep run's time).
+    pub(super) fn new(mut members: Vec<(f64, f64)>, total_weight: f64, disks: bool) -> Self {
         if members.is_empty() || total_weight.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
         {
             return Self::default();
@@ -90,7 +95,7 @@ impl Reservoir {
         let frac_w = w.iter().sum::<f64>() / total_weight;
         let frac_wc = wc.iter().sum::<f64>() / total_weight;
         let mut above = vec![[0.0; 3]; members.len() + 1];
-        let mut above_disk = vec![[0.0; DISK_TERMS]; members.len() + 1];
+        let mut above_disk = vec![[0.0; DISK_TERMS]; if disks { members.len() + 1 } else { 0 }];
         for (i, &(c, w)) in members.iter().enumerate().rev() {
             let a = above[i + 1];
             above[i] = [
@@ -98,30 +103,51 @@ impl Reservoir {
                 a[1] + w * c / total_weight,
                 a[2] + w / (c * total_weight),
             ];
-            let mut term = w * c / total_weight;
-            let inv2 = 1.0 / (c * c);
-            let next = above_disk[i + 1];
-            for (slot, prev) in above_disk[i].iter_mut().zip(next) {
-                *slot = prev + term;
-                term *= inv2;
+            if disks {
+                let mut term = w * c / total_weight;
+                let inv2 = 1.0 / (c * c);
+                let next = above_disk[i + 1];
+                for (slot, prev) in above_disk[i].iter_mut().zip(next) {
+                    *slot = prev + term;
+                    term *= inv2;
+                }
             }
         }
+        // (the members ascend: the first member above each of the ascending
+        // edges by one walk, exactly `partition_point` per edge)
+        let firsts_above = |edges: &mut dyn Iterator<Item = f64>| -> Vec<usize> {
+            let mut i = 0;
+            edges
+                .map(|c| {
+                    while i < members.len() && members[i].0 <= c {
+                        i += 1;
+                    }
+                    i
+                })
+                .collect()
+        };
         // an index grid of about four cells per member over [0, c_max]
         let c_max = members.last().map_or(1.0, |m| m.0).max(1e-300);
         let cells = (4 * members.len()).clamp(16, 1 << 22);
         let grid_h = c_max / cells as f64;
-        let grid = (0..=cells)
-            .map(|k| members.partition_point(|m| m.0 <= k as f64 * grid_h) as u32)
-            .collect();
+        let grid = if disks {
+            firsts_above(&mut (0..=cells).map(|k| k as f64 * grid_h))
+                .into_iter()
+                .map(|i| i as u32)
+                .collect()
+        } else {
+            Vec::new()
+        };
         // the capture table: the sums over the members above each cell edge
         let cap_h = c_max / CAPTURE_CELLS as f64;
-        let cap: Vec<Entry> = (1..=CAPTURE_CELLS)
-            .map(|k| k as f64 * cap_h)
-            .chain([f64::INFINITY])
-            .map(|c| Entry {
-                c,
-                above: above[members.partition_point(|m| m.0 <= c)],
-            })
+        let edges = || {
+            (1..=CAPTURE_CELLS)
+                .map(move |k| k as f64 * cap_h)
+                .chain([f64::INFINITY])
+        };
+        let cap: Vec<Entry> = edges()
+            .zip(firsts_above(&mut edges()))
+            .map(|(c, i)| Entry { c, above: above[i] })
             .collect();
         // the smallest member speed from which the removal probability
         // bounds stay below 2^−55 (they fall with x)

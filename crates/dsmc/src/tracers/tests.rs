@@ -127,7 +127,7 @@ fn isotropic_mean_relative_speed() {
         assert!((d2 - u * series).abs() < 1e-6 * u, "{d2} vs {}", u * series);
     }
     // the reservoir's far sum is the same series over its members
-    let res = Reservoir::new(vec![(3.0, 0.5), (5.0, 0.25), (1.5, 0.25)], 1.0);
+    let res = Reservoir::new(vec![(3.0, 0.5), (5.0, 0.25), (1.5, 0.25)], 1.0, true);
     let x = 1.2;
     let direct: f64 = [(3.0, 0.5), (5.0, 0.25)]
         .iter()
@@ -144,15 +144,15 @@ fn isotropic_mean_relative_speed() {
     assert!((res.disk_mean_far(x, NO_HINT).0 - direct).abs() < 1e-12);
 }
 
-/// The reservoir's index grid, and the walk from a hint, find exactly
-/// what a binary search finds.
+/// The reservoir's index grid, the walk from a hint and the capture table
+/// find exactly what a binary search finds.
 #[test]
 fn reservoir_grid_matches_binary_search() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
     let members: Vec<(f64, f64)> = (0..500)
         .map(|_| (2.0 + 10.0 * rng.random::<f64>().powi(3), 1.0))
         .collect();
-    let res = Reservoir::new(members, 500.0);
+    let res = Reservoir::new(members, 500.0, true);
     let mut hint = NO_HINT;
     for k in 0..20_000 {
         let x = 14.0 * k as f64 / 20_000.0;
@@ -169,4 +169,14 @@ fn reservoir_grid_matches_binary_search() {
         }
         hint = exact as u32;
     }
+    // the capture table holds the sums above each edge, as a binary search
+    // finds them; a reservoir without the disk parts has the same table
+    let d3 = Reservoir::new(res.members.clone(), 500.0, false);
+    for (e, f) in res.cap.iter().zip(&d3.cap) {
+        let i = res.members.partition_point(|m| m.0 <= e.c);
+        assert_eq!(e.above, res.entries[i].above, "edge {}", e.c);
+        assert_eq!((e.c, e.above), (f.c, f.above));
+    }
+    assert_eq!(res.cap.len(), d3.cap.len());
+    assert!(d3.grid.is_empty() && d3.above_disk.is_empty());
 }
