@@ -184,6 +184,17 @@ fn resume(ck: &Path) {
     );
 }
 
+/// `granular resume ck` in the background (stderr piped, for the
+/// interrupt's message).
+fn spawn_resume(ck: &Path) -> Child {
+    Command::new(BIN)
+        .args(["resume", ck.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// Kills the run with SIGKILL after its first checkpoint, resumes it, and
 /// checks that the result is the uninterrupted run's.
 fn sigkill_then_resume(args: fn(&Path) -> Vec<String>) {
@@ -338,12 +349,7 @@ fn cool_far_stop_acts_on_sigint_at_once() {
     // the checkpoint (between the first two sample points) resumes, and
     // the resumed run is interrupted at once too
     let before = std::fs::read(&ck).unwrap();
-    let mut child = Command::new(BIN)
-        .args(["resume", ck.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_resume(&ck);
     let start = Instant::now();
     while std::fs::read(&ck).unwrap() == before && start.elapsed() < Duration::from_secs(60) {
         assert!(child.try_wait().unwrap().is_none(), "the resumed run ended");
@@ -353,8 +359,8 @@ fn cool_far_stop_acts_on_sigint_at_once() {
     assert_eq!(doc(&json)["partial"], true);
 }
 
-/// A `phase` sweep whose runs take minutes each (4 runs of ≈ 2400 disks to
-/// 400 collisions per particle, ≈ 4 min each on one core) acts on SIGINT
+/// A `phase` sweep whose runs take minutes each (4 runs of ≈ 1.4·10⁵ disks to
+/// 400 collisions per particle, ≈ 10 min each on one core) acts on SIGINT
 /// within its batch: exit code 130 at once with a partial document and a
 /// checkpoint (without a run finished) that resumes and is interrupted at
 /// once too. Before the runs asked for interrupts every 2¹⁶ events the
@@ -393,12 +399,7 @@ fn phase_acts_on_sigint_inside_a_batch() {
     interrupted_within(child, Duration::from_secs(10));
     let partial = doc(&json);
     assert_eq!(partial["partial"], true, "{partial}");
-    let child = Command::new(BIN)
-        .args(["resume", ck.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_resume(&ck);
     std::thread::sleep(Duration::from_millis(1500));
     interrupted_within(child, Duration::from_secs(10));
     assert_eq!(doc(&json)["partial"], true);
