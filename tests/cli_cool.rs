@@ -71,3 +71,47 @@ fn cool_json_is_thread_independent_and_complete() {
         assert!(trace[3][k].is_f64(), "{k}");
     }
 }
+
+/// A long run: samples equally spaced in collisions put the automatic
+/// window's start at t ≈ 5·10³, where T^{−1/2} ≈ 900 ≫ T0^{−1/2} ≈ 1, so the
+/// intercept is not resolved. The run used to end with exit code 3 ("fitted
+/// T0^(-1/2) ≤ 0: the trace does not follow Haff's law") although its A was
+/// sharp; now A is reported and T0 is `null` with the intercept's error.
+#[test]
+fn a_long_run_reports_a_when_t0_is_not_resolved() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("c.json");
+    let out = granular(&[
+        "cool",
+        "--particles",
+        "20000",
+        "--collisions",
+        "300",
+        "--json",
+        p.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("T0 not resolved"), "{stdout}");
+    let v = without_timing(&p);
+    let fit = &v["fit"];
+    assert!(fit["t0_temperature"]["value"].is_null(), "{fit}");
+    let b0 = fit["t0_inv_sqrt"]["value"].as_f64().unwrap();
+    let sb0 = fit["t0_inv_sqrt"]["stderr"].as_f64().unwrap();
+    // the intercept's error is the extrapolation's, not zero; and the true
+    // b0 ≈ 1 lies within it (4.5σ: Student's t at 3 dof)
+    assert!(sb0 > 0.05, "b0 = {b0} ± {sb0}");
+    assert!((b0 - 1.0).abs() < 4.5 * sb0, "b0 = {b0} ± {sb0}");
+    // A against the first-Sonine value with the measured a2, a3 (approximate
+    // theory: relative; measured +0.08 %). The tolerance of 0.5 % rejects the
+    // Haff constant without the a2 correction (1 + 3a2/16 = 0.9943 at the
+    // measured a2 ≈ −0.030: −0.57 %).
+    let a = fit["haff_a"]["value"].as_f64().unwrap();
+    let a_th = v["theory"]["haff_a"].as_f64().unwrap();
+    assert!((a / a_th - 1.0).abs() < 0.005, "A = {a}, Sonine {a_th}");
+}

@@ -668,8 +668,10 @@ class CoolResult(Record):
         Every input that determines the numbers (``init``, ``stop``, ...).
     fit : Record or None
         Haff's law fitted to T^(-1/2) = T0^(-1/2) + (A/2) t: ``haff_a`` (A in
-        1/(sqrt(T) time); NaN for the Maxwell model), ``t0_temperature``,
-        ``cooling_rate`` (gamma of ln T = ln T0 - gamma t, the Maxwell model
+        1/(sqrt(T) time); NaN for the Maxwell model), ``t0_temperature``
+        (NaN when the window starts too late to resolve T0, e.g. in a long
+        run), ``t0_inv_sqrt`` (the intercept T0^(-1/2), reported even then;
+        NaN for the Maxwell model), ``cooling_rate`` (gamma of ln T = ln T0 - gamma t, the Maxwell model
         only) as Estimates, ``t_min``, ``t_max`` (the fit window in time),
         ``error_kind`` ("replica-scatter", or with one replica
         "increments-jackknife-single-trace"), ``a2_window``, ``a3_window``

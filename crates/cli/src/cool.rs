@@ -269,10 +269,21 @@ fn print_summary(
                 r.fit.a.value,
                 r.fit.a.stderr
             );
-            say!("    T0 = {:.6} ± {:.6}", r.fit.t0.value, r.fit.t0.stderr);
+            if r.fit.t0.value.is_finite() {
+                say!("    T0 = {:.6} ± {:.6}", r.fit.t0.value, r.fit.t0.stderr);
+            } else {
+                say!(
+                    "    T0 not resolved: T0^(-1/2) = {:.4} ± {:.4} extrapolated from T^(-1/2) ≈ {:.4} at the window's start (--fit-start to fit an earlier window); A does not depend on it",
+                    r.fit.t0_inv_sqrt.value,
+                    r.fit.t0_inv_sqrt.stderr,
+                    r.fit.t0_inv_sqrt.value + 0.5 * r.fit.a.value * r.fit.t_min
+                );
+            }
             say!(
-                "    a2 (window mean) = {:.5} ± {:.5}   (van Noije–Ernst, approximate: {:.5}); a3 = {:.5} ± {:.5}",
-                r.fit.a2_window.value, r.fit.a2_window.stderr, r.theory.a2, r.fit.a3_window.value, r.fit.a3_window.stderr
+                "    a2 (window mean) = {}   (van Noije–Ernst, approximate: {:.5}); a3 = {}",
+                window_mean(r.fit.a2_window),
+                r.theory.a2,
+                window_mean(r.fit.a3_window)
             );
             say!(
                 "  approximate theory (Sonine, linear in a2, a3): A = {:.6} with the measured a2, a3 ({} from it), {:.6} with the vNE a2 ({})",
@@ -292,12 +303,11 @@ fn print_summary(
                 r.fit.cooling_rate.stderr
             );
             say!(
-                "  exact IMM rate (1 − r²)ω/(2d) = {:.6} ({}); a2 of the scaling state (exact) {:.5}, window mean {:.5} ± {:.5}",
+                "  exact IMM rate (1 − r²)ω/(2d) = {:.6} ({}); a2 of the scaling state (exact) {:.5}, window mean {}",
                 r.theory.cooling_rate,
                 sigma_dev(r.fit.cooling_rate, r.theory.cooling_rate),
                 r.theory.a2,
-                r.fit.a2_window.value,
-                r.fit.a2_window.stderr,
+                window_mean(r.fit.a2_window),
             );
         }
     }
@@ -308,4 +318,14 @@ fn print_summary(
         wall,
         t.collisions as f64 / wall
     );
+}
+
+/// A window mean with its replica error, or "(one replica: no error)": the
+/// error is the scatter between replicas.
+fn window_mean(e: granular_similarity::Estimate) -> String {
+    if e.stderr.is_finite() {
+        format!("{:.5} ± {:.5}", e.value, e.stderr)
+    } else {
+        format!("{:.5} (one replica: no error)", e.value)
+    }
 }

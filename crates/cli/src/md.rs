@@ -411,11 +411,16 @@ fn fit_summary(doc: &Value) -> Vec<String> {
             g(&f["collisions_per_particle_min"]),
         ));
     }
+    let t0 = g(&f["t0"]["value"]);
     out.push(format!(
-        "  Haff fit on the homogeneous window ({window}): A = {a:.5e} ± {:.1e} (stat.) ± {:.1e} (window), T0 = {:.4}",
+        "  Haff fit on the homogeneous window ({window}): A = {a:.5e} ± {:.1e} (stat.) ± {:.1e} (window), {}",
         g(&f["haff_a"]["stderr"]),
         g(&f["window_systematic"]),
-        g(&f["t0"]["value"]),
+        if t0.is_finite() {
+            format!("T0 = {t0:.4}")
+        } else {
+            "T0 not resolved by the window".to_string()
+        },
     ));
     let noise = g(&f["noise_rms"]);
     if noise > g(&f["criterion"]["threshold"]) / 3.0 {

@@ -27,9 +27,12 @@ pub fn figure(s: &CoolingStudy, t: &CoolingTrace, r: Option<&CoolingResult>) -> 
     if let Some(r) = r {
         let f = &r.fit;
         let law = |x: f64| match s.model {
-            Model::HardSphere => {
-                granular_kinetics::theory::haff_temperature(x, f.t0.value, f.a.value)
-            }
+            Model::HardSphere => granular_similarity::haff_line_temperature(
+                x,
+                f.t0_inv_sqrt.value,
+                f.t0.value,
+                f.a.value,
+            ),
             Model::Maxwell => f.t0.value * (-f.cooling_rate.value * x).exp(),
         };
         let (t0, t1) = (f.t_min.max(pts.first().map_or(0.0, |p| p.0)), f.t_max);
@@ -40,8 +43,16 @@ pub fn figure(s: &CoolingStudy, t: &CoolingTrace, r: Option<&CoolingResult>) -> 
         series.push(Series::reference(
             match s.model {
                 Model::HardSphere => format!(
-                    "Haff's law fitted on t ∈ [{:.3}, {:.3}]: A = {:.5} ± {:.5}, T0 = {:.4}",
-                    f.t_min, f.t_max, f.a.value, f.a.stderr, f.t0.value
+                    "Haff's law fitted on t ∈ [{:.3}, {:.3}]: A = {:.5} ± {:.5}, {}",
+                    f.t_min,
+                    f.t_max,
+                    f.a.value,
+                    f.a.stderr,
+                    if f.t0.value.is_finite() {
+                        format!("T0 = {:.4}", f.t0.value)
+                    } else {
+                        "T0 not resolved".to_string()
+                    }
                 ),
                 Model::Maxwell => format!(
                     "T0 exp(−γt) fitted on t ∈ [{:.3}, {:.3}]: γ = {:.5} ± {:.5}",

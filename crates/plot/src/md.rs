@@ -33,7 +33,12 @@ pub fn figure(
                     let t = lo * (hi / lo).powf(k as f64 / 120.0);
                     (
                         t,
-                        granular_kinetics::theory::haff_temperature(t, f.t0.value, a),
+                        granular_similarity::haff_line_temperature(
+                            t,
+                            f.t0_inv_sqrt.value,
+                            f.t0.value,
+                            a,
+                        ),
                     )
                 })
                 .collect()
@@ -75,8 +80,7 @@ pub fn figure(
                 "T/T_Haff − 1",
                 pts.iter()
                     .map(|&(t, temp)| {
-                        let th =
-                            granular_kinetics::theory::haff_temperature(t, f.t0.value, f.a.value);
+                        let th = f.temperature_at(t);
                         (t, temp / th - 1.0)
                     })
                     .collect(),

@@ -27,7 +27,9 @@
 //!   block; it does *not* capture random-walk noise).
 //!   For a single free-cooling trace, whose T^{−1/2} performs a random walk
 //!   about the straight line, use [`HaffErrors::Increments`]: the increments
-//!   estimator with block-jackknife errors.
+//!   estimator with block-jackknife errors (each increment weighted by the
+//!   noise model of the weighting, honest also for samples equally spaced in
+//!   collisions, whose time steps grow exponentially).
 //!
 //! # Transient
 //! [`FitStart::Auto`] (default) cuts the trace into segments, fits the local
@@ -260,9 +262,16 @@ pub enum HaffErrorKind {
 pub struct HaffFit {
     /// Haff constant A of dT/dt = −A T^{3/2} (units of 1/(√T·time)).
     pub a: Estimate,
-    /// T0, the temperature of the fitted law at t = 0.
+    /// T0, the temperature of the fitted law at t = 0, or NaN (serialised
+    /// `null`) when the window does not resolve it: see [`HaffFit::t0_resolved`].
     pub t0: Estimate,
-    /// Cov(A, T0).
+    /// T0^{−1/2}, the intercept b0 of the straight line T^{−1/2} = b0 + (A/2) t,
+    /// with its error of the same kind as A's. Always reported: a window that
+    /// starts late (T^{−1/2} ≫ b0 there) extrapolates b0 from far away, and b0
+    /// may then be zero or negative within its error although A is sharp.
+    #[serde(default = "nan_estimate")]
+    pub t0_inv_sqrt: Estimate,
+    /// Cov(A, T0) (NaN when T0 is not resolved).
     #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub cov_a_t0: f64,
     /// χ²/dof of the straight-line fit (≈ 1 for honest independent errors;
@@ -286,9 +295,67 @@ pub struct HaffFit {
 }
 
 impl HaffFit {
-    /// The fitted temperature at time t.
+    /// The fitted temperature at time t, (b0 + A t/2)^{−2}: defined where the
+    /// line is positive, which holds over the fit window even when T0 is not
+    /// resolved.
     pub fn temperature_at(&self, t: f64) -> f64 {
-        granular_kinetics::theory::haff_temperature(t, self.t0.value, self.a.value)
+        haff_line_temperature(t, self.t0_inv_sqrt.value, self.t0.value, self.a.value)
+    }
+
+    /// Whether the window resolves T0: the intercept b0 = T0^{−1/2} is
+    /// significantly positive (one-sided p = 0.01 by Student's t on the
+    /// errors' degrees of freedom, [`intercept_resolves_t0`]). Otherwise `t0`
+    /// is NaN and only `t0_inv_sqrt` is reported.
+    pub fn t0_resolved(&self) -> bool {
+        self.t0.value.is_finite()
+    }
+}
+
+/// The NaN estimate: a quantity a document does not hold.
+fn nan_estimate() -> Estimate {
+    Estimate::new(f64::NAN, f64::NAN)
+}
+
+/// One-sided false-alarm probability of "T0 resolved": an intercept b0 ≤ 0
+/// reported as positive at most this often.
+pub const T0_RESOLVED_P: f64 = 0.01;
+
+/// One-sided false-alarm probability of refusing a fit for a negative
+/// intercept (which throws its A away): rarer than [`T0_RESOLVED_P`].
+pub const NEGATIVE_INTERCEPT_P: f64 = 1.0e-4;
+
+/// The one-sided Student-t quantile t with P(t_dof > t) = p, for an error
+/// estimated with `dof` degrees of freedom (the normal quantile for the
+/// bootstrap's infinitely many). A scatter of a few replicas is itself
+/// uncertain: at p = 0.01, t = 2.33 for many degrees of freedom, 4.54 for
+/// the 3 of four replicas, 31.8 for the 1 of two (with four replicas a
+/// normal 3σ rule took a 4σ fluctuation, b0 = 15.5 ± 3.7 where the truth was
+/// 0.71, for a resolved T0 = 0.0074 against 2; test
+/// `a_late_window_gives_a_but_not_t0`).
+pub fn student_t_quantile(dof: f64, p: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
+    match StudentsT::new(0.0, 1.0, dof) {
+        Ok(t) if dof.is_finite() && dof < 1.0e6 => t.inverse_cdf(1.0 - p),
+        _ => Normal::standard().inverse_cdf(1.0 - p),
+    }
+}
+
+/// Whether an intercept b0 ± σ, its error estimated with `dof` degrees of
+/// freedom, resolves T0 = b0^{−2}: b0 > t·σ with t the Student-t quantile at
+/// [`T0_RESOLVED_P`] (see [`HaffFit::t0_resolved`]).
+pub fn intercept_resolves_t0(b0: Estimate, dof: f64) -> bool {
+    b0.value > 0.0 && b0.value > student_t_quantile(dof, T0_RESOLVED_P) * b0.stderr
+}
+
+/// The temperature of the Haff line T^{−1/2} = b0 + (A/2) t at time t, from
+/// the intercept b0 when it is known (finite) and from T0 otherwise (documents
+/// written before the intercept was reported).
+pub fn haff_line_temperature(t: f64, b0: f64, t0: f64, a: f64) -> f64 {
+    if b0.is_finite() {
+        let y = b0 + 0.5 * a * t;
+        1.0 / (y * y)
+    } else {
+        granular_kinetics::theory::haff_temperature(t, t0, a)
     }
 }
 
@@ -422,7 +489,38 @@ fn auto_start(
 
 /// Fits Haff's law to one trace. See the module docs for the meaning of the
 /// errors; for correlated samples prefer [`fit_haff_replicas`].
+///
+/// A window that starts late (where T^{−1/2} is far above T0^{−1/2}, as in a
+/// long run whose samples are equally spaced in collisions) fixes A but not
+/// the intercept: T0 is then reported as NaN with the intercept and its error
+/// in [`HaffFit::t0_inv_sqrt`]. Only an intercept *significantly* below zero
+/// (one-sided p = 10⁻⁴ by Student's t, [`NEGATIVE_INTERCEPT_P`]: the line
+/// would reach T = ∞ after t = 0) is refused as a trace that does not follow
+/// Haff's law.
 pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
+    let (f, dof) = fit_haff_unchecked(trace, opts)?;
+    refuse_negative_intercept(&f.t0_inv_sqrt, dof, f.t_min, f.t_max)?;
+    Ok(f)
+}
+
+/// The refusal of [`fit_haff`]: an intercept significantly below zero
+/// ([`NEGATIVE_INTERCEPT_P`]).
+fn refuse_negative_intercept(b0: &Estimate, dof: f64, t_min: f64, t_max: f64) -> Result<()> {
+    let t = student_t_quantile(dof, NEGATIVE_INTERCEPT_P);
+    if b0.value + t * b0.stderr < 0.0 {
+        return Err(invalid(format!(
+            "fitted T0^(-1/2) = {} ± {} < 0 by more than {t:.3}σ (one-sided p = 1e-4 at {dof} degrees of freedom): the trace does not follow Haff's law in [{t_min}, {t_max}]",
+            b0.value, b0.stderr
+        )));
+    }
+    Ok(())
+}
+
+/// [`fit_haff`] without the refusal of a negative intercept (the replica fit
+/// judges the intercept by the scatter between replicas instead), and the
+/// degrees of freedom of its errors: the line's (points − 2), the
+/// jackknife's (blocks − 1), or infinitely many for the bootstrap.
+fn fit_haff_unchecked(trace: &HaffTrace, opts: &HaffOptions) -> Result<(HaffFit, f64)> {
     let weighting = resolve_weighting(opts.weighting, trace)?;
     let t_max = match opts.t_max {
         Some(t) if t.is_finite() => t,
@@ -451,16 +549,12 @@ pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
     let f = line_fit(&x, &y, &w, weighting)?;
     let raw = weighted_line(&x, &y, &w)?;
     let (b0, b1) = (f.intercept, f.slope);
-    if b0 <= 0.0 {
-        return Err(invalid(format!(
-            "fitted T0^(-1/2) = {b0} ≤ 0: the trace does not follow Haff's law in [{t_min}, {t_max}]"
-        )));
-    }
     let dt0_db0 = -2.0 / (b0 * b0 * b0);
-    let (mut var_a, mut var_t0, mut cov) = (
+    let (mut var_a, mut var_t0, mut cov, mut var_b0) = (
         4.0 * f.var_slope,
         dt0_db0 * dt0_db0 * f.var_intercept,
         2.0 * dt0_db0 * f.cov,
+        f.var_intercept,
     );
     let mut error_kind = if weighting == Weighting::Errors {
         HaffErrorKind::NominalLeastSquares
@@ -496,6 +590,9 @@ pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut ys = vec![0.0; n];
         let mut samples = Vec::with_capacity(resamples);
+        // every resample's intercept and A; (A, T0) of those with b0 > 0
+        let mut intercepts = Vec::with_capacity(resamples);
+        let mut slopes = Vec::with_capacity(resamples);
         for _ in 0..resamples {
             let mut i = 0;
             while i < n {
@@ -506,20 +603,26 @@ pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
                 }
             }
             let g = weighted_line(&x, &ys, &w)?;
+            intercepts.push(g.intercept);
+            slopes.push(2.0 * g.slope);
             if g.intercept > 0.0 {
                 samples.push((2.0 * g.slope, 1.0 / (g.intercept * g.intercept)));
             }
         }
+        let n_all = resamples as f64;
+        let ma_all = slopes.iter().sum::<f64>() / n_all;
+        var_a = slopes.iter().map(|a| (a - ma_all).powi(2)).sum::<f64>() / (n_all - 1.0);
+        let mb = intercepts.iter().sum::<f64>() / n_all;
+        var_b0 = intercepts.iter().map(|b| (b - mb).powi(2)).sum::<f64>() / (n_all - 1.0);
         let m = samples.len() as f64;
         let ma = samples.iter().map(|s| s.0).sum::<f64>() / m;
         let mt = samples.iter().map(|s| s.1).sum::<f64>() / m;
-        var_a = samples.iter().map(|s| (s.0 - ma).powi(2)).sum::<f64>() / (m - 1.0);
         var_t0 = samples.iter().map(|s| (s.1 - mt).powi(2)).sum::<f64>() / (m - 1.0);
         cov = samples.iter().map(|s| (s.0 - ma) * (s.1 - mt)).sum::<f64>() / (m - 1.0);
         error_kind = HaffErrorKind::BlockBootstrap;
         block_used = Some(l);
     }
-    let (mut a_val, mut t0_val) = (2.0 * b1, 1.0 / (b0 * b0));
+    let (mut a_val, mut t0_val, mut b0_val) = (2.0 * b1, 1.0 / (b0 * b0), b0);
     if let HaffErrors::Increments { blocks } = opts.errors {
         let n = x.len();
         if blocks < 2 || blocks > n - 1 {
@@ -529,32 +632,37 @@ pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
             )));
         }
         // block k holds increments i ∈ [k·len, (k+1)·len) and the points i+1;
-        // point 0 goes to block 0. Sums: [ΣΔy, ΣΔt, Σy, Σt, n].
+        // point 0 goes to block 0. Sums: [ΣuΔy, ΣuΔt, Σwy, Σwt, Σw] with the
+        // increment weights u (module docs) and the points' fit weights w.
         let len = (n - 1) / blocks;
         let mut rows = vec![vec![0.0; 5]; blocks];
-        rows[0][2] += y[0];
-        rows[0][3] += x[0];
-        rows[0][4] += 1.0;
+        rows[0][2] += w[0] * y[0];
+        rows[0][3] += w[0] * x[0];
+        rows[0][4] += w[0];
         for i in 0..n - 1 {
             let k = (i / len).min(blocks - 1);
+            let u = increment_weight(weighting, y[i], y[i + 1]);
             let r = &mut rows[k];
-            r[0] += y[i + 1] - y[i];
-            r[1] += x[i + 1] - x[i];
-            r[2] += y[i + 1];
-            r[3] += x[i + 1];
-            r[4] += 1.0;
+            r[0] += u * (y[i + 1] - y[i]);
+            r[1] += u * (x[i + 1] - x[i]);
+            r[2] += w[i + 1] * y[i + 1];
+            r[3] += w[i + 1] * x[i + 1];
+            r[4] += w[i + 1];
         }
-        let est = |s: &[f64]| -> (f64, f64) {
+        // (A, T0, b0) of the sums s
+        let est = |s: &[f64]| -> (f64, f64, f64) {
             let half_a = s[0] / s[1];
             let b0 = (s[2] - half_a * s[3]) / s[4];
-            (2.0 * half_a, 1.0 / (b0 * b0))
+            (2.0 * half_a, 1.0 / (b0 * b0), b0)
         };
         let tot: Vec<f64> = (0..5).map(|j| rows.iter().map(|r| r[j]).sum()).collect();
-        let (af, tf) = est(&tot);
-        if !(tf.is_finite() && tf > 0.0) {
-            return Err(invalid("increments estimator: T0 undefined in this window"));
+        let (af, tf, bf) = est(&tot);
+        if !(af.is_finite() && bf.is_finite()) {
+            return Err(invalid(
+                "increments estimator: A undefined in this window (no time elapses)",
+            ));
         }
-        let loo: Vec<(f64, f64)> = rows
+        let loo: Vec<(f64, f64, f64)> = rows
             .iter()
             .map(|r| {
                 let t: Vec<f64> = (0..5).map(|j| tot[j] - r[j]).collect();
@@ -568,14 +676,29 @@ pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
         var_a = k * loo.iter().map(|l| (l.0 - ma).powi(2)).sum::<f64>();
         var_t0 = k * loo.iter().map(|l| (l.1 - mt).powi(2)).sum::<f64>();
         cov = k * loo.iter().map(|l| (l.0 - ma) * (l.1 - mt)).sum::<f64>();
+        let mb = loo.iter().map(|l| l.2).sum::<f64>() / b;
+        var_b0 = k * loo.iter().map(|l| (l.2 - mb).powi(2)).sum::<f64>();
         a_val = af;
         t0_val = tf;
+        b0_val = bf;
         error_kind = HaffErrorKind::Increments;
         block_used = Some(len);
     }
-    Ok(HaffFit {
+    let b0_est = Estimate::new(b0_val, var_b0.sqrt());
+    let dof = match (opts.errors, error_kind) {
+        (HaffErrors::Increments { blocks }, HaffErrorKind::Increments) => (blocks - 1) as f64,
+        (_, HaffErrorKind::BlockBootstrap) => f64::INFINITY,
+        _ => f.dof().max(1) as f64,
+    };
+    let (t0_est, cov) = if intercept_resolves_t0(b0_est, dof) {
+        (Estimate::new(t0_val, var_t0.sqrt()), cov)
+    } else {
+        (nan_estimate(), f64::NAN)
+    };
+    let fit = HaffFit {
         a: Estimate::new(a_val, var_a.sqrt()),
-        t0: Estimate::new(t0_val, var_t0.sqrt()),
+        t0: t0_est,
+        t0_inv_sqrt: b0_est,
         cov_a_t0: cov,
         chi2_per_dof: if weighting == Weighting::Errors {
             raw.chi2_per_dof()
@@ -589,7 +712,26 @@ pub fn fit_haff(trace: &HaffTrace, opts: &HaffOptions) -> Result<HaffFit> {
         weighting,
         error_kind,
         block_len: block_used,
-    })
+    };
+    Ok((fit, dof))
+}
+
+/// The weight of the increment Δy = y_{i+1} − y_i in the increments
+/// estimator A/2 = ΣuΔy/ΣuΔt. With [`Weighting::ConstantRelative`] the noise
+/// is that of a cooling gas: ln T random-walks in collisions τ, so
+/// var Δy ∝ y² Δτ, and Haff's collision rate dτ/dt ∝ √T = 1/y makes that
+/// ∝ y Δt; the best linear estimator then weighs each increment by u = 1/ȳ
+/// (ȳ its midpoint). Every increment then carries information ∝ Δτ, so
+/// jackknife blocks of equal counts are exchangeable even when the samples
+/// are equally spaced in τ and Δt grows exponentially (with u = 1 the last
+/// block held nearly all of Δt, and the jackknife error of such a trace was
+/// 4–8 times too small). With additive noise ([`Weighting::Uniform`],
+/// [`Weighting::Errors`]) var Δy ∝ Δt and u = 1.
+fn increment_weight(weighting: Weighting, y0: f64, y1: f64) -> f64 {
+    match weighting {
+        Weighting::ConstantRelative => 2.0 / (y0 + y1),
+        _ => 1.0,
+    }
 }
 
 fn auto_block_len(e: &[f64]) -> usize {
@@ -612,9 +754,15 @@ fn auto_block_len(e: &[f64]) -> usize {
 pub struct HaffReplicaFit {
     /// Mean A over replicas; stderr = scatter/√R (honest for any noise).
     pub a: Estimate,
-    /// Mean T0 over replicas; stderr = scatter/√R.
+    /// Mean T0 over replicas; stderr = scatter/√R. NaN when the window does
+    /// not resolve T0: a replica's intercept is ≤ 0, or their mean is not
+    /// above three of its errors ([`intercept_resolves_t0`]).
     pub t0: Estimate,
-    /// Covariance of the means of A and T0 (sample covariance/R).
+    /// Mean intercept T0^{−1/2} over replicas; stderr = scatter/√R.
+    #[serde(default = "nan_estimate")]
+    pub t0_inv_sqrt: Estimate,
+    /// Covariance of the means of A and T0 (sample covariance/R; NaN when T0
+    /// is not resolved).
     #[serde(deserialize_with = "crate::estimate::f64_or_nan")]
     pub cov_a_t0: f64,
     /// Window start used for every replica (the latest automatic start).
@@ -643,7 +791,7 @@ pub fn fit_haff_replicas(traces: &[HaffTrace], opts: &HaffOptions) -> Result<Haf
         FitStart::Auto { .. } => {
             let mut t = f64::NEG_INFINITY;
             for tr in traces {
-                t = t.max(fit_haff(tr, opts)?.t_min);
+                t = t.max(fit_haff_unchecked(tr, opts)?.0.t_min);
             }
             t
         }
@@ -654,23 +802,42 @@ pub fn fit_haff_replicas(traces: &[HaffTrace], opts: &HaffOptions) -> Result<Haf
     };
     let fits: Vec<HaffFit> = traces
         .iter()
-        .map(|tr| fit_haff(tr, &o))
+        .map(|tr| fit_haff_unchecked(tr, &o).map(|f| f.0))
         .collect::<Result<_>>()?;
     let r = fits.len() as f64;
+    let intercepts: Vec<f64> = fits.iter().map(|f| f.t0_inv_sqrt.value).collect();
+    let mb = intercepts.iter().sum::<f64>() / r;
+    let vb = intercepts.iter().map(|b| (b - mb).powi(2)).sum::<f64>() / (r - 1.0);
+    let b0 = Estimate::new(mb, (vb / r).sqrt());
+    let t_max = fits
+        .iter()
+        .map(|f| f.t_max)
+        .fold(f64::NEG_INFINITY, f64::max);
+    refuse_negative_intercept(&b0, r - 1.0, t_min, t_max)?;
+    let resolved = intercept_resolves_t0(b0, r - 1.0) && intercepts.iter().all(|&b| b > 0.0);
     let ma = fits.iter().map(|f| f.a.value).sum::<f64>() / r;
-    let mt = fits.iter().map(|f| f.t0.value).sum::<f64>() / r;
+    // a replica's own T0 is NaN when its own intercept does not resolve it;
+    // with the common intercept resolved, take every replica's b0^{-2}
+    let t0s: Vec<f64> = intercepts.iter().map(|b| 1.0 / (b * b)).collect();
+    let mt = t0s.iter().sum::<f64>() / r;
     let va = fits.iter().map(|f| (f.a.value - ma).powi(2)).sum::<f64>() / (r - 1.0);
-    let vt = fits.iter().map(|f| (f.t0.value - mt).powi(2)).sum::<f64>() / (r - 1.0);
+    let vt = t0s.iter().map(|t| (t - mt).powi(2)).sum::<f64>() / (r - 1.0);
     let c = fits
         .iter()
-        .map(|f| (f.a.value - ma) * (f.t0.value - mt))
+        .zip(&t0s)
+        .map(|(f, t)| (f.a.value - ma) * (t - mt))
         .sum::<f64>()
         / (r - 1.0);
     let nominal = (fits.iter().map(|f| f.a.stderr.powi(2)).sum::<f64>() / r).sqrt();
     Ok(HaffReplicaFit {
         a: Estimate::new(ma, (va / r).sqrt()),
-        t0: Estimate::new(mt, (vt / r).sqrt()),
-        cov_a_t0: c / r,
+        t0: if resolved {
+            Estimate::new(mt, (vt / r).sqrt())
+        } else {
+            nan_estimate()
+        },
+        t0_inv_sqrt: b0,
+        cov_a_t0: if resolved { c / r } else { f64::NAN },
         t_min,
         scatter_over_nominal: va.sqrt() / nominal,
         replicas: fits,

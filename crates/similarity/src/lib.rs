@@ -67,7 +67,10 @@ pub mod tail;
 pub use cooling::{CoolingAccumulator, CoolingRate};
 pub use error::{Result, SimilarityError};
 pub use estimate::Estimate;
-pub use haff::{fit_haff, fit_haff_replicas, HaffFit, HaffOptions, HaffTrace};
+pub use haff::{
+    fit_haff, fit_haff_replicas, haff_line_temperature, intercept_resolves_t0, HaffFit,
+    HaffOptions, HaffTrace,
+};
 pub use histogram::{
     BinSpec, JackknifePhi, PhiRow, PhiTable, ScaledDistribution, WeightedDistribution,
 };

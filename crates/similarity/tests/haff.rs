@@ -352,3 +352,154 @@ fn exponential_cooling_with_random_walk_noise() {
     assert!(fit_exponential_cooling(&tr, Some(5.0), Some(1.0), None).is_err());
     assert!(fit_exponential_cooling(&tr, None, None, Some(1)).is_err());
 }
+
+/// A long free-cooling run's trace: samples equally spaced in collisions
+/// τ, so that t grows exponentially with τ (here t = e^τ − 1), and the noise
+/// of a cooling gas: ln T random-walks in τ, and the gas cools on by Haff's
+/// law from wherever it is, y_{i+1} = y_i + (A/2)Δt + (ε/2)·y_i·√Δτ·ξ with
+/// y = T^{−1/2} (a fluctuation shifts the line, it does not bend it).
+fn log_spaced_trace(seed: u64, n: usize, tau_end: f64, eps: f64) -> HaffTrace {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let dtau = tau_end / (n - 1) as f64;
+    let mut y = 1.0 / T0.sqrt();
+    let (mut t, mut temp) = (vec![0.0], vec![T0]);
+    for i in 1..n {
+        let g: f64 = rng.sample(StandardNormal);
+        let ti = (i as f64 * dtau).exp() - 1.0;
+        y += 0.5 * A * (ti - t[i - 1]) + 0.5 * eps * y * dtau.sqrt() * g;
+        t.push(ti);
+        temp.push(1.0 / (y * y));
+    }
+    HaffTrace::new(t, temp).unwrap()
+}
+
+#[test]
+fn a_late_window_gives_a_but_not_t0() {
+    // τ from 0 to 12 (t to 1.6e5) and the window from t = 2·10^4, where
+    // T^{-1/2} ≈ 4500 and b0 = 0.707: the intercept is extrapolated over
+    // 6000 times its own size (as in `granular cool --collisions 300`). The
+    // old rule refused the whole fit whenever a replica's intercept was ≤ 0.
+    let b0_true = 1.0 / T0.sqrt();
+    let opts = HaffOptions {
+        start: FitStart::At(20000.0),
+        ..Default::default()
+    };
+    let (mut a_z, mut b_z) = (vec![], vec![]);
+    for set in 0..20u64 {
+        let traces: Vec<HaffTrace> = (0..4)
+            .map(|k| log_spaced_trace(40_000 + 4 * set + k, 200, 12.0, 0.003))
+            .collect();
+        let f = fit_haff_replicas(&traces, &opts).unwrap();
+        a_z.push(f.a.sigmas_from(A));
+        b_z.push(f.t0_inv_sqrt.sigmas_from(b0_true));
+        assert!(f.cov_a_t0.is_nan());
+        // the intercept's error is the extrapolation's: above b0 itself
+        assert!(f.t0_inv_sqrt.stderr > b0_true, "{:?}", f.t0_inv_sqrt);
+        // T0 = b0^-2 from an intercept of ± several b0 is meaningless: with
+        // a normal 3σ rule on the 4-replica scatter, one set of an earlier
+        // version of this trace gave b0 = 15.5 ± 3.7, i.e. "T0 = 0.0074"
+        // against the true 2 (Student's t at p = 0.01 asks for 4.5σ)
+        assert!(
+            f.t0.value.is_nan(),
+            "set {set}: T0 = {:?}, b0 = {:?}",
+            f.t0,
+            f.t0_inv_sqrt
+        );
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    eprintln!(
+        "late window: rms z of A {:.2}, of b0 {:.2}",
+        rms(&a_z),
+        rms(&b_z)
+    );
+    // honest errors: z-scores of unit size (the 4-replica scatter has 3
+    // degrees of freedom, so rms z ≈ √3 ≈ 1.7 is expected; 3 rejects
+    // errors too small by 2)
+    assert!(rms(&a_z) < 3.0, "A: rms z {}", rms(&a_z));
+    assert!(rms(&b_z) < 3.0, "b0: rms z {}", rms(&b_z));
+
+    // the same traces from t = 0: T0 resolved and right
+    let traces: Vec<HaffTrace> = (0..4)
+        .map(|k| log_spaced_trace(40_000 + k, 200, 12.0, 0.003))
+        .collect();
+    let early = fit_haff_replicas(
+        &traces,
+        &HaffOptions {
+            start: FitStart::At(0.0),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(early.t0.value.is_finite(), "{:?}", early.t0_inv_sqrt);
+    assert!(early.t0.sigmas_from(T0) < 4.0, "{:?}", early.t0);
+    // a single late trace (increments estimator): A, no T0
+    let one = fit_haff(
+        &traces[0],
+        &HaffOptions {
+            errors: HaffErrors::Increments { blocks: 20 },
+            ..opts
+        },
+    )
+    .unwrap();
+    assert!(one.a.sigmas_from(A) < 4.0, "{:?}", one.a);
+    assert!(!one.t0_resolved());
+    // the increments errors of one such trace are honest: the scatter of A
+    // over 40 traces against the reported error
+    let (mut a1, mut se1, mut a_u, mut se_u) = (vec![], vec![], vec![], vec![]);
+    for seed in 0..40u64 {
+        let tr = log_spaced_trace(41_000 + seed, 200, 12.0, 0.003);
+        let inc = HaffErrors::Increments { blocks: 20 };
+        let f = fit_haff(
+            &tr,
+            &HaffOptions {
+                errors: inc,
+                ..opts
+            },
+        )
+        .unwrap();
+        a1.push(f.a.value);
+        se1.push(f.a.stderr);
+        let u = fit_haff(
+            &tr,
+            &HaffOptions {
+                errors: inc,
+                weighting: Weighting::Uniform,
+                ..opts
+            },
+        )
+        .unwrap();
+        a_u.push(u.a.value);
+        se_u.push(u.a.stderr);
+    }
+    let (m1, s1) = scatter(&a1);
+    let (_, su) = scatter(&a_u);
+    let (honest, unweighted) = (s1 / rms(&se1), su / rms(&se_u));
+    eprintln!("late single traces: scatter/reported {honest:.2} (unweighted increments {unweighted:.2}); scatter {s1:.2e} vs {su:.2e}");
+    assert!((m1 - A).abs() < 3.0 * s1 / 40f64.sqrt(), "mean A {m1}");
+    assert!((0.7..1.4).contains(&honest), "increments errors: {honest}");
+    // the fitted curve is defined over the window without T0
+    let tw = 1.0e4;
+    let rel = one.temperature_at(tw) / haff_temperature(tw, T0, A) - 1.0;
+    assert!(rel.abs() < 0.05, "T_fit/T_Haff − 1 = {rel} at t = {tw}");
+}
+
+#[test]
+fn a_significantly_negative_intercept_is_refused() {
+    // exponential cooling T = e^{-t}: T^{-1/2} = e^{t/2} is convex, so its
+    // straight-line fit on [2, 10] has an intercept far below zero: this is
+    // not Haff's law, and the fit says so instead of reporting an A
+    let t: Vec<f64> = (0..100).map(|i| 2.0 + 0.08 * i as f64).collect();
+    let temp: Vec<f64> = t.iter().map(|x| (-x).exp()).collect();
+    let tr = HaffTrace::new(t, temp).unwrap();
+    let opts = HaffOptions {
+        start: FitStart::At(0.0),
+        ..Default::default()
+    };
+    let e = fit_haff(&tr, &opts).unwrap_err();
+    assert!(
+        matches!(&e, SimilarityError::InvalidInput(m) if m.contains("does not follow Haff's law")),
+        "{e}"
+    );
+    let e = fit_haff_replicas(&[tr.clone(), tr], &opts).unwrap_err();
+    assert!(e.to_string().contains("does not follow Haff's law"), "{e}");
+}

@@ -122,8 +122,15 @@ impl std::fmt::Display for CoolingErrorKind {
 pub struct CoolingFit {
     /// Haff's A (hard spheres) with its standard error.
     pub a: Estimate,
-    /// T0 of Haff's law (hard spheres) or of T0·exp(−γt) (Maxwell model).
+    /// T0 of Haff's law (hard spheres) or of T0·exp(−γt) (Maxwell model);
+    /// NaN for hard spheres when the window does not resolve it (it starts
+    /// where T^{−1/2} ≫ T0^{−1/2}; see `granular_similarity::HaffFit::t0_resolved`).
     pub t0: Estimate,
+    /// Hard spheres: the intercept T0^{−1/2} of the fitted line
+    /// T^{−1/2} = T0^{−1/2} + (A/2) t, reported even when T0 is not resolved
+    /// (NaN for the Maxwell model).
+    #[serde(default = "nan_estimate")]
+    pub t0_inv_sqrt: Estimate,
     /// Maxwell model: the fitted rate γ of ln T = ln T0 − γ t (NaN for hard spheres).
     pub cooling_rate: Estimate,
     /// Window of the fit.
@@ -263,7 +270,7 @@ pub(crate) fn analyse(
                 .iter()
                 .map(|t| haff_trace(&t.samples))
                 .collect::<Result<_, _>>()?;
-            let (a, t0, t_min, t_max, kind) = if hts.len() >= 2 {
+            let (a, t0, b0, t_min, t_max, kind) = if hts.len() >= 2 {
                 let f = fit_haff_replicas(&hts, &opts)?;
                 // each replica's window ends at its own last sample (or at
                 // --fit-end): report their mean, which is within the trace
@@ -272,6 +279,7 @@ pub(crate) fn analyse(
                 (
                     f.a,
                     f.t0,
+                    f.t0_inv_sqrt,
                     f.t_min,
                     t_max.min(t_last),
                     CoolingErrorKind::ReplicaScatter,
@@ -290,6 +298,7 @@ pub(crate) fn analyse(
                 (
                     f.a,
                     f.t0,
+                    f.t0_inv_sqrt,
                     f.t_min,
                     f.t_max,
                     CoolingErrorKind::IncrementsJackknifeSingleTrace,
@@ -303,6 +312,7 @@ pub(crate) fn analyse(
                 fit: CoolingFit {
                     a,
                     t0,
+                    t0_inv_sqrt: b0,
                     cooling_rate: Estimate::new(f64::NAN, f64::NAN),
                     t_min,
                     t_max,
@@ -359,6 +369,7 @@ pub(crate) fn analyse(
                 fit: CoolingFit {
                     a: Estimate::new(f64::NAN, f64::NAN),
                     t0,
+                    t0_inv_sqrt: nan_estimate(),
                     cooling_rate: rate,
                     t_min,
                     t_max: t_max.min(t_last),

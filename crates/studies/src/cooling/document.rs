@@ -90,8 +90,11 @@ pub struct StopDoc {
 pub struct FitDoc {
     /// A of dT/dt = −A T^{3/2} (hard spheres).
     pub haff_a: Estimate,
-    /// T0 of the fitted law.
+    /// T0 of the fitted law (`null` when the window does not resolve it).
     pub t0_temperature: Estimate,
+    /// Hard spheres: the intercept T0^{−1/2} of T^{−1/2} = T0^{−1/2} + (A/2) t
+    /// (`null` for the Maxwell model).
+    pub t0_inv_sqrt: Estimate,
     /// γ of ln T = ln T0 − γt (Maxwell model).
     pub cooling_rate: Estimate,
     /// Start of the fit window.
@@ -177,6 +180,7 @@ pub fn document<'a>(
             Some(FitDoc {
                 haff_a: r.fit.a,
                 t0_temperature: r.fit.t0,
+                t0_inv_sqrt: r.fit.t0_inv_sqrt,
                 cooling_rate: r.fit.cooling_rate,
                 t_min: r.fit.t_min,
                 t_max: r.fit.t_max,

@@ -175,7 +175,8 @@ pub struct FitFound {
     pub haff_a_total: Estimate,
     /// The window's systematic error.
     pub window_systematic: f64,
-    /// T0 of the fitted law.
+    /// T0 of the fitted law (NaN, written `null`, when the window does not
+    /// resolve it: `granular_similarity::HaffFit::t0_resolved`).
     pub t0: Estimate,
     /// A/(nχσ^{d−1}) with the Enskog gas.
     pub haff_a_reduced: Option<Estimate>,
