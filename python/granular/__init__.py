@@ -1500,8 +1500,10 @@ def phase(
     logistic regression with bootstrap errors and compared with the paper's
     p = -2 and -1. ``preset`` sets what is not given. This is ``granular
     phase`` with the same inputs and defaults (`defaults`) and the same
-    numbers, bit for bit. Ctrl-C is seen between batches of two runs per
-    thread.
+    numbers, bit for bit. Ctrl-C stops the runs in flight within 2^16
+    events (``KeyboardInterrupt``; a checkpoint reruns them from their
+    start), while SIGINT has Python's default handler; with a handler of
+    your own it is seen between batches of two runs per thread.
 
     Parameters
     ----------

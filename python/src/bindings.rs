@@ -14,11 +14,13 @@ use granular_studies::arrays::{Arrays, Column};
 use granular_studies::catalog::{self, CatalogError, Run};
 use granular_studies::exec::{Checkpoints, ExecError, Monitor};
 use numpy::IntoPyArray;
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt, PyList};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, LazyLock};
 
 /// An error of a run as a Python exception: bad input is a `ValueError`
 /// with the library's message (the one the command prints after `error: `).
@@ -223,13 +225,66 @@ fn fill(py: Python<'_>, d: &Bound<'_, PyDict>, a: Arrays) -> PyResult<()> {
     Ok(())
 }
 
+/// Set by SIGINT while a run is driven ([`SigintWatch`]); readable from
+/// any thread, unlike the interpreter's own flag.
+static SIGINT_SEEN: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
+
+/// The interrupt probe handed to a job whose steps are long (`phase`: a
+/// batch of whole MD runs on the worker threads, minutes to hours): 1 once
+/// SIGINT was seen during this run.
+fn sigint_probe() -> usize {
+    usize::from(SIGINT_SEEN.load(Ordering::SeqCst))
+}
+
+/// A SIGINT hook for the time of one run, in front of the interpreter's
+/// handler: it sets [`SIGINT_SEEN`] and the chained handler then trips
+/// Python's own flag as before, so `KeyboardInterrupt` is raised as usual.
+/// Python runs its handlers on the main thread only, between bytecodes; a
+/// step that runs on worker threads never gives it the chance, and a
+/// `phase` batch went on for its whole length after a Ctrl-C. Installed
+/// only while SIGINT has Python's default handler (a handler of the
+/// user's own, `SIG_IGN` or `SIG_DFL` are left alone and the job is
+/// interrupted between steps, as before).
+struct SigintWatch(Option<signal_hook::SigId>);
+
+impl SigintWatch {
+    fn install(py: Python<'_>) -> Self {
+        SIGINT_SEEN.store(false, Ordering::SeqCst);
+        let default = || -> PyResult<bool> {
+            let signal = py.import("signal")?;
+            let current = signal.call_method1("getsignal", (signal.getattr("SIGINT")?,))?;
+            Ok(current.is(&signal.getattr("default_int_handler")?))
+        };
+        if !default().unwrap_or(false) {
+            return Self(None);
+        }
+        Self(
+            signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&SIGINT_SEEN)).ok(),
+        )
+    }
+
+    fn probe(&self) -> Option<fn() -> usize> {
+        self.0.map(|_| sigint_probe as fn() -> usize)
+    }
+}
+
+impl Drop for SigintWatch {
+    fn drop(&mut self) {
+        if let Some(id) = self.0.take() {
+            signal_hook::low_level::unregister(id);
+        }
+    }
+}
+
 /// Python as the executor's monitor: the progress callback, and between
 /// steps the interpreter's signal handlers (Ctrl-C: `KeyboardInterrupt`).
 /// A Python exception (the callback's or `KeyboardInterrupt`) stops the
-/// run like an interrupt and is raised when it has stopped.
+/// run like an interrupt and is raised when it has stopped. During a step,
+/// a job may watch [`SIGINT_SEEN`] through `probe`.
 struct PythonMonitor {
     progress: Option<Py<PyAny>>,
     error: Option<PyErr>,
+    probe: Option<fn() -> usize>,
 }
 
 impl Monitor for PythonMonitor {
@@ -244,7 +299,15 @@ impl Monitor for PythonMonitor {
         if let Err(e) = Python::attach(|py| py.check_signals()) {
             self.error.get_or_insert(e);
         }
+        // a job that saw the probe cut its step short must see the same
+        // interrupt here, or it would start the step again
+        if self.error.is_none() && self.probe.is_some_and(|p| p() > 0) {
+            self.error = Some(PyKeyboardInterrupt::new_err(""));
+        }
         usize::from(self.error.is_some())
+    }
+    fn interrupt_probe(&self) -> Option<fn() -> usize> {
+        self.probe
     }
     fn resume_hint(&self, path: &Path) -> String {
         format!(
@@ -267,11 +330,14 @@ fn drive<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut ck = Checkpoints::new(checkpoint, every).map_err(py_err)?;
     ck.on_interrupt = None;
+    let watch = SigintWatch::install(py);
     let mut monitor = PythonMonitor {
         progress,
         error: None,
+        probe: watch.probe(),
     };
     let done = py.detach(|| run.drive(&ck, &mut monitor));
+    drop(watch);
     match (done, monitor.error) {
         (Ok(()), None) => {}
         // the callback failed in the last step

@@ -100,3 +100,38 @@ def test_sigint_interrupts_a_run_within_a_second():
     elapsed = time.monotonic() - t0
     assert p.returncode == 0 and "interrupted" in out
     assert elapsed < 1.0, f"{elapsed:.2f} s from SIGINT to the end of the process"
+
+
+def test_sigint_interrupts_a_phase_batch():
+    # one batch of two whole MD runs of ~1.4e5 disks (minutes each) on the
+    # worker threads: Python runs its signal handlers on the main thread
+    # between bytecodes only, so before the SIGINT hook the batch ran to its
+    # end (minutes) before KeyboardInterrupt; now the runs stop within
+    # 2^16 events
+    code = textwrap.dedent(
+        """
+        import sys, granular
+        print("start", flush=True)
+        try:
+            granular.phase(points=2, replicas=1, control_range=(30, 31),
+                           packing_fraction=0.02, restitution_range=(0.99, 0.995),
+                           windows=[25, 400], adaptive_rounds=0, elastic_controls=False,
+                           threads=1)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            sys.exit(0)
+        sys.exit(3)
+        """
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    time.sleep(2.0)  # inside the first batch
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    try:
+        out, _ = p.communicate(timeout=30)
+    finally:
+        p.kill()
+    elapsed = time.monotonic() - t0
+    assert p.returncode == 0 and "interrupted" in out, (p.returncode, out)
+    assert elapsed < 10.0, f"{elapsed:.2f} s from SIGINT to the end of the process"
