@@ -76,15 +76,16 @@ def test_unknown_choices_and_options():
         granular.phase("medium")
 
 
-def test_sigint_interrupts_a_run_within_a_second():
-    # a run of minutes, interrupted by SIGINT sent to the interpreter
+def _seconds_to_keyboard_interrupt(call, wait):
+    """Runs ``granular.<call>`` in a fresh interpreter, sends it SIGINT after
+    `wait` seconds and returns the seconds from the signal to the process's
+    end, which must come from a caught ``KeyboardInterrupt``."""
     code = textwrap.dedent(
-        """
-        import sys, time, granular
+        f"""
+        import sys, granular
         print("start", flush=True)
-        t0 = time.monotonic()
         try:
-            granular.estimate(3, 0.5, particles=200000, replicas=2, collisions=1e5, threads=1)
+            granular.{call}
         except KeyboardInterrupt:
             print("interrupted", flush=True)
             sys.exit(0)
@@ -92,13 +93,24 @@ def test_sigint_interrupts_a_run_within_a_second():
         """
     )
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "start"
-    time.sleep(1.5)  # well inside the warm-up
-    t0 = time.monotonic()
-    p.send_signal(signal.SIGINT)
-    out, _ = p.communicate(timeout=30)
-    elapsed = time.monotonic() - t0
-    assert p.returncode == 0 and "interrupted" in out
+    try:
+        assert p.stdout.readline().strip() == "start"
+        time.sleep(wait)
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=30)
+        elapsed = time.monotonic() - t0
+    finally:
+        p.kill()
+    assert p.returncode == 0 and "interrupted" in out, (p.returncode, out)
+    return elapsed
+
+
+def test_sigint_interrupts_a_run_within_a_second():
+    # a run of minutes, interrupted by SIGINT sent to the interpreter well
+    # inside the warm-up
+    elapsed = _seconds_to_keyboard_interrupt(
+        "estimate(3, 0.5, particles=200000, replicas=2, collisions=1e5, threads=1)", 1.5)
     assert elapsed < 1.0, f"{elapsed:.2f} s from SIGINT to the end of the process"
 
 
@@ -106,32 +118,10 @@ def test_sigint_interrupts_a_phase_batch():
     # one batch of two whole MD runs of ~1.4e5 disks (minutes each) on the
     # worker threads: Python runs its signal handlers on the main thread
     # between bytecodes only, so before the SIGINT hook the batch ran to its
-    # end (minutes) before KeyboardInterrupt; now the runs stop within
-    # 2^16 events
-    code = textwrap.dedent(
-        """
-        import sys, granular
-        print("start", flush=True)
-        try:
-            granular.phase(points=2, replicas=1, control_range=(30, 31),
-                           packing_fraction=0.02, restitution_range=(0.99, 0.995),
-                           windows=[25, 400], adaptive_rounds=0, elastic_controls=False,
-                           threads=1)
-        except KeyboardInterrupt:
-            print("interrupted", flush=True)
-            sys.exit(0)
-        sys.exit(3)
-        """
-    )
-    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "start"
-    time.sleep(2.0)  # inside the first batch
-    t0 = time.monotonic()
-    p.send_signal(signal.SIGINT)
-    try:
-        out, _ = p.communicate(timeout=30)
-    finally:
-        p.kill()
-    elapsed = time.monotonic() - t0
-    assert p.returncode == 0 and "interrupted" in out, (p.returncode, out)
+    # end (minutes; the test timed out after 30 s) before KeyboardInterrupt;
+    # now the runs stop within 2^16 events (measured 0.19 s)
+    elapsed = _seconds_to_keyboard_interrupt(
+        "phase(points=2, replicas=1, control_range=(30, 31), packing_fraction=0.02, "
+        "restitution_range=(0.99, 0.995), windows=[25, 400], adaptive_rounds=0, "
+        "elastic_controls=False, threads=1)", 2.0)
     assert elapsed < 10.0, f"{elapsed:.2f} s from SIGINT to the end of the process"
