@@ -723,10 +723,13 @@ fn fit_haff_unchecked(trace: &HaffTrace, opts: &HaffOptions) -> Result<(HaffFit,
 /// ∝ y Δt; the best linear estimator then weighs each increment by u = 1/ȳ
 /// (ȳ its midpoint). Every increment then carries information ∝ Δτ, so
 /// jackknife blocks of equal counts are exchangeable even when the samples
-/// are equally spaced in τ and Δt grows exponentially (with u = 1 the last
-/// block held nearly all of Δt, and the jackknife error of such a trace was
-/// 4–8 times too small). With additive noise ([`Weighting::Uniform`],
-/// [`Weighting::Errors`]) var Δy ∝ Δt and u = 1.
+/// are equally spaced in τ and Δt grows exponentially. Measured on
+/// `granular cool --collisions 300 --replicas 1`, seeds 1–8: the scatter of
+/// A is 1.6·10⁻⁴ against the rms reported error 1.5·10⁻⁴; with u = 1 the
+/// errors were honest too (3.3 against 3.6·10⁻⁴), but 2.1 times larger:
+/// the last block, holding nearly all of Δt, set the estimate. With
+/// additive noise ([`Weighting::Uniform`], [`Weighting::Errors`])
+/// var Δy ∝ Δt and u = 1.
 fn increment_weight(weighting: Weighting, y0: f64, y1: f64) -> f64 {
     match weighting {
         Weighting::ConstantRelative => 2.0 / (y0 + y1),
@@ -756,7 +759,8 @@ pub struct HaffReplicaFit {
     pub a: Estimate,
     /// Mean T0 over replicas; stderr = scatter/√R. NaN when the window does
     /// not resolve T0: a replica's intercept is ≤ 0, or their mean is not
-    /// above three of its errors ([`intercept_resolves_t0`]).
+    /// significantly positive by its replica error ([`intercept_resolves_t0`]
+    /// with R − 1 degrees of freedom).
     pub t0: Estimate,
     /// Mean intercept T0^{−1/2} over replicas; stderr = scatter/√R.
     #[serde(default = "nan_estimate")]
