@@ -207,14 +207,14 @@ fn write_results(f: CoolFinished, outputs: &RunOutputs) -> anyhow::Result<()> {
     match f.analysis {
         Ok(_) => Ok(()),
         Err(reason) => Err(anyhow::Error::new(crate::error::AnalysisFailed(format!(
-            "the run completed but its cooling-law fit failed: {reason}; the trace was written{} (exit code {})",
+            "the run completed but its cooling-law fit failed: {reason}; {} (exit code {})",
             written(outputs),
             granular_studies::exec::ANALYSIS_FAILED_EXIT
         )))),
     }
 }
 
-/// " to a.json, a.csv": the files a run wrote.
+/// "the trace was written to a.json, a.csv": the files a run wrote.
 fn written(o: &RunOutputs) -> String {
     let files: Vec<String> = [&o.json, &o.csv, &o.npz, &o.plot]
         .into_iter()
@@ -222,9 +222,9 @@ fn written(o: &RunOutputs) -> String {
         .map(|p| p.display().to_string())
         .collect();
     if files.is_empty() {
-        " to no file (no --json, --csv, --npz or --plot)".into()
+        "the trace was not kept (no --json, --csv, --npz or --plot was given)".into()
     } else {
-        format!(" to {}", files.join(", "))
+        format!("the trace was written to {}", files.join(", "))
     }
 }
 
